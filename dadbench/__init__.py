@@ -1,0 +1,12 @@
+"""dadbench: a MuJoCo benchmark for multi-step prediction of learned dynamics models.
+
+The pipeline (see README):
+
+    Task --simulate--> Dataset --Learner.fit--> model --rollout/metrics--> RunRecord
+"""
+
+__version__ = "0.1.0"
+
+from dadbench.errors import DadbenchError  # noqa: E402
+
+__all__ = ["DadbenchError", "__version__"]

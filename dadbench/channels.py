@@ -1,0 +1,232 @@
+"""Observation channel kinds: how a task turns MuJoCo's state into its state vector.
+
+A task's TOML lists channels (``[[observation]]`` tables). Each *kind* is code; which
+kinds a task uses, and on which joints, is data. Every kind maps a batch of simulator
+states to a block of the state vector (:meth:`Channel.extract`), and -- where possible --
+back to joint positions for visualisation (:meth:`Channel.write_qpos`).
+
+Kinds
+-----
+``cos_sin``      cos and sin of a hinge angle (2 values)
+``joint_pos``    position of a hinge or slide joint (1 value)
+``joint_vel``    velocity of a hinge or slide joint (1 value)
+``free_pos``     position of a free joint (3 values)
+``free_quat``    orientation quaternion (w, x, y, z) of a free joint (4 values)
+``free_linvel``  linear velocity of a free joint (3 values, as in ``qvel``)
+``free_angvel``  angular velocity of a free joint (3 values, body frame, as in ``qvel``)
+``act``          all actuator activations (``na`` values)
+``controller``   the controller's internal state, e.g. LQR integrators
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import ClassVar
+
+import mujoco
+import numpy as np
+
+from dadbench.errors import DadbenchError
+
+
+@dataclass
+class SimBatch:
+    """A batch of simulator states, each array with a leading batch axis ``N``.
+
+    Attributes
+    ----------
+    qpos : (N, nq)
+    qvel : (N, nv)
+    act : (N, na)
+    controller : (N, nc) controller state (``nc`` may be 0)
+    """
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    act: np.ndarray
+    controller: np.ndarray
+
+
+class Channel:
+    """One block of the state vector. Subclasses set :attr:`kind` and implement it."""
+
+    kind: ClassVar[str]
+    joint_types: ClassVar[tuple[int, ...]] = ()
+    needs_joint: ClassVar[bool] = True
+
+    def __init__(self, model: mujoco.MjModel, joint: str | None, *, where: str,
+                 controller_dim: int = 0):
+        self.joint = joint
+        self.where = where
+        if self.needs_joint:
+            if not joint:
+                raise DadbenchError(f"{where}: channel kind {self.kind!r} needs a 'joint' key")
+            jid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, joint)
+            if jid < 0:
+                names = [model.joint(i).name for i in range(model.njnt)]
+                raise DadbenchError(
+                    f"{where}: joint {joint!r} is not in the model; its joints are: "
+                    f"{', '.join(names) or '(none)'}"
+                )
+            jtype = int(model.jnt_type[jid])
+            if self.joint_types and jtype not in self.joint_types:
+                raise DadbenchError(
+                    f"{where}: channel kind {self.kind!r} needs a "
+                    f"{'/'.join(_JNT_NAMES[t] for t in self.joint_types)} joint, but "
+                    f"{joint!r} is a {_JNT_NAMES[jtype]} joint"
+                )
+            self.qadr = int(model.jnt_qposadr[jid])
+            self.vadr = int(model.jnt_dofadr[jid])
+        self.na = int(model.na)
+        self.controller_dim = controller_dim
+
+    dim: int = 1
+
+    def names(self) -> list[str]:
+        raise NotImplementedError
+
+    def extract(self, s: SimBatch) -> np.ndarray:
+        raise NotImplementedError
+
+    def write_qpos(self, x: np.ndarray, qpos: np.ndarray) -> None:
+        """Write the joint positions implied by channel values ``x`` (N, dim) into ``qpos``."""
+
+
+_JNT_NAMES = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}
+_HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
+_SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
+_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
+
+
+class CosSin(Channel):
+    kind = "cos_sin"
+    joint_types = (_HINGE,)
+    dim = 2
+
+    def names(self):
+        return [f"cos({self.joint})", f"sin({self.joint})"]
+
+    def extract(self, s):
+        a = s.qpos[:, self.qadr]
+        return np.stack([np.cos(a), np.sin(a)], axis=1)
+
+    def write_qpos(self, x, qpos):
+        qpos[:, self.qadr] = np.arctan2(x[:, 1], x[:, 0])
+
+
+class JointPos(Channel):
+    kind = "joint_pos"
+    joint_types = (_HINGE, _SLIDE)
+
+    def names(self):
+        return [f"pos({self.joint})"]
+
+    def extract(self, s):
+        return s.qpos[:, self.qadr : self.qadr + 1].copy()
+
+    def write_qpos(self, x, qpos):
+        qpos[:, self.qadr] = x[:, 0]
+
+
+class JointVel(Channel):
+    kind = "joint_vel"
+    joint_types = (_HINGE, _SLIDE)
+
+    def names(self):
+        return [f"vel({self.joint})"]
+
+    def extract(self, s):
+        return s.qvel[:, self.vadr : self.vadr + 1].copy()
+
+
+class FreePos(Channel):
+    kind = "free_pos"
+    joint_types = (_FREE,)
+    dim = 3
+
+    def names(self):
+        return [f"{self.joint}.{c}" for c in ("x", "y", "z")]
+
+    def extract(self, s):
+        return s.qpos[:, self.qadr : self.qadr + 3].copy()
+
+    def write_qpos(self, x, qpos):
+        qpos[:, self.qadr : self.qadr + 3] = x
+
+
+class FreeQuat(Channel):
+    kind = "free_quat"
+    joint_types = (_FREE,)
+    dim = 4
+
+    def names(self):
+        return [f"{self.joint}.q{c}" for c in ("w", "x", "y", "z")]
+
+    def extract(self, s):
+        return s.qpos[:, self.qadr + 3 : self.qadr + 7].copy()
+
+    def write_qpos(self, x, qpos):
+        n = np.linalg.norm(x, axis=1, keepdims=True)
+        n[n == 0] = 1.0
+        qpos[:, self.qadr + 3 : self.qadr + 7] = x / n
+
+
+class FreeLinVel(Channel):
+    kind = "free_linvel"
+    joint_types = (_FREE,)
+    dim = 3
+
+    def names(self):
+        return [f"{self.joint}.v{c}" for c in ("x", "y", "z")]
+
+    def extract(self, s):
+        return s.qvel[:, self.vadr : self.vadr + 3].copy()
+
+
+class FreeAngVel(Channel):
+    kind = "free_angvel"
+    joint_types = (_FREE,)
+    dim = 3
+
+    def names(self):
+        return [f"{self.joint}.w{c}" for c in ("x", "y", "z")]
+
+    def extract(self, s):
+        return s.qvel[:, self.vadr + 3 : self.vadr + 6].copy()
+
+
+class Act(Channel):
+    kind = "act"
+    needs_joint = False
+
+    @property
+    def dim(self):  # type: ignore[override]
+        return self.na
+
+    def names(self):
+        return [f"act[{i}]" for i in range(self.na)]
+
+    def extract(self, s):
+        return s.act.copy()
+
+
+class ControllerState(Channel):
+    kind = "controller"
+    needs_joint = False
+
+    @property
+    def dim(self):  # type: ignore[override]
+        return self.controller_dim
+
+    def names(self):
+        return [f"controller[{i}]" for i in range(self.controller_dim)]
+
+    def extract(self, s):
+        return s.controller.copy()
+
+
+CHANNEL_KINDS: dict[str, type[Channel]] = {
+    c.kind: c
+    for c in (CosSin, JointPos, JointVel, FreePos, FreeQuat, FreeLinVel, FreeAngVel, Act,
+              ControllerState)
+}

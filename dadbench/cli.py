@@ -1,0 +1,212 @@
+"""The ``dadbench`` command line. It only parses arguments and calls the stages.
+
+Every user error ends as one line ``dadbench: error: ...`` on stderr with exit code 2
+(1 for a failed simulation), without a traceback unless ``--debug`` is given.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import warnings
+from pathlib import Path
+
+import click
+
+from dadbench.errors import DadbenchError
+
+
+def _parse_value(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        low = text.lower()
+        if low in ("true", "false"):
+            return low == "true"
+        if low in ("none", "null"):
+            return None
+        return text
+
+
+def _parse_kv(pairs, option: str) -> dict:
+    out = {}
+    for p in pairs:
+        if "=" not in p:
+            raise DadbenchError(f"{option} {p!r} must look like name=value")
+        k, v = p.split("=", 1)
+        if not k.strip():
+            raise DadbenchError(f"{option} {p!r} has no name before '='")
+        out[k.strip()] = _parse_value(v.strip())
+    return out
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.option("--debug", is_flag=True, help="Show full tracebacks on errors.")
+@click.version_option(package_name="dadbench")
+def cli(debug):
+    """dadbench: benchmark multi-step prediction of learned dynamics models, with DaD."""
+
+
+@cli.command("list")
+@click.option("--json", "as_json", is_flag=True, help="Print as JSON.")
+def list_cmd(as_json):
+    """List tasks, learners and base regressors."""
+    from dadbench.learners import available_learners
+    from dadbench.regressors import BUILTIN_REGRESSORS
+    from dadbench.tasks import discover_tasks, load_task
+
+    tasks = {}
+    for tid, path in discover_tasks().items():
+        try:
+            t = load_task(path).validate()
+            tasks[tid] = {"description": t.spec.description, "state_dim": t.state_dim,
+                          "channels": t.channel_names}
+        except DadbenchError as exc:
+            tasks[tid] = {"description": f"(invalid: {exc})", "state_dim": None,
+                          "channels": []}
+    learners = {n: c.description for n, c in available_learners().items()}
+    bases = {n: d for n, (_, d) in BUILTIN_REGRESSORS.items()}
+    bases["module:Class"] = "any scikit-learn regressor by import path"
+    if as_json:
+        click.echo(json.dumps({"tasks": tasks, "learners": learners, "bases": bases}, indent=2))
+        return
+    click.echo("Tasks:")
+    for tid, t in tasks.items():
+        click.echo(f"  {tid:<28} d={t['state_dim']!s:<3} {t['description']}")
+        if t["channels"]:
+            click.echo(f"  {'':<28}       channels: {', '.join(t['channels'])}")
+    click.echo("Learners:")
+    for n, d in learners.items():
+        click.echo(f"  {n:<28} {d}")
+    click.echo("Base regressors (--base):")
+    for n, d in bases.items():
+        click.echo(f"  {n:<28} {d}")
+
+
+_task_opt = click.option("--task", "-t", required=True,
+                         help="Task id (pendulum-v0), name (pendulum) or path to a TOML file.")
+_seed_opt = click.option("--seed", "-s", type=int, default=0, show_default=True,
+                         help="Seeds the dataset and the learner.")
+_traj_opt = click.option("--trajectories", "-k", type=click.IntRange(min=3), default=None,
+                         help="Override the task's trajectory count (quick runs).")
+_cache_opt = click.option("--cache-dir", type=click.Path(file_okay=False), default=None,
+                          help="Dataset cache folder (default: $DADBENCH_CACHE or the user "
+                               "cache dir).")
+
+
+@cli.command()
+@_task_opt
+@_seed_opt
+@_traj_opt
+@click.option("--out", "-o", required=True, type=click.Path(dir_okay=False),
+              help="Output .npz file; metadata goes to the .json beside it.")
+def generate(task, seed, trajectories, out):
+    """Generate a task's dataset (train/val/test, clean states and observations)."""
+    from dadbench.data import save_dataset
+    from dadbench.simulate import generate as gen
+    from dadbench.tasks import get_task
+
+    t = get_task(task)
+    ds = gen(t, seed=seed, trajectories=trajectories)
+    npz, side = save_dataset(ds, out)
+    click.echo(f"wrote {npz} and {side}: {ds.shape[0]} trajectories x {ds.shape[1]} states x "
+               f"{ds.shape[2]} channels, hash {ds.hash}")
+
+
+def _fmt_table(rows: list[dict], cols: list[tuple[str, str, str]]) -> str:
+    head = [c[1] for c in cols]
+    body = [[format(r[k], f) if f else str(r[k]) for k, _, f in cols] for r in rows]
+    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    line = "  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True))
+    out = [line, "  ".join("-" * w for w in widths)]
+    out += ["  ".join(v.ljust(w) for v, w in zip(b, widths, strict=True)) for b in body]
+    return "\n".join(out)
+
+
+RUN_COLUMNS = [("task", "task", ""), ("learner", "learner", ""), ("base", "base", ""),
+               ("seed", "seed", ""), ("test_nrmse_pct", "test err %", ".3f"),
+               ("single_step_nrmse_pct", "single-step %", ".3f"),
+               ("relative_change_pct", "change %", "+.1f"),
+               ("diverged_fraction", "diverged", ".2f"), ("wall_seconds", "wall s", ".1f")]
+
+
+@cli.command()
+@_task_opt
+@click.option("--learner", "-l", required=True, help="Learner name (see 'dadbench list').")
+@_seed_opt
+@_traj_opt
+@click.option("--iterations", "-n", type=click.IntRange(min=0), default=None,
+              help="DaD iterations (learners that iterate).")
+@click.option("--base", "-b", default="rff", show_default=True,
+              help="Base regressor: rff, linear, or module:Class.")
+@click.option("--base-param", "base_param", multiple=True, metavar="NAME=VALUE",
+              help="Base regressor keyword argument (repeatable).")
+@click.option("--param", "learner_param", multiple=True, metavar="NAME=VALUE",
+              help="Learner keyword argument, e.g. horizon=3 (repeatable).")
+@click.option("--out", "-o", "out_dir", type=click.Path(file_okay=False),
+              default="results/runs", show_default=True, help="Folder for the run record.")
+@_cache_opt
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+def run(task, learner, seed, trajectories, iterations, base, base_param, learner_param,
+        out_dir, cache_dir, as_json, quiet):
+    """Fit LEARNER on TASK and score multi-step prediction on held-out trajectories."""
+    from dadbench.io import _writable_dir
+    from dadbench.progress import TqdmProgress
+    from dadbench.runner import run_experiment, summary_row
+
+    _writable_dir(Path(out_dir))  # fail before the long work, not after it
+    rec = run_experiment(
+        task, learner, seed=seed, trajectories=trajectories, iterations=iterations, base=base,
+        base_params=_parse_kv(base_param, "--base-param"),
+        learner_params=_parse_kv(learner_param, "--param"), out_dir=out_dir, cache=cache_dir,
+        progress=TqdmProgress(enabled=not quiet and not as_json),
+        command="dadbench " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
+    row = summary_row(rec)
+    if as_json:
+        click.echo(json.dumps(row))
+        return
+    click.echo(_fmt_table([row], RUN_COLUMNS))
+    click.echo(f"normalized multi-step RMSE on {rec['metrics']['test']['n_trajectories']} test "
+               f"trajectories, scored against {rec['metrics']['scored_against']}")
+    click.echo(f"record: {row['record']}")
+
+
+def _showwarning(message, category, filename, lineno, file=None, line=None):
+    print(f"dadbench: warning: {message}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    warnings.showwarning = _showwarning
+    try:
+        cli.main(args=argv, prog_name="dadbench", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:
+        if debug:
+            raise
+        ctx = getattr(exc, "ctx", None)
+        where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+        print(f"dadbench: error: {exc.format_message()}{where}", file=sys.stderr)
+        sys.exit(exc.exit_code)
+    except (click.exceptions.Abort, KeyboardInterrupt):
+        print("dadbench: interrupted; finished records are kept", file=sys.stderr)
+        sys.exit(130)
+    except DadbenchError as exc:
+        if debug:
+            raise
+        print(f"dadbench: error: {exc}", file=sys.stderr)
+        sys.exit(exc.exit_code)
+    except Exception as exc:
+        if debug:
+            raise
+        print(f"dadbench: internal error: {type(exc).__name__}: {exc} (rerun with --debug "
+              "for the traceback, and please report it)", file=sys.stderr)
+        sys.exit(1)
+
+
+if __name__ == "__main__":
+    main()

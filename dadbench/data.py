@@ -1,0 +1,231 @@
+"""Datasets and their on-disk cache.
+
+A :class:`Dataset` holds clean simulator states and the observations the learner sees
+(noisy where the task adds sensor noise), both of shape (K, T, d), plus the split by
+trajectory and provenance metadata.
+
+Files are open formats that load without dadbench: an uncompressed ``.npz`` (read with
+``allow_pickle=False``) and a JSON sidecar with the metadata and the npz's SHA-256. The
+cache key is a content hash of the model XML, the task spec, the seed, the trajectory
+count and the generator version. A cache file whose checksum does not match is
+regenerated with a warning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dadbench.errors import DadbenchError
+from dadbench.io import atomic_write_json, atomic_write_npz
+from dadbench.paths import cache_dir
+
+SPLITS = ("train", "val", "test")
+
+
+@dataclass
+class Dataset:
+    """Trajectories of one task.
+
+    Attributes
+    ----------
+    states : (K, T, d) float64
+        Clean simulator states (what metrics score against by default).
+    obs : (K, T, d) float64
+        Observations the learner sees (``states`` plus sensor noise).
+    splits : dict
+        ``"train"``, ``"val"``, ``"test"`` -> sorted trajectory indices.
+    meta : dict
+        Provenance: task id and spec hash, seed, generator version, channels, ...
+    """
+
+    states: np.ndarray
+    obs: np.ndarray
+    splits: dict[str, np.ndarray]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def part(self, name: str, *, clean: bool = False) -> np.ndarray:
+        """The trajectories of split ``name`` (observations, or clean states)."""
+        src = self.states if clean else self.obs
+        return src[self.splits[name]]
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return tuple(self.states.shape)  # type: ignore[return-value]
+
+    @property
+    def hash(self) -> str:
+        """Content hash of the arrays and split (16 hex digits)."""
+        h = hashlib.sha256()
+        for a in (self.states, self.obs, *(self.splits[s] for s in SPLITS)):
+            a = np.ascontiguousarray(a)
+            h.update(str(a.dtype).encode() + str(a.shape).encode())
+            h.update(a.tobytes())
+        return h.hexdigest()[:16]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {"states": self.states, "obs": self.obs}
+        out.update({f"split_{s}": self.splits[s] for s in SPLITS})
+        return out
+
+
+def make_splits(K: int, split, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Split ``K`` trajectory indices at random into train / val / test."""
+    if K < 3:
+        raise DadbenchError(f"need at least 3 trajectories to split train/val/test, got {K}")
+    perm = rng.permutation(K)
+    n_val = max(1, int(round(split.val * K)))
+    n_test = max(1, int(round(split.test * K)))
+    n_train = K - n_val - n_test
+    if n_train < 1:
+        raise DadbenchError(f"{K} trajectories leave none for training: use more trajectories")
+    return {
+        "train": np.sort(perm[:n_train]),
+        "val": np.sort(perm[n_train : n_train + n_val]),
+        "test": np.sort(perm[n_train + n_val :]),
+    }
+
+
+def _sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def save_dataset(ds: Dataset, path: str | Path) -> tuple[Path, Path]:
+    """Write ``path`` (.npz) and its JSON sidecar (``path`` with ``.json``), atomically.
+
+    The npz is written first; the sidecar (which carries its checksum) last, so a crash in
+    between leaves a file that fails verification rather than one that looks complete.
+    """
+    path = Path(path)
+    if path.suffix != ".npz":
+        path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
+    for name, a in ds.arrays().items():
+        if a.dtype == object:
+            raise ValueError(f"array {name} has dtype object")
+    atomic_write_npz(path, ds.arrays())
+    meta = dict(ds.meta)
+    meta["dataset_hash"] = ds.hash
+    meta["npz_sha256"] = _sha256_file(path)
+    meta["shape"] = list(ds.shape)
+    side = path.with_suffix(".json")
+    atomic_write_json(side, meta)
+    return path, side
+
+
+def load_dataset(path: str | Path, *, verify: bool = True) -> Dataset:
+    """Load a dataset written by :func:`save_dataset` (no pickle involved)."""
+    path = Path(path)
+    side = path.with_suffix(".json")
+    if not path.is_file():
+        raise DadbenchError(f"dataset file {str(path)!r} does not exist: check the path")
+    meta: dict[str, Any] = {}
+    if side.is_file():
+        try:
+            meta = json.loads(side.read_text())
+        except json.JSONDecodeError as exc:
+            raise DadbenchError(f"{side}: not valid JSON ({exc}): regenerate the dataset") from None
+        if verify and meta.get("npz_sha256") and meta["npz_sha256"] != _sha256_file(path):
+            raise CorruptCache(f"{path}: checksum does not match its metadata")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError, ...
+        raise CorruptCache(f"{path}: cannot be read as npz ({type(exc).__name__})") from None
+    missing = {"states", "obs", "split_train", "split_val", "split_test"} - set(arrays)
+    if missing:
+        raise DadbenchError(
+            f"{path}: missing arrays {sorted(missing)}: write it with 'dadbench generate'"
+        )
+    ds = Dataset(
+        states=arrays["states"].astype(np.float64, copy=False),
+        obs=arrays["obs"].astype(np.float64, copy=False),
+        splits={s: arrays[f"split_{s}"].astype(np.int64) for s in SPLITS},
+        meta=meta,
+    )
+    validate_dataset(ds, source=str(path))
+    return ds
+
+
+def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None) -> None:
+    """Reject a dataset with a bad shape or non-finite values, with a one-line error."""
+    for name in ("states", "obs"):
+        a = getattr(ds, name)
+        if a.ndim != 3:
+            raise DadbenchError(
+                f"{source}: array {name!r} has shape {a.shape}, expected (K, T, d): fix the file"
+            )
+        if not np.all(np.isfinite(a)):
+            raise DadbenchError(
+                f"{source}: array {name!r} contains NaN or inf: remove or repair those "
+                "trajectories"
+            )
+    if ds.states.shape != ds.obs.shape:
+        raise DadbenchError(
+            f"{source}: states {ds.states.shape} and obs {ds.obs.shape} differ in shape"
+        )
+    if state_dim is not None and ds.states.shape[2] != state_dim:
+        raise DadbenchError(
+            f"{source}: state dimension {ds.states.shape[2]} does not match the task's "
+            f"{state_dim}: use the dataset with its own task"
+        )
+    K = ds.states.shape[0]
+    for s in SPLITS:
+        idx = ds.splits[s]
+        if idx.size == 0 or idx.min() < 0 or idx.max() >= K:
+            raise DadbenchError(f"{source}: split {s!r} is empty or out of range")
+
+
+class CorruptCache(DadbenchError):
+    """A cache file that fails its checksum or cannot be read."""
+
+
+def cache_key(task, seed: int, trajectories: int) -> str:
+    from dadbench.simulate import GENERATOR_VERSION
+
+    h = hashlib.sha256()
+    h.update(task.spec_hash.encode())
+    h.update(f"|seed={int(seed)}|K={int(trajectories)}|gen={GENERATOR_VERSION}".encode())
+    return h.hexdigest()[:20]
+
+
+def load_or_generate(task, *, seed: int, trajectories: int | None = None,
+                     cache: str | Path | None = None, use_cache: bool = True,
+                     progress=None) -> tuple[Dataset, dict[str, Any]]:
+    """Return the task's dataset for ``seed``, from the cache when it is there.
+
+    Returns
+    -------
+    (dataset, info) where ``info`` says whether it was a cache hit and where it lives.
+    """
+    from dadbench.simulate import generate
+
+    K = int(trajectories or task.spec.simulation.trajectories)
+    folder = cache_dir(cache) / task.id
+    path = folder / f"{cache_key(task, seed, K)}.npz"
+    info = {"cache_path": str(path), "cache_hit": False}
+    if use_cache and path.is_file():
+        try:
+            ds = load_dataset(path)
+            validate_dataset(ds, source=str(path), state_dim=task.state_dim)
+            info["cache_hit"] = True
+            return ds, info
+        except CorruptCache as exc:
+            warnings.warn(f"dataset cache {exc}; regenerating it", stacklevel=2)
+            info["cache_regenerated"] = True
+    ds = generate(task, seed=seed, trajectories=K, progress=progress)
+    if use_cache:
+        try:
+            save_dataset(ds, path)
+        except DadbenchError as exc:
+            warnings.warn(f"could not write the dataset cache ({exc}); continuing", stacklevel=2)
+    return ds, info

@@ -1,0 +1,224 @@
+"""DaD, Data as Demonstrator (Venkatraman, Hebert & Bagnell 2015, Algorithm 1).
+
+Each iteration rolls the current model out on the training trajectories, pairs every
+predicted state ``x_hat_t`` with the *true* next state ``x_{t+1}`` (the data
+"demonstrates" the correction), aggregates the pairs with everything seen so far, and
+refits. The returned model is the iterate with the lowest multi-step error on the
+**validation** trajectories; iterate 0, the single-step model, is a candidate, so DaD is
+never worse than single-step on validation.
+
+Options beyond the plain algorithm (the paper's own remarks, measured in the README):
+
+* ``starts="every"``: start rollouts at every ``stride``-th step of each training
+  trajectory, not only at ``x_0`` ("better utilization of the dataset can be achieved by
+  starting at other points");
+* ``horizon``: roll out at most this many steps from each start (``None``: to the end);
+* ``truncate``: drop a rollout's pairs from the first step whose deviation from the truth
+  exceeds ``truncate`` times the iteration's median deviation (the paper's "thresholding
+  or filtering step" for large late-horizon corrections).
+
+Non-finite or diverged predictions are never aggregated. Base regressors with
+``partial_fit`` and ``incremental = True`` (RFF and linear ridge) add only the new rows;
+others are refit on the aggregate, capped at ``max_aggregate`` rows (the original pairs
+are always kept; DaD pairs beyond the cap are subsampled uniformly at random).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+
+from dadbench.errors import DadbenchError
+from dadbench.learners.base import Learner, check_trajectories
+from dadbench.metrics import normalized_error_pct
+from dadbench.rollout import make_targets
+
+
+def dad_pairs(model, train: np.ndarray, *, starts: str = "every", stride: int = 1,
+              horizon: int | None = None, truncate: float | None = None):
+    """The corrections one DaD iteration aggregates.
+
+    Rolls ``model`` out from the chosen start points of ``train`` (K, T, d) and pairs
+    each prediction ``x_hat_{s+j}`` (j >= 1) with the true ``x_{s+j+1}``.
+
+    Returns
+    -------
+    X_hat : (n, d) predicted states (inputs)
+    X_next : (n, d) true next states
+    info : dict with counts (starts, kept, dropped by divergence / truncation)
+    """
+    K, T, d = train.shape
+    if starts == "first":
+        s_idx = np.array([0])
+    elif starts == "every":
+        s_idx = np.arange(0, T - 2, max(1, int(stride)))
+    else:
+        raise DadbenchError(f"starts must be 'first' or 'every', got {starts!r}")
+    H = T - 2 if horizon is None else min(int(horizon), T - 2)
+    S = len(s_idx)
+    ro = model.rollout(train[:, s_idx].reshape(K * S, d), H)
+    pred = ro.states.reshape(K, S, H + 1, d)
+    j = np.arange(1, H + 1)
+    tgt_idx = s_idx[:, None] + j[None, :] + 1  # (S, H) index of the true next state
+    valid = np.broadcast_to(tgt_idx <= T - 1, (K, S, H)).copy()
+    div = ro.diverged_at.reshape(K, S)
+    # a diverged row holds its last state from diverged_at on: exclude those steps
+    valid &= ~((div[:, :, None] >= 0) & (j[None, None, :] >= div[:, :, None]))
+    n_div = int(np.sum(div >= 0))
+    cur_idx = np.minimum(tgt_idx - 1, T - 1)
+    truth_cur = train[:, cur_idx]  # (K, S, H, d)
+    truth_next = train[:, np.minimum(tgt_idx, T - 1)]
+    hat = pred[:, :, 1:]
+    dropped_trunc = 0
+    if truncate is not None and valid.any():
+        dev = np.linalg.norm(hat - truth_cur, axis=-1)
+        thr = float(truncate) * float(np.median(dev[valid]))
+        over = np.cumsum((dev > thr) & valid, axis=2) > 0
+        dropped_trunc = int(np.sum(valid & over))
+        valid &= ~over
+    Xh = hat[valid]
+    Xn = truth_next[valid]
+    finite = np.all(np.isfinite(Xh), axis=1)
+    Xh, Xn = Xh[finite], Xn[finite]
+    info = {"starts": int(K * S), "horizon": int(H), "added": int(len(Xh)),
+            "diverged_rollouts": n_div, "dropped_truncation": dropped_trunc}
+    return Xh, Xn, info
+
+
+class DaD(Learner):
+    """Data as Demonstrator over any base regressor.
+
+    Parameters
+    ----------
+    base, base_params, target, tune, random_state
+        As for :class:`~dadbench.learners.single_step.SingleStep` (iterate 0 is exactly
+        that model).
+    iterations : int
+        Number of DaD iterations N.
+    starts : {"every", "first"}
+        Rollout start points: every ``stride``-th step, or ``x_0`` only (Algorithm 1).
+    stride : int
+        Spacing of start points when ``starts="every"``.
+    horizon : int or None
+        Maximum rollout length from each start (``None``: to the trajectory's end).
+    truncate : float or None
+        Deviation threshold, as a multiple of the iteration's median deviation.
+    max_aggregate : int
+        Row cap of the aggregate for non-incremental base regressors.
+
+    Fitted attributes
+    -----------------
+    model_ : the returned (best-on-validation) model
+    single_step_model_ : iterate 0
+    best_iteration_ : int
+    history_ : list of per-iteration dicts (train / val multi-step error in %,
+        single-step loss on the aggregate, aggregate size, rows added, seconds)
+    """
+
+    name = "dad"
+    description = "Data as Demonstrator (Algorithm 1), restarts along trajectories"
+
+    def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
+                 iterations=20, starts="every", stride=1, horizon=5, truncate=None,
+                 max_aggregate=200_000, random_state=0):
+        self.base = base
+        self.base_params = base_params
+        self.target = target
+        self.tune = tune
+        self.iterations = iterations
+        self.starts = starts
+        self.stride = stride
+        self.horizon = horizon
+        self.truncate = truncate
+        self.max_aggregate = max_aggregate
+        self.random_state = random_state
+
+    def _check_params(self):
+        if int(self.iterations) < 0:
+            raise DadbenchError(f"iterations must be >= 0, got {self.iterations}")
+        if self.horizon is not None and int(self.horizon) < 1:
+            raise DadbenchError(f"horizon must be a positive integer, got {self.horizon}")
+        if int(self.stride) < 1:
+            raise DadbenchError(f"stride must be a positive integer, got {self.stride}")
+        if self.truncate is not None and not float(self.truncate) > 0:
+            raise DadbenchError(f"truncate must be positive, got {self.truncate}")
+        if int(self.max_aggregate) < 1:
+            raise DadbenchError(f"max_aggregate must be positive, got {self.max_aggregate}")
+
+    def _aggregate_loss(self, reg, X, Y) -> float:
+        if hasattr(reg, "training_loss"):
+            return reg.training_loss()
+        P = np.asarray(reg.predict(X)).reshape(Y.shape)
+        return float(np.mean(np.sum((P - Y) ** 2, axis=1)))
+
+    def fit(self, train, val=None, *, progress=None):
+        self._check_params()
+        train = check_trajectories(train, "train")
+        if val is None:
+            raise DadbenchError("DaD selects its model on validation trajectories: pass val")
+        val = check_trajectories(val, "val")
+        rng = np.random.default_rng(self.random_state + 104729)
+        t0 = time.perf_counter()
+        reg, X0, Y0 = self._fit_single_step(train, val)
+        incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
+        agg_X, agg_Y = [X0], [Y0]
+        model = self._wrap(reg)
+
+        def record(it, seconds, info):
+            rec = {
+                "iteration": it,
+                "train_nrmse_pct": normalized_error_pct(model.simulate(train).states, train),
+                "val_nrmse_pct": normalized_error_pct(model.simulate(val).states, val),
+                "aggregate_loss": self._aggregate_loss(
+                    reg, *((None, None) if incremental else
+                           (np.concatenate(agg_X), np.concatenate(agg_Y)))),
+                "aggregate_size": int(reg.n_samples_ if incremental else
+                                      sum(len(a) for a in agg_X)),
+                "fit_seconds": seconds,
+            }
+            rec.update(info)
+            return rec
+
+        self.history_ = [record(0, time.perf_counter() - t0, {"added": int(len(X0))})]
+        self.single_step_model_ = copy.deepcopy(model)
+        best, best_val, best_it = self.single_step_model_, self.history_[0]["val_nrmse_pct"], 0
+        bar = progress.task("DaD iterations", total=int(self.iterations)) if progress else None
+        for it in range(1, int(self.iterations) + 1):
+            t1 = time.perf_counter()
+            Xh, Xn, info = dad_pairs(model, train, starts=self.starts, stride=self.stride,
+                                     horizon=self.horizon, truncate=self.truncate)
+            Yh = make_targets(Xh, Xn, self.target)
+            if incremental:
+                reg.partial_fit(Xh, Yh)
+            else:
+                agg_X.append(Xh)
+                agg_Y.append(Yh)
+                AX, AY = self._capped(agg_X, agg_Y, rng)
+                reg = self._new_regressor(self.base_params_)
+                reg.fit(AX, AY)
+                agg_X, agg_Y = [AX[: len(X0)], AX[len(X0):]], [AY[: len(X0)], AY[len(X0):]]
+                model = self._wrap(reg)
+            rec = record(it, time.perf_counter() - t1, info)
+            self.history_.append(rec)
+            if rec["val_nrmse_pct"] < best_val:
+                best, best_val, best_it = copy.deepcopy(model), rec["val_nrmse_pct"], it
+            if bar:
+                bar.advance(val=f"{rec['val_nrmse_pct']:.2f}%", best=f"{best_val:.2f}%")
+        if bar:
+            bar.close()
+        self.model_ = best
+        self.best_iteration_ = best_it
+        self.fit_seconds_ = time.perf_counter() - t0
+        return self
+
+    def _capped(self, agg_X, agg_Y, rng):
+        X0, Y0 = agg_X[0], agg_Y[0]
+        extra_X = np.concatenate(agg_X[1:]) if len(agg_X) > 1 else X0[:0]
+        extra_Y = np.concatenate(agg_Y[1:]) if len(agg_Y) > 1 else Y0[:0]
+        room = max(0, int(self.max_aggregate) - len(X0))
+        if len(extra_X) > room:
+            keep = np.sort(rng.choice(len(extra_X), size=room, replace=False))
+            extra_X, extra_Y = extra_X[keep], extra_Y[keep]
+        return np.concatenate([X0, extra_X]), np.concatenate([Y0, extra_Y])

@@ -1,0 +1,49 @@
+"""The single-step baseline: minimize the one-step loss (paper eq. 2 / eq. 4)."""
+
+from __future__ import annotations
+
+import time
+
+from dadbench.learners.base import Learner, check_trajectories
+from dadbench.metrics import normalized_error_pct
+
+
+class SingleStep(Learner):
+    """Fit ``x_{t+1} = f(x_t)`` on all consecutive pairs; no multi-step correction.
+
+    Parameters
+    ----------
+    base : str or estimator
+        Base regressor: ``"rff"`` (default), ``"linear"``, ``"module:Class"`` or an object.
+    base_params : dict, optional
+        Constructor arguments of the base regressor.
+    target : {"next", "delta"}
+        Predict the next state (eq. 8) or the residual ``x_{t+1} - x_t``.
+    tune : {"one-step-cv", "multi-step-val", "none"}
+        How RFF's sigma and lambda are chosen (see :mod:`dadbench.tuning`).
+    random_state : int
+    """
+
+    name = "single-step"
+    description = "fit the one-step loss only (the paper's baseline)"
+
+    def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
+                 random_state=0):
+        self.base = base
+        self.base_params = base_params
+        self.target = target
+        self.tune = tune
+        self.random_state = random_state
+
+    def fit(self, train, val=None, *, progress=None):
+        train = check_trajectories(train, "train")
+        val = None if val is None else check_trajectories(val, "val")
+        t0 = time.perf_counter()
+        reg, _, _ = self._fit_single_step(train, val)
+        self.model_ = self._wrap(reg)
+        rec = {"iteration": 0, "fit_seconds": time.perf_counter() - t0,
+               "train_nrmse_pct": normalized_error_pct(self.simulate(train).states, train)}
+        if val is not None:
+            rec["val_nrmse_pct"] = normalized_error_pct(self.simulate(val).states, val)
+        self.history_ = [rec]
+        return self

@@ -1,0 +1,79 @@
+"""Multi-step prediction metrics.
+
+The headline number is the paper's (Performance Evaluation section): for each test
+trajectory ``k`` rolled out from its true ``x_0`` over its remaining ``T-1`` states,
+
+    e_k = sqrt(1/(T-1) sum_{t=1}^{T-1} ||x_hat_t - x_t||^2)
+    p_k = sqrt(1/(T-1) sum_{t=1}^{T-1} ||x_t||^2)
+
+and the reported error is ``100 * mean_k e_k / p_k`` (%). Scores compare against the
+clean simulator states by default.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def trajectory_nrmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Per-trajectory normalized RMSE e_k / p_k (a fraction), over t = 1..T-1.
+
+    Parameters
+    ----------
+    pred, truth : (K, T, d)
+
+    Returns
+    -------
+    (K,) array
+    """
+    err = np.sqrt(np.mean(np.sum((pred[:, 1:] - truth[:, 1:]) ** 2, axis=2), axis=1))
+    power = np.sqrt(np.mean(np.sum(truth[:, 1:] ** 2, axis=2), axis=1))
+    return err / np.maximum(power, 1e-12)
+
+
+def normalized_error_pct(pred: np.ndarray, truth: np.ndarray) -> float:
+    """The paper's mean normalized multi-step RMSE, in percent."""
+    return float(100.0 * np.mean(trajectory_nrmse(pred, truth)))
+
+
+def channel_nrmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Per-channel RMSE over all predicted steps, divided by the channel's std: (d,)."""
+    diff = (pred[:, 1:] - truth[:, 1:]).reshape(-1, truth.shape[-1])
+    rmse = np.sqrt(np.mean(diff**2, axis=0))
+    std = truth[:, 1:].reshape(-1, truth.shape[-1]).std(axis=0)
+    return rmse / np.maximum(std, 1e-12)
+
+
+def horizon_rmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """RMSE of the state vector at each horizon step t = 0..T-1, over trajectories: (T,)."""
+    return np.sqrt(np.mean(np.sum((pred - truth) ** 2, axis=2), axis=0))
+
+
+def evaluate(model, truth: np.ndarray, *, channel_names: list[str] | None = None) -> dict:
+    """Score ``model`` on trajectories ``truth`` (K, T, d), rolled out from ``truth[:, 0]``.
+
+    Returns a JSON-friendly dict: ``nrmse_pct`` (the headline), its per-trajectory values,
+    per-channel NRMSE and fit %, error against horizon, one-step RMSE and divergence.
+    """
+    ro = model.simulate(truth)
+    pred = ro.states
+    per_traj = 100.0 * trajectory_nrmse(pred, truth)
+    ch = channel_nrmse(pred, truth)
+    d = truth.shape[-1]
+    X = truth[:, :-1].reshape(-1, d)
+    one = model.predict(X).reshape(truth[:, 1:].shape)
+    one_rmse = float(np.sqrt(np.mean(np.sum((one - truth[:, 1:]) ** 2, axis=2))))
+    names = channel_names or [f"x{i}" for i in range(d)]
+    div = ro.diverged_at
+    return {
+        "nrmse_pct": float(per_traj.mean()),
+        "nrmse_pct_median": float(np.median(per_traj)),
+        "per_trajectory_pct": per_traj.tolist(),
+        "channel_nrmse": dict(zip(names, ch.tolist(), strict=True)),
+        "channel_fit_pct": dict(zip(names, (100.0 * (1.0 - ch)).tolist(), strict=True)),
+        "horizon_rmse": horizon_rmse(pred, truth).tolist(),
+        "one_step_rmse": one_rmse,
+        "diverged_fraction": float(np.mean(div >= 0)),
+        "mean_divergence_step": float(div[div >= 0].mean()) if np.any(div >= 0) else None,
+        "n_trajectories": int(truth.shape[0]),
+    }

@@ -1,0 +1,42 @@
+"""Progress reporting without printing below the CLI.
+
+Library code receives an optional ``progress`` object and calls
+``bar = progress.task(label, total)``, ``bar.advance(**postfix)``, ``bar.close()``.
+The CLI passes :class:`TqdmProgress` (bars on stderr); everything else passes ``None``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+
+class _Bar:
+    def __init__(self, label, total, **kw):
+        from tqdm.auto import tqdm
+
+        self._bar = tqdm(total=total, desc=label, file=sys.stderr, leave=False,
+                         dynamic_ncols=True, **kw)
+
+    def advance(self, n: int = 1, **postfix):
+        if postfix:
+            self._bar.set_postfix(postfix, refresh=False)
+        self._bar.update(n)
+
+    def close(self):
+        self._bar.close()
+
+
+class TqdmProgress:
+    """Progress bars on stderr (disabled when ``enabled`` is false)."""
+
+    def __init__(self, enabled: bool = True):
+        self.enabled = enabled
+
+    def task(self, label: str, total: int | None = None):
+        return _Bar(label, total, disable=not self.enabled)
+
+    def message(self, text: str):
+        if self.enabled:
+            from tqdm.auto import tqdm
+
+            tqdm.write(text, file=sys.stderr)

@@ -1,0 +1,299 @@
+"""Base regressors: random-Fourier-feature ridge (the paper's eq. 7-9), linear ridge, or
+any scikit-learn regressor.
+
+A base regressor is any object with ``fit(X, Y)`` and ``predict(X)``. The two built-in
+ones solve ridge regression through normal equations accumulated incrementally::
+
+    G += Phi^T Phi,   B += Phi^T Y          (chunk by chunk, O(p^2) memory)
+    (G + N * lam * I') C = B               (Cholesky; the intercept is not penalised)
+
+which is eq. 7, ``1/N * 1/2 ||C Phi - X||^2 + lam/2 ||C||^2``, multiplied through by N.
+:meth:`NormalEquationRidge.partial_fit` adds rows at the cost of those rows only; this is
+what makes DaD's aggregation cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from sklearn.base import BaseEstimator, RegressorMixin
+
+from dadbench.errors import DadbenchError, unknown_name
+
+_CHUNK = 8192
+
+
+class NormalEquationRidge(RegressorMixin, BaseEstimator):
+    """Ridge regression on a feature map, solved through accumulated normal equations.
+
+    Subclasses define the feature map (:meth:`_init_map`, :meth:`features`).
+
+    Fitted attributes
+    -----------------
+    coef_ : (p, d_out)   weights, the last row is the intercept
+    gram_ : (p, p)       accumulated Phi^T Phi
+    moment_ : (p, d_out) accumulated Phi^T Y
+    n_samples_ : int     rows accumulated
+    """
+
+    incremental = True
+
+    def _init_map(self, X: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def features(self, X: np.ndarray) -> np.ndarray:
+        """Feature matrix (n, p) with a trailing column of ones."""
+        raise NotImplementedError
+
+    # -- accumulation ---------------------------------------------------------------
+    def accumulate(self, X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """Normal-equation terms of a block: (Phi^T Phi, Phi^T Y, sum ||Y||^2)."""
+        X = np.asarray(X, dtype=np.float64)
+        Y = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
+        p = self.n_outputs_features_
+        G = np.zeros((p, p))
+        B = np.zeros((p, Y.shape[1]))
+        for s in range(0, len(X), _CHUNK):
+            P = self.features(X[s : s + _CHUNK])
+            G += P.T @ P
+            B += P.T @ Y[s : s + _CHUNK]
+        return G, B, float(np.sum(Y * Y))
+
+    def fit(self, X, Y):
+        X = np.asarray(X, dtype=np.float64)
+        Y = np.asarray(Y, dtype=np.float64)
+        self._validate_xy(X, Y)
+        self._init_map(X)
+        self._single_output_ = Y.ndim == 1
+        d_out = 1 if Y.ndim == 1 else Y.shape[1]
+        p = self.n_outputs_features_
+        self.gram_ = np.zeros((p, p))
+        self.moment_ = np.zeros((p, d_out))
+        self.yy_ = 0.0
+        self.n_samples_ = 0
+        return self.partial_fit(X, Y)
+
+    def partial_fit(self, X, Y):
+        """Add rows (X, Y) to the normal equations and re-solve."""
+        if not hasattr(self, "gram_"):
+            return self.fit(X, Y)
+        X = np.asarray(X, dtype=np.float64)
+        Y = np.asarray(Y, dtype=np.float64)
+        self._validate_xy(X, Y)
+        if len(X):
+            G, B, yy = self.accumulate(X, Y)
+            self.gram_ += G
+            self.moment_ += B
+            self.yy_ += yy
+            self.n_samples_ += len(X)
+        self.coef_ = self.solve(self.gram_, self.moment_, self.n_samples_)
+        return self
+
+    def solve(self, G: np.ndarray, B: np.ndarray, n: int, alpha: float | None = None) -> np.ndarray:
+        """Solve ``(G + n * alpha * I') C = B`` by Cholesky (intercept unpenalised)."""
+        lam = float(self.alpha if alpha is None else alpha)
+        A = G.copy()
+        idx = np.arange(A.shape[0] - 1)
+        A[idx, idx] += max(n, 1) * lam
+        A[-1, -1] += 1e-12 * max(n, 1)
+        try:
+            c, low = scipy.linalg.cho_factor(A, lower=False, check_finite=False)
+            return scipy.linalg.cho_solve((c, low), B, check_finite=False)
+        except np.linalg.LinAlgError:
+            return scipy.linalg.lstsq(A, B, check_finite=False)[0]
+
+    def loss_from_terms(self, C, G, B, yy, n) -> float:
+        """Mean squared residual sum over outputs, from normal-equation terms only."""
+        val = np.einsum("ij,ij->", C, G @ C) - 2.0 * np.einsum("ij,ij->", C, B) + yy
+        return float(max(val, 0.0) / max(n, 1))
+
+    def training_loss(self) -> float:
+        """Mean ||C Phi - Y||^2 over all accumulated rows (no pass over the data)."""
+        return self.loss_from_terms(self.coef_, self.gram_, self.moment_, self.yy_,
+                                    self.n_samples_)
+
+    def predict(self, X):
+        X = np.asarray(X, dtype=np.float64)
+        out = self.features(X) @ self.coef_
+        return out[:, 0] if self._single_output_ else out
+
+    def _validate_xy(self, X, Y):
+        if X.ndim != 2 or len(X) != len(Y):
+            raise ValueError(f"X must be (n, d) and Y (n, ...) with the same n; got {X.shape}, "
+                             f"{Y.shape}")
+
+
+class RFFRidge(NormalEquationRidge):
+    """Ridge regression on random Fourier features of a Gaussian kernel (paper eq. 7-9).
+
+    ``phi(x) = [cos(W^T z), sin(W^T z), 1] / sqrt(m)`` with ``z`` the standardized input
+    and ``W ~ N(0, 1/sigma^2)``, ``m = n_features`` frequencies. The projection is computed
+    in float64, the trig in float32 (about 10x faster on numpy 2.x, ~1e-7 relative
+    difference), and the Gram matrix is accumulated in float64.
+
+    Parameters
+    ----------
+    n_features : int
+        Number of random frequencies m (features = 2m + 1).
+    sigma : float
+        Kernel bandwidth in standardized input units.
+    alpha : float
+        Ridge penalty lambda of eq. 7.
+    random_state : int
+        Seed of the frequencies.
+    """
+
+    def __init__(self, *, n_features: int = 500, sigma: float = 1.0, alpha: float = 1e-4,
+                 random_state: int = 0):
+        self.n_features = n_features
+        self.sigma = sigma
+        self.alpha = alpha
+        self.random_state = random_state
+
+    def _init_map(self, X):
+        if int(self.n_features) < 1:
+            raise DadbenchError(f"n_features must be positive, got {self.n_features}")
+        if not float(self.sigma) > 0:
+            raise DadbenchError(f"sigma must be positive, got {self.sigma}")
+        self.mean_ = X.mean(axis=0)
+        std = X.std(axis=0)
+        self.scale_ = np.where(std > 1e-12, std, 1.0)
+        rng = np.random.default_rng(self.random_state)
+        self.omega_unit_ = rng.standard_normal((X.shape[1], int(self.n_features)))
+        self.omega_ = self.omega_unit_ / float(self.sigma)
+        self.n_outputs_features_ = 2 * int(self.n_features) + 1
+
+    def set_sigma(self, sigma: float) -> None:
+        """Change the bandwidth, keeping standardization and unit frequencies (for tuning)."""
+        self.sigma = sigma
+        self.omega_ = self.omega_unit_ / float(sigma)
+
+    def features(self, X):
+        Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
+        proj = (Z @ self.omega_).astype(np.float32)
+        m = proj.shape[1]
+        out = np.empty((len(Z), 2 * m + 1))
+        inv = 1.0 / np.sqrt(m)
+        out[:, :m] = np.cos(proj)
+        out[:, m : 2 * m] = np.sin(proj)
+        out[:, : 2 * m] *= inv
+        out[:, -1] = 1.0
+        return out
+
+
+class LinearRidge(NormalEquationRidge):
+    """Ridge regression on the raw (standardized) state plus an intercept."""
+
+    def __init__(self, *, alpha: float = 1e-6):
+        self.alpha = alpha
+
+    def _init_map(self, X):
+        self.mean_ = X.mean(axis=0)
+        std = X.std(axis=0)
+        self.scale_ = np.where(std > 1e-12, std, 1.0)
+        self.n_outputs_features_ = X.shape[1] + 1
+
+    def features(self, X):
+        Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
+        return np.hstack([Z, np.ones((len(Z), 1))])
+
+
+BUILTIN_REGRESSORS: dict[str, tuple[type, str]] = {
+    "rff": (RFFRidge, "ridge on 500 random Fourier features, Gaussian kernel (paper eq. 7-9)"),
+    "linear": (LinearRidge, "ridge on the raw state (a linear model)"),
+}
+
+
+def _import_object(path: str):
+    if ":" in path:
+        mod_name, attr = path.split(":", 1)
+    else:
+        mod_name, _, attr = path.rpartition(".")
+    if not mod_name or not attr:
+        raise DadbenchError(
+            f"base regressor {path!r} is not an import path: write 'package.module:Class'"
+        )
+    try:
+        mod = importlib.import_module(mod_name)
+    except ImportError as exc:
+        raise DadbenchError(
+            f"base regressor {path!r}: cannot import module {mod_name!r} ({exc}): "
+            "check the spelling or install the package"
+        ) from None
+    try:
+        obj = mod
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except AttributeError:
+        raise DadbenchError(
+            f"base regressor {path!r}: module {mod_name!r} has no attribute {attr!r}"
+        ) from None
+    return obj
+
+
+def _is_multioutput(est) -> bool:
+    try:
+        return bool(est.__sklearn_tags__().target_tags.multi_output)
+    except AttributeError:
+        return True
+
+
+def make_regressor(base: Any = "rff", params: dict[str, Any] | None = None, *,
+                   random_state: int | None = None):
+    """Build a base regressor.
+
+    Parameters
+    ----------
+    base : str or estimator
+        ``"rff"``, ``"linear"``, an import path ``"package.module:Class"``, or an object
+        with ``fit`` and ``predict`` (used as given, after ``sklearn.base.clone``).
+    params : dict
+        Keyword arguments for the regressor's constructor.
+    random_state : int, optional
+        Passed when the regressor takes ``random_state`` and it is not in ``params``.
+    """
+    from sklearn.base import clone
+
+    params = dict(params or {})
+    if not isinstance(base, str):
+        est = clone(base) if hasattr(base, "get_params") else base
+        if params:
+            est.set_params(**params)
+    else:
+        if base in BUILTIN_REGRESSORS:
+            cls = BUILTIN_REGRESSORS[base][0]
+        elif ":" in base or "." in base:
+            cls = _import_object(base)
+        else:
+            raise unknown_name("base regressor", base, [*BUILTIN_REGRESSORS, "module:Class"])
+        if not callable(cls):
+            raise DadbenchError(f"base regressor {base!r} is not a class: name a regressor class")
+        try:
+            est = cls(**params)
+        except TypeError as exc:
+            raise DadbenchError(
+                f"base regressor {base!r} does not accept these parameters ({exc}): "
+                "check the --base-param names"
+            ) from None
+    if not (callable(getattr(est, "fit", None)) and callable(getattr(est, "predict", None))):
+        raise DadbenchError(
+            f"base regressor {base!r} has no fit/predict methods: name a regressor class"
+        )
+    if random_state is not None and hasattr(est, "get_params"):
+        if "random_state" in est.get_params(deep=False) and "random_state" not in params:
+            est.set_params(random_state=random_state)
+    if hasattr(est, "get_params") and not isinstance(est, NormalEquationRidge):
+        if not _is_multioutput(est):
+            from sklearn.multioutput import MultiOutputRegressor
+
+            est = MultiOutputRegressor(est)
+    return est
+
+
+def base_name(base: Any) -> str:
+    if isinstance(base, str):
+        return base
+    return f"{type(base).__module__}:{type(base).__name__}"

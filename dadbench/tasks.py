@@ -1,0 +1,299 @@
+"""Tasks: a TOML spec plus an MJCF model. Adding a task needs no Python.
+
+A task file (``tasks/<name>.toml``) names its model (``models/<name>.xml``), the
+sampling (time between recorded states, trajectory count and length), the
+initial-state distribution, the observation channels, noise, the controller and the
+train/val/test split. :func:`load_task` validates the file and reports any problem as
+one line naming the file and the key. :func:`get_task` resolves a task id
+(``pendulum-v0``), a bare name (``pendulum`` = its newest version) or a path to a TOML
+file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Annotated, Any
+
+import mujoco
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from dadbench.channels import CHANNEL_KINDS, Channel
+from dadbench.errors import DadbenchError, unknown_name
+from dadbench.paths import models_dir, tasks_dir
+
+_ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]*-v\d+$")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class SimulationSpec(_Strict):
+    dt: float = Field(gt=0, description="seconds between recorded states")
+    trajectories: int = Field(1000, gt=0)
+    steps: int = Field(30, ge=3, description="recorded states per trajectory (T)")
+
+
+class SplitSpec(_Strict):
+    train: float = Field(0.8, gt=0, lt=1)
+    val: float = Field(0.1, gt=0, lt=1)
+    test: float = Field(0.1, gt=0, lt=1)
+
+    @model_validator(mode="after")
+    def _sums_to_one(self):
+        total = self.train + self.val + self.test
+        if abs(total - 1.0) > 1e-9:
+            raise ValueError(
+                f"train + val + test must sum to 1, got {total:g}: adjust the fractions"
+            )
+        return self
+
+
+_Range = Annotated[tuple[float, float], Field(strict=False)]
+
+
+class InitialStateSpec(_Strict):
+    """Uniform ranges ``[lo, hi]`` per joint; unlisted joints start at ``qpos0`` / rest."""
+
+    qpos: dict[str, _Range] = Field(default_factory=dict)
+    qvel: dict[str, _Range] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        for part in ("qpos", "qvel"):
+            for joint, (lo, hi) in getattr(self, part).items():
+                if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+                    raise ValueError(
+                        f"{part}.{joint}: range [{lo}, {hi}] must be finite with lo <= hi"
+                    )
+        return self
+
+
+class ChannelSpec(_Strict):
+    kind: str
+    joint: str | None = None
+
+
+class NoiseSpec(_Strict):
+    sensor: float = Field(
+        0.0, ge=0, description="observation noise std, as a fraction of each channel's std"
+    )
+    process: float = Field(
+        0.0, ge=0, description="std of random generalized forces, held over each interval"
+    )
+
+
+class TaskSpec(_Strict):
+    id: str
+    model: str
+    description: str = ""
+    simulation: SimulationSpec
+    split: SplitSpec = SplitSpec()
+    initial_state: InitialStateSpec = InitialStateSpec()
+    observation: list[ChannelSpec] = Field(min_length=1)
+    noise: NoiseSpec = NoiseSpec()
+    controller: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
+
+    @model_validator(mode="after")
+    def _check_id(self):
+        if not _ID_RE.match(self.id):
+            raise ValueError(
+                f"id {self.id!r} must look like 'name-v0' (lowercase, with a version suffix)"
+            )
+        return self
+
+
+def _format_validation_error(path: Path, exc: ValidationError) -> DadbenchError:
+    err = exc.errors()[0]
+    loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
+    msg = err["msg"]
+    if err["type"] == "extra_forbidden":
+        text = f"{path}: unknown key {loc!r}: remove it or check its spelling"
+    elif err["type"] == "missing":
+        text = f"{path}: missing required key {loc!r}: add it"
+    else:
+        val = err.get("input")
+        shown = f" (got {val!r})" if not isinstance(val, dict | list) else ""
+        text = f"{path}: key {loc!r}: {msg}{shown}"
+    if len(exc.errors()) > 1:
+        text += f" (+{len(exc.errors()) - 1} more problems)"
+    return DadbenchError(text)
+
+
+@dataclass
+class Task:
+    """A loaded, validated task: its spec, model and observation channels."""
+
+    spec: TaskSpec
+    path: Path
+    model_path: Path
+    xml: bytes = field(repr=False)
+
+    @property
+    def id(self) -> str:
+        return self.spec.id
+
+    @property
+    def name(self) -> str:
+        return self.spec.id.rsplit("-v", 1)[0]
+
+    @cached_property
+    def model(self) -> mujoco.MjModel:
+        try:
+            return mujoco.MjModel.from_xml_path(str(self.model_path))
+        except Exception as exc:  # mujoco raises ValueError with a multi-line text
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            raise DadbenchError(
+                f"{self.path}: model {str(self.model_path)!r} is not valid MJCF ({first}): "
+                "fix the XML file"
+            ) from None
+
+    @cached_property
+    def controller(self):
+        from dadbench.controllers import build_controller
+
+        return build_controller(self)
+
+    @cached_property
+    def channels(self) -> list[Channel]:
+        out = []
+        nc = self.controller.state_dim
+        for i, ch in enumerate(self.spec.observation):
+            where = f"{self.path}: observation[{i}]"
+            if ch.kind not in CHANNEL_KINDS:
+                raise unknown_name("channel kind", ch.kind, CHANNEL_KINDS)
+            out.append(CHANNEL_KINDS[ch.kind](self.model, ch.joint, where=where,
+                                              controller_dim=nc))
+        return out
+
+    @cached_property
+    def channel_names(self) -> list[str]:
+        return [n for c in self.channels for n in c.names()]
+
+    @property
+    def state_dim(self) -> int:
+        return len(self.channel_names)
+
+    @cached_property
+    def substeps(self) -> int:
+        """MuJoCo steps per recorded interval (``dt / timestep``, must be an integer)."""
+        ts = float(self.model.opt.timestep)
+        n = self.spec.simulation.dt / ts
+        if abs(n - round(n)) > 1e-6 or round(n) < 1:
+            raise DadbenchError(
+                f"{self.path}: key 'simulation.dt' = {self.spec.simulation.dt} is not a "
+                f"whole multiple of the model timestep {ts}: choose a multiple"
+            )
+        return int(round(n))
+
+    @cached_property
+    def spec_hash(self) -> str:
+        """Content hash of the spec and the model XML (16 hex digits)."""
+        h = hashlib.sha256()
+        h.update(json.dumps(self.spec.model_dump(mode="json"), sort_keys=True).encode())
+        h.update(b"\0")
+        h.update(self.xml)
+        return h.hexdigest()[:16]
+
+    def observe(self, batch) -> np.ndarray:
+        """Map a :class:`~dadbench.channels.SimBatch` to state vectors (N, state_dim)."""
+        return np.concatenate([c.extract(batch) for c in self.channels], axis=1)
+
+    def validate(self) -> Task:
+        """Build everything that can fail (model, channels, substeps) now."""
+        _ = self.model, self.channels, self.substeps
+        m = self.model
+        for part, names in (("qpos", self.spec.initial_state.qpos),
+                            ("qvel", self.spec.initial_state.qvel)):
+            for j in names:
+                if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) < 0:
+                    raise DadbenchError(
+                        f"{self.path}: key 'initial_state.{part}.{j}': the model has no "
+                        f"joint {j!r}: use one of "
+                        f"{', '.join(m.joint(i).name for i in range(m.njnt))}"
+                    )
+        return self
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "id": self.id,
+            "description": self.spec.description,
+            "state_dim": self.state_dim,
+            "channels": self.channel_names,
+            "dt": self.spec.simulation.dt,
+            "trajectories": self.spec.simulation.trajectories,
+            "steps": self.spec.simulation.steps,
+            "spec_hash": self.spec_hash,
+        }
+
+
+def load_task(path: str | Path) -> Task:
+    """Load and validate a task TOML file."""
+    path = Path(path)
+    if not path.is_file():
+        raise DadbenchError(f"task file {str(path)!r} does not exist: check the path")
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise DadbenchError(f"{path}: not valid TOML ({exc}): fix the syntax") from None
+    try:
+        spec = TaskSpec.model_validate(raw)
+    except ValidationError as exc:
+        raise _format_validation_error(path, exc) from None
+    model_path = Path(spec.model)
+    if not model_path.is_absolute():
+        candidates = [path.parent / model_path, path.parent.parent / "models" / model_path,
+                      models_dir() / model_path]
+        model_path = next((c for c in candidates if c.is_file()), candidates[0])
+    if not model_path.is_file():
+        raise DadbenchError(
+            f"{path}: key 'model': file {spec.model!r} not found (looked next to the task "
+            f"file and in {models_dir()}): fix the path"
+        )
+    return Task(spec=spec, path=path, model_path=model_path, xml=model_path.read_bytes())
+
+
+def discover_tasks(folder: Path | None = None) -> dict[str, Path]:
+    """Map every task id in ``folder`` (default: the bundled tasks) to its file."""
+    folder = folder or tasks_dir()
+    out: dict[str, Path] = {}
+    for p in sorted(folder.glob("*.toml")):
+        try:
+            raw = tomllib.loads(p.read_text(encoding="utf-8"))
+            tid = raw.get("id") or p.stem
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+            tid = p.stem
+        out[str(tid)] = p
+    return out
+
+
+def _version(tid: str) -> int:
+    return int(tid.rsplit("-v", 1)[1]) if "-v" in tid else 0
+
+
+def resolve_task_id(ref: str) -> Path:
+    """Resolve ``ref`` (id, bare name or path) to a task file."""
+    if ref.endswith(".toml") or "/" in ref or "\\" in ref:
+        return Path(ref)
+    known = discover_tasks()
+    if ref in known:
+        return known[ref]
+    versions = sorted((t for t in known if t.rsplit("-v", 1)[0] == ref), key=_version)
+    if versions:
+        return known[versions[-1]]
+    raise unknown_name("task", ref, known)
+
+
+def get_task(ref: str | Task) -> Task:
+    """Load a task by id, bare name or TOML path, validated."""
+    if isinstance(ref, Task):
+        return ref
+    return load_task(resolve_task_id(ref)).validate()

@@ -1,0 +1,97 @@
+"""Hyperparameter selection for the RFF base regressor (sigma, lambda).
+
+Two criteria, a parameter of every learner (``tune=``):
+
+``"one-step-cv"`` (the paper's)
+    K-fold cross-validation of the one-step squared loss, folds split **by trajectory**.
+    Each fold's loss comes from its normal-equation terms alone, so the whole grid costs
+    one feature pass per sigma.
+``"multi-step-val"``
+    Fit on all training pairs, roll out on the validation trajectories and keep the
+    (sigma, lambda) with the lowest normalized multi-step error. A stronger single-step
+    baseline: a gain over it is not a gain over a weak model.
+
+The sigma grid is in units of ``sqrt(d)`` (the typical distance between standardized
+inputs grows like ``sqrt(d)``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dadbench.metrics import normalized_error_pct
+from dadbench.regressors import RFFRidge
+from dadbench.rollout import DynamicsModel, make_targets, one_step_pairs
+
+SIGMA_GRID = (0.25, 0.5, 1.0, 2.0, 4.0)  # times sqrt(d)
+ALPHA_GRID = (1e-8, 1e-6, 1e-4, 1e-2)
+TUNE_CRITERIA = ("one-step-cv", "multi-step-val", "none")
+
+
+def trajectory_folds(K: int, n_folds: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """Split trajectory indices 0..K-1 into ``n_folds`` folds at random."""
+    n_folds = max(2, min(n_folds, K))
+    return [np.sort(f) for f in np.array_split(rng.permutation(K), n_folds)]
+
+
+def tune_rff(train: np.ndarray, *, target: str = "next", criterion: str = "one-step-cv",
+             val: np.ndarray | None = None, fixed: dict | None = None, n_folds: int = 3,
+             random_state: int = 0, bounds=None, sigmas=None, alphas=None):
+    """Grid-search sigma and alpha of :class:`RFFRidge`.
+
+    Parameters
+    ----------
+    train : (K, T, d) training trajectories (observations).
+    fixed : dict
+        RFFRidge parameters given by the user; ``sigma`` / ``alpha`` found there are not
+        searched.
+
+    Returns
+    -------
+    best : dict with ``sigma`` and ``alpha``
+    table : list of dicts, one per grid point, with its score
+    """
+    fixed = dict(fixed or {})
+    K, T, d = train.shape
+    sig_grid = [fixed["sigma"]] if "sigma" in fixed else [
+        s * np.sqrt(d) for s in (sigmas or SIGMA_GRID)]
+    alp_grid = [fixed["alpha"]] if "alpha" in fixed else list(alphas or ALPHA_GRID)
+    ctor = {k: v for k, v in fixed.items() if k not in ("sigma", "alpha")}
+    ctor.setdefault("random_state", random_state)
+    X, Xn = one_step_pairs(train)
+    Y = make_targets(X, Xn, target)
+    table = []
+    if criterion == "one-step-cv":
+        rng = np.random.default_rng(random_state + 7919)
+        folds = trajectory_folds(K, n_folds, rng)
+        rows_of = [(f[:, None] * (T - 1) + np.arange(T - 1)).ravel() for f in folds]
+    for sigma in sig_grid:
+        reg = RFFRidge(sigma=float(sigma), alpha=float(alp_grid[0]), **ctor)
+        reg._init_map(X)
+        if criterion == "one-step-cv":
+            terms = [reg.accumulate(X[r], Y[r]) + (len(r),) for r in rows_of]
+            G = sum(t[0] for t in terms)
+            B = sum(t[1] for t in terms)
+            n = sum(t[3] for t in terms)
+            for alpha in alp_grid:
+                losses = []
+                for Gf, Bf, yyf, nf in terms:
+                    C = reg.solve(G - Gf, B - Bf, n - nf, alpha)
+                    losses.append(reg.loss_from_terms(C, Gf, Bf, yyf, nf))
+                table.append({"sigma": float(sigma), "alpha": float(alpha),
+                              "score": float(np.mean(losses)), "criterion": criterion})
+        elif criterion == "multi-step-val":
+            if val is None:
+                raise ValueError("multi-step-val tuning needs validation trajectories")
+            G, B, _ = reg.accumulate(X, Y)
+            reg._single_output_ = False
+            for alpha in alp_grid:
+                reg.coef_ = reg.solve(G, B, len(X), alpha)
+                model = DynamicsModel(reg, target=target, bounds=bounds)
+                score = normalized_error_pct(model.simulate(val).states, val)
+                table.append({"sigma": float(sigma), "alpha": float(alpha),
+                              "score": float(score), "criterion": criterion})
+        else:
+            raise ValueError(f"unknown tuning criterion {criterion!r}")
+    best = min(table, key=lambda r: (r["score"], -r["sigma"], r["alpha"]))
+    return {"sigma": best["sigma"], "alpha": best["alpha"]}, table
