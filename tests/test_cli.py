@@ -1,0 +1,82 @@
+"""The command line, end to end on tiny data."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from dadbench.cli import main
+
+
+def _run(argv, capsys):
+    code = 0
+    try:
+        main(argv)
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_run_prints_table_and_writes_record(tmp_path, capsys):
+    code, out, err = _run(["run", "--task", "pendulum", "--learner", "dad", "-k", "30",
+                           "-n", "2", "--out", str(tmp_path), "--quiet",
+                           "--base-param", "n_features=50"], capsys)
+    assert code == 0
+    assert "pendulum-v0" in out and "single-step %" in out and "test err %" in out
+    recs = list(tmp_path.glob("*.json"))
+    assert len(recs) == 1
+    rec = json.loads(recs[0].read_text())
+    assert rec["config"]["learner"] == "dad" and rec["config"]["seed"] == 0
+    assert rec["dataset"]["hash"] and rec["task"]["spec_hash"]
+    assert rec["versions"]["mujoco"] and len(rec["history"]) == 3
+    m = rec["metrics"]
+    assert m["baseline"]["source"] == "iterate 0"
+    assert set(m["test"]["channel_nrmse"]) == {"cos(hinge)", "sin(hinge)", "vel(hinge)"}
+    assert m["test"]["nrmse_pct"] > 0
+
+
+def test_run_json_is_one_object(tmp_path, capsys):
+    code, out, _ = _run(["run", "-t", "cartpole", "-l", "single-step", "-k", "20", "--json",
+                         "--out", str(tmp_path), "--base-param", "n_features=50"], capsys)
+    row = json.loads(out)
+    assert row["task"] == "cartpole-v0" and row["learner"] == "single-step"
+    assert row["test_nrmse_pct"] == pytest.approx(row["single_step_nrmse_pct"])
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["run", "--task", "nope", "--learner", "dad"], "known tasks are"),
+    (["run", "--task", "pendulum", "--learner", "nope"], "known learners are"),
+])
+def test_unknown_names_one_line_exit_2(argv, words, capsys, tmp_path):
+    code, out, err = _run(argv + ["--out", str(tmp_path)], capsys)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and words in lines[0] and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_list_names_tasks_learners_and_channels(capsys):
+    code, out, _ = _run(["list"], capsys)
+    assert code == 0
+    for word in ("pendulum-v0", "cartpole-v0", "single-step", "dad", "cos(hinge)", "rff"):
+        assert word in out
+
+
+def test_generate_writes_open_files(tmp_path, capsys):
+    out_file = tmp_path / "pend.npz"
+    code, out, _ = _run(["generate", "-t", "pendulum", "-k", "9", "--seed", "4", "--out",
+                         str(out_file)], capsys)
+    assert code == 0 and "hash" in out
+    with np.load(out_file, allow_pickle=False) as z:
+        assert z["states"].shape == (9, 30, 3)
+    meta = json.loads(out_file.with_suffix(".json").read_text())
+    assert meta["seed"] == 4 and meta["task_id"] == "pendulum-v0"
+
+
+def test_console_script_entry_point():
+    res = subprocess.run([sys.executable, "-m", "dadbench.cli", "run", "--task", "nope",
+                          "--learner", "dad"], capture_output=True, text=True)
+    assert res.returncode == 2 and "unknown task 'nope'" in res.stderr
