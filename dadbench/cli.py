@@ -33,10 +33,11 @@ def _parse_kv(pairs, option: str) -> dict:
     out = {}
     for p in pairs:
         if "=" not in p:
-            raise DadbenchError(f"{option} {p!r} must look like name=value")
+            raise DadbenchError(f"{option} {p!r} must look like name=value: write e.g. "
+                                f"{option} alpha=0.01")
         k, v = p.split("=", 1)
         if not k.strip():
-            raise DadbenchError(f"{option} {p!r} has no name before '='")
+            raise DadbenchError(f"{option} {p!r} has no name before '=': write name=value")
         out[k.strip()] = _parse_value(v.strip())
     return out
 
@@ -86,8 +87,8 @@ def list_cmd(as_json):
 
 _task_opt = click.option("--task", "-t", required=True,
                          help="Task id (pendulum-v0), name (pendulum) or path to a TOML file.")
-_seed_opt = click.option("--seed", "-s", type=int, default=0, show_default=True,
-                         help="Seeds the dataset and the learner.")
+_seed_opt = click.option("--seed", "-s", type=click.IntRange(min=0), default=0,
+                         show_default=True, help="Seeds the dataset and the learner.")
 _traj_opt = click.option("--trajectories", "-k", type=click.IntRange(min=3), default=None,
                          help="Override the task's trajectory count (quick runs).")
 _cache_opt = click.option("--cache-dir", type=click.Path(file_okay=False), default=None,
@@ -104,10 +105,12 @@ _cache_opt = click.option("--cache-dir", type=click.Path(file_okay=False), defau
 def generate(task, seed, trajectories, out):
     """Generate a task's dataset (train/val/test, clean states and observations)."""
     from dadbench.data import save_dataset
+    from dadbench.io import _writable_dir
     from dadbench.simulate import generate as gen
     from dadbench.tasks import get_task
 
     t = get_task(task)
+    _writable_dir(Path(out).parent)  # fail before the long work, not after it
     ds = gen(t, seed=seed, trajectories=trajectories)
     npz, side = save_dataset(ds, out)
     click.echo(f"wrote {npz} and {side}: {ds.shape[0]} trajectories x {ds.shape[1]} states x "
@@ -147,21 +150,32 @@ RUN_COLUMNS = [("task", "task", ""), ("learner", "learner", ""), ("base", "base"
 @click.option("--out", "-o", "out_dir", type=click.Path(file_okay=False),
               default="results/runs", show_default=True, help="Folder for the run record.")
 @_cache_opt
+@click.option("--dataset", "dataset_path", type=click.Path(dir_okay=False), default=None,
+              help="Run on this .npz dataset (as written by 'dadbench generate') instead of "
+                   "generating one; it must match the task's channels.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
 def run(task, learner, seed, trajectories, iterations, base, base_param, learner_param,
-        out_dir, cache_dir, as_json, quiet):
+        out_dir, cache_dir, dataset_path, as_json, quiet):
     """Fit LEARNER on TASK and score multi-step prediction on held-out trajectories."""
-    from dadbench.io import _writable_dir
     from dadbench.progress import TqdmProgress
     from dadbench.runner import run_experiment, summary_row
 
-    _writable_dir(Path(out_dir))  # fail before the long work, not after it
+    # run_experiment checks every option and the --out folder before the long work
+    dataset = None
+    if dataset_path is not None:
+        from dadbench.data import load_dataset
+
+        if trajectories is not None:
+            raise DadbenchError("--trajectories cannot be combined with --dataset (the "
+                                "dataset fixes the trajectories): drop one of them")
+        dataset = load_dataset(dataset_path)
     rec = run_experiment(
         task, learner, seed=seed, trajectories=trajectories, iterations=iterations, base=base,
         base_params=_parse_kv(base_param, "--base-param"),
         learner_params=_parse_kv(learner_param, "--param"), out_dir=out_dir, cache=cache_dir,
         progress=TqdmProgress(enabled=not quiet and not as_json),
+        dataset=dataset, dataset_source=dataset_path,
         command="dadbench " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
     row = summary_row(rec)
     if as_json:

@@ -16,6 +16,7 @@ from __future__ import annotations
 import hashlib
 import json
 import warnings
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -122,8 +123,21 @@ def save_dataset(ds: Dataset, path: str | Path) -> tuple[Path, Path]:
     return path, side
 
 
-def load_dataset(path: str | Path, *, verify: bool = True) -> Dataset:
-    """Load a dataset written by :func:`save_dataset` (no pickle involved)."""
+def load_dataset(path: str | Path, *, verify: bool = True,
+                 require_sidecar: bool = False) -> Dataset:
+    """Load a dataset written by :func:`save_dataset` (no pickle involved).
+
+    A plain ``.npz`` with the arrays ``states``, ``obs``, ``split_train``, ``split_val``,
+    ``split_test`` loads too (no sidecar needed unless ``require_sidecar``). Object
+    arrays are refused: they would need pickle, which can run code.
+
+    Raises
+    ------
+    CorruptCache
+        The npz does not match the checksum in its sidecar, or cannot be read.
+    DadbenchError
+        Missing arrays, bad shapes, NaN / inf, or pickled content.
+    """
     path = Path(path)
     side = path.with_suffix(".json")
     if not path.is_file():
@@ -131,25 +145,55 @@ def load_dataset(path: str | Path, *, verify: bool = True) -> Dataset:
     meta: dict[str, Any] = {}
     if side.is_file():
         try:
-            meta = json.loads(side.read_text())
-        except json.JSONDecodeError as exc:
-            raise DadbenchError(f"{side}: not valid JSON ({exc}): regenerate the dataset") from None
+            meta = json.loads(side.read_text(encoding="utf-8"))
+            if not isinstance(meta, dict):
+                raise ValueError("not a JSON object")
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise CorruptCache(f"{side}: metadata is not valid JSON ({exc})",
+                               "regenerate the dataset, or delete the .json sidecar") from None
+        if require_sidecar and not meta.get("npz_sha256"):
+            raise CorruptCache(f"{side}: metadata has no npz_sha256 checksum",
+                               "regenerate the dataset")
         if verify and meta.get("npz_sha256") and meta["npz_sha256"] != _sha256_file(path):
-            raise CorruptCache(f"{path}: checksum does not match its metadata")
+            raise CorruptCache(f"{path}: checksum does not match its metadata (the file was "
+                               "truncated or altered)", "regenerate it with 'dadbench generate'")
+    elif require_sidecar:
+        raise CorruptCache(f"{path}: its metadata sidecar {side.name} is missing",
+                           "regenerate the dataset")
+    if not zipfile.is_zipfile(path):  # np.load would take anything else for a pickle
+        raise CorruptCache(f"{path}: is not an .npz (zip) archive",
+                           "write it with numpy.savez or 'dadbench generate'")
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except Exception as exc:  # zipfile.BadZipFile, ValueError, OSError, ...
-        raise CorruptCache(f"{path}: cannot be read as npz ({type(exc).__name__})") from None
+    except ValueError as exc:
+        if "pickle" in str(exc):
+            raise DadbenchError(
+                f"{path}: holds object arrays, which need pickle; dadbench never loads "
+                "pickle (it can run code): save plain numeric arrays"
+            ) from None
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise CorruptCache(f"{path}: cannot be read as npz (ValueError: {first})",
+                           "regenerate it with 'dadbench generate'") from None
+    except Exception as exc:  # zipfile.BadZipFile, OSError, EOFError, ...
+        raise CorruptCache(f"{path}: cannot be read as npz ({type(exc).__name__})",
+                           "regenerate it with 'dadbench generate'") from None
     missing = {"states", "obs", "split_train", "split_val", "split_test"} - set(arrays)
     if missing:
         raise DadbenchError(
             f"{path}: missing arrays {sorted(missing)}: write it with 'dadbench generate'"
         )
+    for k, a in arrays.items():
+        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+            raise DadbenchError(f"{path}: array {k!r} has dtype {a.dtype}, not real numbers: "
+                                "save float or integer arrays")
+        if k.startswith("split_") and not np.issubdtype(a.dtype, np.integer):
+            raise DadbenchError(f"{path}: array {k!r} has dtype {a.dtype}: split arrays hold "
+                                "trajectory indices, save them as integers")
     ds = Dataset(
         states=arrays["states"].astype(np.float64, copy=False),
         obs=arrays["obs"].astype(np.float64, copy=False),
-        splits={s: arrays[f"split_{s}"].astype(np.int64) for s in SPLITS},
+        splits={s: arrays[f"split_{s}"].astype(np.int64).ravel() for s in SPLITS},
         meta=meta,
     )
     validate_dataset(ds, source=str(path))
@@ -178,15 +222,32 @@ def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None) 
             f"{source}: state dimension {ds.states.shape[2]} does not match the task's "
             f"{state_dim}: use the dataset with its own task"
         )
-    K = ds.states.shape[0]
+    K, T = ds.states.shape[:2]
+    if T < 3:
+        raise DadbenchError(f"{source}: trajectories have {T} states, need at least 3: "
+                            "use longer trajectories")
+    seen: set[int] = set()
     for s in SPLITS:
         idx = ds.splits[s]
         if idx.size == 0 or idx.min() < 0 or idx.max() >= K:
-            raise DadbenchError(f"{source}: split {s!r} is empty or out of range")
+            raise DadbenchError(f"{source}: split {s!r} is empty or out of range 0..{K - 1}: "
+                                "fix the split_* arrays")
+        if seen & set(idx.tolist()) or len(set(idx.tolist())) != idx.size:
+            raise DadbenchError(f"{source}: split {s!r} repeats trajectories or shares them "
+                                "with another split: make the splits disjoint")
+        seen |= set(idx.tolist())
 
 
 class CorruptCache(DadbenchError):
-    """A cache file that fails its checksum or cannot be read."""
+    """A dataset file that fails its checksum or cannot be read.
+
+    ``problem`` is what is wrong; the message adds ``fix``. The cache regenerates such
+    files with a warning; a user-supplied file is an error.
+    """
+
+    def __init__(self, problem: str, fix: str = "regenerate it"):
+        super().__init__(f"{problem}: {fix}")
+        self.problem = problem
 
 
 def cache_key(task, seed: int, trajectories: int) -> str:
@@ -215,12 +276,13 @@ def load_or_generate(task, *, seed: int, trajectories: int | None = None,
     info = {"cache_path": str(path), "cache_hit": False}
     if use_cache and path.is_file():
         try:
-            ds = load_dataset(path)
+            ds = load_dataset(path, require_sidecar=True)
             validate_dataset(ds, source=str(path), state_dim=task.state_dim)
             info["cache_hit"] = True
             return ds, info
-        except CorruptCache as exc:
-            warnings.warn(f"dataset cache {exc}; regenerating it", stacklevel=2)
+        except DadbenchError as exc:  # the cache is disposable: any bad file is rebuilt
+            warnings.warn(f"dataset cache file is corrupt ({getattr(exc, 'problem', exc)}); "
+                          "regenerating it", stacklevel=2)
             info["cache_regenerated"] = True
     ds = generate(task, seed=seed, trajectories=K, progress=progress)
     if use_cache:

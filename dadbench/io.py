@@ -18,37 +18,76 @@ from dadbench.errors import DadbenchError
 
 
 def _writable_dir(path: Path) -> None:
+    """Create ``path`` if needed and prove a file can be written there (a probe file).
+
+    ``os.access`` is not enough: root passes it everywhere, and folders like ``/proc``
+    pass it but refuse new files. Call this before long work, so it fails early.
+    """
     try:
         path.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise DadbenchError(
-            f"cannot create output folder {str(path)!r} ({exc.strerror}): "
+            f"cannot create output folder {str(path)!r} ({exc.strerror or exc}): "
             "choose a writable folder with --out"
         ) from None
-    if not os.access(path, os.W_OK):
+    try:
+        fd, probe = tempfile.mkstemp(dir=path, prefix=".dadbench-probe.", suffix=".tmp")
+    except OSError as exc:
         raise DadbenchError(
-            f"output folder {str(path)!r} is not writable: choose a writable folder with --out"
-        )
+            f"output folder {str(path)!r} is not writable ({exc.strerror or exc}): "
+            "choose a writable folder with --out"
+        ) from None
+    os.close(fd)
+    try:
+        os.unlink(probe)
+    except OSError:
+        pass
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically and return the path."""
+    """Write ``data`` to ``path`` atomically and return the path.
+
+    The bytes go to a hidden temporary file (``.<name>.<random>.tmp``) in the same folder,
+    are flushed to disk, and the file is renamed over ``path``. On any error or interrupt
+    the temporary file is removed; only a SIGKILL or power loss can leave one behind, and
+    readers ignore such dot files. The file gets the usual ``0o666 & ~umask`` mode.
+    """
     path = Path(path)
     _writable_dir(path.parent)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise DadbenchError(
+            f"cannot write {str(path)!r} ({exc.strerror or exc}): choose a writable folder"
+        ) from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         try:
             os.unlink(tmp)
         except OSError:
             pass
+        if isinstance(exc, OSError):
+            raise DadbenchError(
+                f"cannot write {str(path)!r} ({exc.strerror or exc}): free some space or "
+                "choose a writable folder"
+            ) from None
         raise
     return path
+
+
+def _read_umask() -> int:
+    mask = os.umask(0o022)  # read once at import (os.umask is process-wide, not thread-safe)
+    os.umask(mask)
+    return mask
+
+
+_UMASK = _read_umask()
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
@@ -78,9 +117,21 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
 
 
 def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> Path:
-    """Write an uncompressed ``.npz`` atomically (loadable with ``allow_pickle=False``)."""
+    """Write an uncompressed ``.npz`` atomically (loadable with ``allow_pickle=False``).
+
+    Unlike ``np.savez``, the zip entries carry a fixed timestamp, so the same arrays give
+    the same bytes (and the same SHA-256) in every process. Object arrays are refused:
+    they would need pickle to load.
+    """
     import io
+    import zipfile
 
     buf = io.BytesIO()
-    np.savez(buf, **arrays)
+    with zipfile.ZipFile(buf, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
+        for name, val in arrays.items():
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_STORED
+            info.external_attr = 0o644 << 16
+            with zf.open(info, "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.asanyarray(val), allow_pickle=False)
     return atomic_write_bytes(path, buf.getvalue())

@@ -229,7 +229,7 @@ def _import_object(path: str):
             obj = getattr(obj, part)
     except AttributeError:
         raise DadbenchError(
-            f"base regressor {path!r}: module {mod_name!r} has no attribute {attr!r}"
+            f"base regressor {path!r}: module {mod_name!r} has no attribute {attr!r}: check the class name"
         ) from None
     return obj
 

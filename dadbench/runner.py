@@ -10,10 +10,15 @@ record atomically.
 from __future__ import annotations
 
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
-from dadbench.data import load_or_generate
+import numpy as np
+
+from dadbench.data import load_or_generate, validate_dataset
+from dadbench.errors import DadbenchError
+from dadbench.io import _writable_dir
 from dadbench.learners import SingleStep, get_learner_class, make_learner
 from dadbench.metrics import evaluate
 from dadbench.records import (
@@ -25,7 +30,7 @@ from dadbench.records import (
     package_versions,
     write_record,
 )
-from dadbench.regressors import base_name
+from dadbench.regressors import base_name, make_regressor
 from dadbench.tasks import get_task
 
 DEFAULT_OUT = Path("results") / "runs"
@@ -51,11 +56,98 @@ def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = 
     }
 
 
+#: Rows of the synthetic trial fit with which :func:`check_base` tests a base regressor.
+TRIAL_ROWS = 256
+
+
+def check_base(base: Any, params: dict | None, *, state_dim: int, seed: int = 0) -> None:
+    """Build the base regressor and fit it on a small synthetic problem, in well under a
+    second, so that a bad ``--base`` / ``--base-param`` fails *before* the long work.
+
+    Raises
+    ------
+    DadbenchError
+        Naming the regressor and what it rejected.
+    """
+    name = base_name(base)
+    reg = make_regressor(base, params, random_state=int(seed))
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((TRIAL_ROWS, state_dim))
+    Y = 0.9 * X + 0.1 * rng.standard_normal(X.shape)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            reg.fit(X, Y)
+            P = np.asarray(reg.predict(X[:4]), dtype=np.float64)
+    except DadbenchError as exc:
+        raise DadbenchError(f"base regressor {name!r}: {exc}: check the --base-param "
+                            "values") from None
+    except Exception as exc:  # sklearn's InvalidParameterError, TypeError, ValueError, ...
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise DadbenchError(
+            f"base regressor {name!r} with parameters {dict(params or {})} fails a trial fit "
+            f"({type(exc).__name__}: {first}): check --base and the --base-param values"
+        ) from None
+    if P.size != 4 * state_dim:
+        raise DadbenchError(
+            f"base regressor {name!r}: predict returned shape {P.shape} for 4 inputs of "
+            f"dimension {state_dim}, expected (4, {state_dim}): use a multi-output regressor"
+        )
+
+
+def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
+              iterations: Any = None, base: Any = "rff", base_params: dict | None = None,
+              learner_params: dict | None = None):
+    """Check a run's whole configuration before any long work (data, fitting).
+
+    Returns the unfitted learner. Every problem raises a one-line :class:`DadbenchError`.
+    """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or int(seed) < 0:
+        raise DadbenchError(f"seed must be a non-negative integer, got {seed!r}: pass e.g. "
+                            "--seed 0")
+    if trajectories is not None and (isinstance(trajectories, bool) or not isinstance(
+            trajectories, int | np.integer) or int(trajectories) < 3):
+        raise DadbenchError(f"trajectories must be an integer >= 3, got {trajectories!r}: "
+                            "pass e.g. -k 100")
+    if iterations is not None and (isinstance(iterations, bool) or not isinstance(
+            iterations, int | np.integer) or int(iterations) < 0):
+        raise DadbenchError(f"iterations must be an integer >= 0, got {iterations!r}: "
+                            "pass e.g. -n 10")
+    config = run_config(task, learner, seed=seed, trajectories=trajectories,
+                        iterations=iterations, base=base, base_params=base_params,
+                        learner_params=learner_params)
+    params = dict(config["learner_params"], base=base, base_params=config["base_params"],
+                  random_state=int(seed))
+    est = make_learner(learner, **params)
+    for check in ("_check_params", "_check_common"):
+        fn = getattr(est, check, None)
+        if callable(fn):
+            try:
+                fn()
+            except DadbenchError as exc:
+                raise DadbenchError(f"learner {learner!r}: {exc}: check the --param and "
+                                    "--iterations values") from None
+    check_base(base, config["base_params"], state_dim=task.state_dim, seed=int(seed))
+    return est
+
+
+def check_supplied_dataset(task, dataset, *, source: str = "dataset") -> None:
+    """Validate a user-supplied dataset against ``task`` (shape, channels, finiteness)."""
+    validate_dataset(dataset, source=source, state_dim=task.state_dim)
+    names = dataset.meta.get("channels")
+    if names is not None and list(names) != list(task.channel_names):
+        raise DadbenchError(
+            f"{source}: channels {list(names)} differ from task {task.id}'s "
+            f"{task.channel_names}: use the dataset with its own task"
+        )
+
+
 def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int | None = None,
                    iterations: int | None = None, base: Any = "rff",
                    base_params: dict | None = None, learner_params: dict | None = None,
                    out_dir: str | Path | None = DEFAULT_OUT, cache: str | Path | None = None,
-                   progress=None, command: str | None = None, dataset=None) -> dict:
+                   progress=None, command: str | None = None, dataset=None,
+                   dataset_source: str | None = None) -> dict:
     """Run one learner on one task and seed; return (and write) its record.
 
     Parameters
@@ -66,13 +158,32 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
         Seeds the dataset and the learner.
     out_dir : folder for the JSON record, or ``None`` to write nothing.
     dataset : Dataset, optional
-        Use this dataset instead of the cached / generated one.
+        Use this dataset instead of the cached / generated one (a sweep passes the
+        generated one). It is validated against the task (state dimension, channel
+        names, finite values).
+    dataset_source : str, optional
+        The file ``dataset`` was loaded from (``dadbench run --dataset``). Its hash and
+        trajectory count then join the config, so the record never collides with those
+        of generated data.
+
+    Every input is checked (:func:`preflight`) before the dataset is generated or the
+    learner fit, so a bad option fails in about a second, not after the long work.
     """
     t_start = time.perf_counter()
     task = get_task(task_ref)
+    est = preflight(task, learner, seed=seed, trajectories=trajectories,
+                    iterations=iterations, base=base, base_params=base_params,
+                    learner_params=learner_params)
     config = run_config(task, learner, seed=seed, trajectories=trajectories,
                         iterations=iterations, base=base, base_params=base_params,
                         learner_params=learner_params)
+    if dataset is not None:
+        check_supplied_dataset(task, dataset, source=dataset_source or "dataset")
+        if dataset_source is not None:  # a user's file: its content defines the run
+            config["trajectories"] = int(dataset.shape[0])
+            config["dataset_hash"] = dataset.hash
+    if out_dir is not None:
+        _writable_dir(Path(out_dir))  # fail before the long work, not after it
     t0 = time.perf_counter()
     if dataset is None:
         if progress:
@@ -81,14 +192,12 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
         ds, cache_info = load_or_generate(task, seed=seed, trajectories=config["trajectories"],
                                           cache=cache, progress=progress)
     else:
-        ds, cache_info = dataset, {"cache_hit": None, "cache_path": None}
+        ds, cache_info = dataset, {"cache_hit": None, "cache_path": None,
+                                   "supplied": dataset_source or True}
     t_data = time.perf_counter() - t0
     train, val = ds.part("train"), ds.part("val")
     test_clean = ds.part("test", clean=True)
 
-    params = dict(config["learner_params"], base=base, base_params=config["base_params"],
-                  random_state=int(seed))
-    est = make_learner(learner, **params)
     if progress:
         progress.message(f"fitting {learner} (base {config['base']})")
     t0 = time.perf_counter()

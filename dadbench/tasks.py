@@ -122,7 +122,9 @@ def _format_validation_error(path: Path, exc: ValidationError) -> DadbenchError:
     else:
         val = err.get("input")
         shown = f" (got {val!r})" if not isinstance(val, dict | list) else ""
-        text = f"{path}: key {loc!r}: {msg}{shown}"
+        msg = msg.removeprefix("Value error, ")
+        fix = "" if ": " in msg else ": fix the value"
+        text = f"{path}: key {loc!r}: {msg}{shown}{fix}"
     if len(exc.errors()) > 1:
         text += f" (+{len(exc.errors()) - 1} more problems)"
     return DadbenchError(text)
@@ -150,7 +152,8 @@ class Task:
         try:
             return mujoco.MjModel.from_xml_path(str(self.model_path))
         except Exception as exc:  # mujoco raises ValueError with a multi-line text
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
+            first = " ".join(lines) or type(exc).__name__
             raise DadbenchError(
                 f"{self.path}: model {str(self.model_path)!r} is not valid MJCF ({first}): "
                 "fix the XML file"
@@ -169,7 +172,8 @@ class Task:
         for i, ch in enumerate(self.spec.observation):
             where = f"{self.path}: observation[{i}]"
             if ch.kind not in CHANNEL_KINDS:
-                raise unknown_name("channel kind", ch.kind, CHANNEL_KINDS)
+                err = unknown_name("channel kind", ch.kind, CHANNEL_KINDS)
+                raise DadbenchError(f"{where}: {err}")
             out.append(CHANNEL_KINDS[ch.kind](self.model, ch.joint, where=where,
                                               controller_dim=nc))
         return out
