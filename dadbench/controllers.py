@@ -32,7 +32,9 @@ class NoController:
         return {"type": "none"}
 
 
-CONTROLLER_TYPES: dict[str, type] = {"none": NoController}
+from dadbench.lqr import LQRController  # noqa: E402  (python-control loads on first design)
+
+CONTROLLER_TYPES: dict[str, type] = {"none": NoController, "lqr": LQRController}
 
 
 def build_controller(task):

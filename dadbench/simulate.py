@@ -56,23 +56,42 @@ def split_state(model: mujoco.MjModel, states: np.ndarray) -> SimBatch:
 def sample_initial_state(task, rng: np.random.Generator, n: int) -> np.ndarray:
     """Draw ``n`` initial full-physics states from the task's uniform ranges.
 
+    Draws in the order the TOML lists them: ``qpos`` offsets, ``attitude`` rotations,
+    ``qvel``, then actuator activations ``act`` (see :class:`~dadbench.tasks.InitialStateSpec`).
+
     Returns
     -------
     (n, nstate) array in ``mjSTATE_FULLPHYSICS`` layout.
     """
+    from dadbench.tasks import init_width
+
     m = task.model
     data = mujoco.MjData(m)
     nstate = mujoco.mj_stateSize(m, STATE_SPEC)
     qpos = np.tile(m.qpos0, (n, 1))
     qvel = np.zeros((n, m.nv))
+    act = np.zeros((n, m.na))
     init = task.spec.initial_state
-    # Draw joint by joint in the order the TOML lists them (qpos first, then qvel).
-    for part, ranges, arr in (("qpos", init.qpos, qpos), ("qvel", init.qvel, qvel)):
-        for joint, (lo, hi) in ranges.items():
+    for part, ranges, arr in (("qpos", init.qpos, qpos), ("attitude", init.attitude, None),
+                              ("qvel", init.qvel, qvel)):
+        for joint, rng_ in ranges.items():
             jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint)
-            adr = m.jnt_qposadr[jid] if part == "qpos" else m.jnt_dofadr[jid]
-            width = _joint_width(m, jid, part)
-            arr[:, adr : adr + width] += rng.uniform(lo, hi, size=(n, width))
+            width = init_width(m, jid, part)
+            lo, hi = _bounds(rng_)
+            draw = rng.uniform(lo, hi, size=(n, width))
+            if part == "attitude":
+                free = m.jnt_type[jid] == mujoco.mjtJoint.mjJNT_FREE
+                adr = m.jnt_qposadr[jid] + (3 if free else 0)  # the quaternion
+                for k in range(n):
+                    mujoco.mju_quatIntegrate(qpos[k, adr : adr + 4], draw[k], 1.0)
+            else:
+                adr = m.jnt_qposadr[jid] if part == "qpos" else m.jnt_dofadr[jid]
+                arr[:, adr : adr + width] += draw
+    for name, rng_ in init.act.items():
+        aid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
+        lo, hi = _bounds(rng_)
+        adr = m.actuator_actadr[aid]
+        act[:, adr : adr + 1] = rng.uniform(lo, hi, size=(n, 1))
     out = np.empty((n, nstate))
     off = state_offsets(m)
     mujoco.mj_resetData(m, data)
@@ -81,16 +100,16 @@ def sample_initial_state(task, rng: np.random.Generator, n: int) -> np.ndarray:
     out[:] = base
     out[:, off[mujoco.mjtState.mjSTATE_QPOS]] = qpos
     out[:, off[mujoco.mjtState.mjSTATE_QVEL]] = qvel
+    if m.na:
+        out[:, off[mujoco.mjtState.mjSTATE_ACT]] = act
     return out
 
 
-def _joint_width(m, jid, part):
-    jt = int(m.jnt_type[jid])
-    if jt == mujoco.mjtJoint.mjJNT_FREE:
-        return 7 if part == "qpos" else 6
-    if jt == mujoco.mjtJoint.mjJNT_BALL:
-        return 4 if part == "qpos" else 3
-    return 1
+def _bounds(r):
+    if isinstance(r, list):
+        a = np.asarray(r, dtype=float)
+        return a[:, 0], a[:, 1]
+    return r[0], r[1]
 
 
 def process_forces(task, rng: np.random.Generator, n: int) -> np.ndarray | None:
@@ -183,8 +202,9 @@ def generate(task, *, seed: int, trajectories: int | None = None, threads: int |
     init = sample_initial_state(task, rng_init, K)
     ctrl = task.controller
     if ctrl.closed_loop:
-        states, controller_meta = ctrl.simulate(init, rng_proc, threads=threads,
-                                                progress=progress)
+        states, controller_meta = ctrl.simulate(
+            init, rng_proc, threads=threads, progress=progress,
+            resample=lambda n: sample_initial_state(task, rng_init, n))
         batch = states  # controller returns a SimBatch flattened over (K*T)
     else:
         forces = process_forces(task, rng_proc, K)

@@ -60,20 +60,35 @@ class SplitSpec(_Strict):
 _Range = Annotated[tuple[float, float], Field(strict=False)]
 
 
-class InitialStateSpec(_Strict):
-    """Uniform ranges ``[lo, hi]`` per joint; unlisted joints start at ``qpos0`` / rest."""
+#: One range for every component of a joint, or one range per component.
+_Ranges = _Range | list[_Range]
 
-    qpos: dict[str, _Range] = Field(default_factory=dict)
-    qvel: dict[str, _Range] = Field(default_factory=dict)
+
+class InitialStateSpec(_Strict):
+    """Uniform offsets ``[lo, hi]`` per joint; unlisted joints start at ``qpos0`` / rest.
+
+    A value is one range for every component of the joint or a list of one range per
+    component. For a free joint ``qpos`` offsets its position (3 components) and
+    ``attitude`` its orientation; ``qvel`` covers its 6 velocities.
+    ``attitude`` (free and ball joints): a rotation vector (rad, body frame, 3 components)
+    drawn uniformly and composed with the joint's ``qpos0`` orientation.
+    ``act`` (by actuator name): the initial activation of an actuator with dynamics.
+    """
+
+    qpos: dict[str, _Ranges] = Field(default_factory=dict)
+    qvel: dict[str, _Ranges] = Field(default_factory=dict)
+    attitude: dict[str, _Ranges] = Field(default_factory=dict)
+    act: dict[str, _Ranges] = Field(default_factory=dict)
 
     @model_validator(mode="after")
     def _ordered(self):
-        for part in ("qpos", "qvel"):
-            for joint, (lo, hi) in getattr(self, part).items():
-                if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-                    raise ValueError(
-                        f"{part}.{joint}: range [{lo}, {hi}] must be finite with lo <= hi"
-                    )
+        for part in ("qpos", "qvel", "attitude", "act"):
+            for joint, rng in getattr(self, part).items():
+                for lo, hi in (rng if isinstance(rng, list) else [rng]):
+                    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+                        raise ValueError(
+                            f"{part}.{joint}: range [{lo}, {hi}] must be finite with lo <= hi"
+                        )
         return self
 
 
@@ -215,15 +230,42 @@ class Task:
         """Build everything that can fail (model, channels, substeps) now."""
         _ = self.model, self.channels, self.substeps
         m = self.model
-        for part, names in (("qpos", self.spec.initial_state.qpos),
-                            ("qvel", self.spec.initial_state.qvel)):
-            for j in names:
-                if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j) < 0:
+        init = self.spec.initial_state
+        for part, names in (("qpos", init.qpos), ("qvel", init.qvel),
+                            ("attitude", init.attitude)):
+            for j, rng in names.items():
+                jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+                if jid < 0:
                     raise DadbenchError(
                         f"{self.path}: key 'initial_state.{part}.{j}': the model has no "
                         f"joint {j!r}: use one of "
                         f"{', '.join(m.joint(i).name for i in range(m.njnt))}"
                     )
+                width = init_width(m, jid, part)
+                if width == 0:
+                    raise DadbenchError(
+                        f"{self.path}: key 'initial_state.{part}.{j}': not defined for a "
+                        f"{('free', 'ball', 'slide', 'hinge')[int(m.jnt_type[jid])]} joint: "
+                        "use 'attitude' for orientations, 'qpos' for positions and angles"
+                    )
+                if isinstance(rng, list) and len(rng) != width:
+                    raise DadbenchError(
+                        f"{self.path}: key 'initial_state.{part}.{j}': {len(rng)} ranges "
+                        f"for {width} components: give one range or {width}"
+                    )
+        for a, rng in init.act.items():
+            aid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a)
+            if aid < 0 or m.actuator_actnum[aid] == 0:
+                with_act = [m.actuator(i).name for i in range(m.nu) if m.actuator_actnum[i]]
+                raise DadbenchError(
+                    f"{self.path}: key 'initial_state.act.{a}': the model has no actuator "
+                    f"{a!r} with activation dynamics: use one of "
+                    f"{', '.join(with_act) or '(none)'}"
+                )
+            if isinstance(rng, list) and len(rng) != m.actuator_actnum[aid]:
+                raise DadbenchError(
+                    f"{self.path}: key 'initial_state.act.{a}': give one range"
+                )
         return self
 
     def describe(self) -> dict[str, Any]:
@@ -237,6 +279,17 @@ class Task:
             "steps": self.spec.simulation.steps,
             "spec_hash": self.spec_hash,
         }
+
+
+def init_width(m: mujoco.MjModel, jid: int, part: str) -> int:
+    """Components of joint ``jid`` that an ``initial_state.<part>`` range covers (0: none)."""
+    jt = int(m.jnt_type[jid])
+    free, ball = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)
+    if part == "qpos":
+        return {free: 3, ball: 0}.get(jt, 1)
+    if part == "qvel":
+        return {free: 6, ball: 3}.get(jt, 1)
+    return 3 if jt in (free, ball) else 0  # attitude
 
 
 def load_task(path: str | Path) -> Task:
