@@ -155,13 +155,17 @@ RUN_COLUMNS = [("task", "task", ""), ("learner", "learner", ""), ("base", "base"
                    "generating one; it must match the task's channels.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
 @click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+@click.option("--rerun", "rerun_path", type=click.Path(dir_okay=False), default=None,
+              metavar="PATH.rrd", help="Also write a rerun recording of the first test "
+                                       "rollouts (learner, single-step baseline, DaD iterates).")
 def run(task, learner, seed, trajectories, iterations, base, base_param, learner_param,
-        out_dir, cache_dir, dataset_path, as_json, quiet):
+        out_dir, cache_dir, dataset_path, as_json, quiet, rerun_path):
     """Fit LEARNER on TASK and score multi-step prediction on held-out trajectories."""
     from dadbench.progress import TqdmProgress
     from dadbench.runner import run_experiment, summary_row
 
     # run_experiment checks every option and the --out folder before the long work
+    rerun_hooks = _rerun_hooks(rerun_path)
     dataset = None
     if dataset_path is not None:
         from dadbench.data import load_dataset
@@ -175,8 +179,10 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
         base_params=_parse_kv(base_param, "--base-param"),
         learner_params=_parse_kv(learner_param, "--param"), out_dir=out_dir, cache=cache_dir,
         progress=TqdmProgress(enabled=not quiet and not as_json),
-        dataset=dataset, dataset_source=dataset_path,
+        dataset=dataset, dataset_source=dataset_path, **rerun_hooks,
         command="dadbench " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
+    if rerun_path:
+        click.echo(_rerun_finish(rerun_path, learner, rerun_hooks), err=as_json)
     row = summary_row(rec)
     if as_json:
         click.echo(json.dumps(row))
@@ -185,6 +191,115 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
     click.echo(f"normalized multi-step RMSE on {rec['metrics']['test']['n_trajectories']} test "
                f"trajectories, scored against {rec['metrics']['scored_against']}")
     click.echo(f"record: {row['record']}")
+
+
+def _check_rrd_path(path: str) -> Path:
+    from dadbench.io import _writable_dir
+
+    p = Path(path)
+    if p.suffix != ".rrd":
+        raise DadbenchError(f"recording path {path!r} must end in .rrd: e.g. --out run.rrd")
+    _writable_dir(p.parent if str(p.parent) else Path("."))  # fail before the long work
+    return p
+
+
+def _rerun_hooks(rerun_path: str | None) -> dict:
+    """``run_experiment`` hooks that keep what a recording needs (empty without --rerun)."""
+    if not rerun_path:
+        return {}
+    from dadbench.viz import FitCollector, IterationRecorder
+
+    _check_rrd_path(rerun_path)
+    return {"on_iteration": IterationRecorder(), "on_fitted": FitCollector()}
+
+
+def _rerun_finish(path: str, label: str, hooks: dict, *, trajectories=None,
+                  spawn: bool = False) -> str:
+    from dadbench import viz
+
+    got = hooks["on_fitted"].got
+    fitted = viz.fitted_from_run(label, got["learner"], got["baseline"], hooks["on_iteration"])
+    info = viz.record_models(path, got["task"], got["dataset"], fitted,
+                             trajectories=trajectories, spawn=spawn)
+    return _recording_line(info, "rerun recording:")
+
+
+def _recording_line(info, lead: str) -> str:
+    return (f"{lead} {info.path} ({info.bytes / 1e6:.2f} MB, test trajectories "
+            f"{', '.join(map(str, info.trajectories))}; {', '.join(info.learners)}; "
+            f"{info.seconds:.2f} s); open it with: rerun {info.path}")
+
+
+def _int_list(values, option: str) -> list[int] | None:
+    out = []
+    for v in values:
+        for part in str(v).split(","):
+            if part.strip():
+                try:
+                    out.append(int(part))
+                except ValueError:
+                    raise DadbenchError(f"{option} {part!r} is not an integer: give test "
+                                        "trajectory indices, e.g. 0,3") from None
+    return out or None
+
+
+@cli.command()
+@_task_opt
+@click.option("--learner", "-l", "learners", required=True, metavar="L[,L2...]",
+              help="Learner name(s), comma-separated, e.g. single-step,dad.")
+@_seed_opt
+@_traj_opt
+@click.option("--iterations", "-n", type=click.IntRange(min=0), default=None,
+              help="DaD iterations (learners that iterate).")
+@click.option("--base", "-b", default="rff", show_default=True,
+              help="Base regressor: rff, linear, or module:Class.")
+@click.option("--base-param", "base_param", multiple=True, metavar="NAME=VALUE",
+              help="Base regressor keyword argument (repeatable).")
+@click.option("--param", "learner_param", multiple=True, metavar="NAME=VALUE",
+              help="Learner keyword argument for every learner (repeatable).")
+@click.option("--trajectory", "-i", "trajectory", multiple=True, metavar="I[,J...]",
+              help="Test trajectory index to record (repeatable; default: the first 3).")
+@click.option("--out", "-o", required=True, type=click.Path(dir_okay=False),
+              metavar="PATH.rrd", help="Recording file to write.")
+@click.option("--spawn", is_flag=True, help="Open the rerun viewer on it (needs a display).")
+@_cache_opt
+@click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+def record(task, learners, seed, trajectories, iterations, base, base_param, learner_param,
+           trajectory, out, spawn, cache_dir, quiet):
+    """Record true and predicted test rollouts of one or more learners to a rerun file."""
+    from dadbench import viz
+    from dadbench.progress import TqdmProgress
+    from dadbench.runner import run_experiment
+
+    _check_rrd_path(out)
+    names = [n.strip() for n in learners.split(",") if n.strip()]
+    if not names:
+        raise DadbenchError("--learner is empty: name at least one learner, e.g. -l dad")
+    chosen = _int_list(trajectory, "--trajectory")
+    if chosen:  # fail before the long work: the split's size follows from K alone
+        import numpy as np
+
+        from dadbench.data import make_splits
+        from dadbench.tasks import get_task
+
+        t = get_task(task)
+        K = int(trajectories or t.spec.simulation.trajectories)
+        viz.pick_trajectories(len(make_splits(K, t.spec.split, np.random.default_rng(0))
+                                  ["test"]), chosen)
+    fitted, got = [], viz.FitCollector()
+    for name in names:
+        recorder = viz.IterationRecorder()
+        run_experiment(task, name, seed=seed, trajectories=trajectories, iterations=iterations,
+                       base=base, base_params=_parse_kv(base_param, "--base-param"),
+                       learner_params=_parse_kv(learner_param, "--param"), out_dir=None,
+                       cache=cache_dir, progress=TqdmProgress(enabled=not quiet),
+                       on_iteration=recorder, on_fitted=got)
+        est = got.got["learner"]
+        fitted.append(viz.Fitted(name, est, recorder, getattr(est, "best_iteration_", None),
+                                 list(getattr(est, "history_", []))))
+    info = viz.record_models(out, got.got["task"], got.got["dataset"], fitted,
+                             trajectories=chosen, spawn=spawn)
+    click.echo(_recording_line(info, "wrote"))
 
 
 def _showwarning(message, category, filename, lineno, file=None, line=None):

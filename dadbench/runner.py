@@ -9,6 +9,7 @@ record atomically.
 
 from __future__ import annotations
 
+import inspect
 import time
 import warnings
 from pathlib import Path
@@ -147,7 +148,8 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
                    base_params: dict | None = None, learner_params: dict | None = None,
                    out_dir: str | Path | None = DEFAULT_OUT, cache: str | Path | None = None,
                    progress=None, command: str | None = None, dataset=None,
-                   dataset_source: str | None = None) -> dict:
+                   dataset_source: str | None = None, on_iteration=None,
+                   on_fitted=None) -> dict:
     """Run one learner on one task and seed; return (and write) its record.
 
     Parameters
@@ -165,6 +167,11 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
         The file ``dataset`` was loaded from (``dadbench run --dataset``). Its hash and
         trajectory count then join the config, so the record never collides with those
         of generated data.
+    on_iteration : callable, optional
+        Passed to ``fit`` when the learner accepts it (DaD): ``on_iteration(it, model)``.
+    on_fitted : callable, optional
+        Called as ``on_fitted(task=, dataset=, learner=, baseline=)`` once the learner and
+        its single-step baseline are fit (e.g. to record them); the record is unchanged.
 
     Every input is checked (:func:`preflight`) before the dataset is generated or the
     learner fit, so a bad option fails in about a second, not after the long work.
@@ -201,7 +208,10 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     if progress:
         progress.message(f"fitting {learner} (base {config['base']})")
     t0 = time.perf_counter()
-    est.fit(train, val, progress=progress)
+    hooks = {}
+    if on_iteration is not None and "on_iteration" in inspect.signature(est.fit).parameters:
+        hooks["on_iteration"] = on_iteration
+    est.fit(train, val, progress=progress, **hooks)
     t_fit = time.perf_counter() - t0
 
     # single-step baseline on the same data, with the same base and tuning
@@ -215,6 +225,8 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
                         tune=getattr(est, "tune", "one-step-cv"), random_state=int(seed))
         baseline_model, baseline_src = ss.fit(train, val).model_, "separate fit"
     t_base = time.perf_counter() - t0
+    if on_fitted is not None:
+        on_fitted(task=task, dataset=ds, learner=est, baseline=baseline_model)
 
     names = ds.meta.get("channels") or task.channel_names
     m_test = evaluate(est, test_clean, channel_names=names)

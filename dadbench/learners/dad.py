@@ -153,7 +153,13 @@ class DaD(Learner):
         P = np.asarray(reg.predict(X)).reshape(Y.shape)
         return float(np.mean(np.sum((P - Y) ** 2, axis=1)))
 
-    def fit(self, train, val=None, *, progress=None):
+    def fit(self, train, val=None, *, progress=None, on_iteration=None):
+        """Fit on ``train`` (K, T, d), select on ``val``; returns ``self``.
+
+        ``on_iteration(iteration, model)``, if given, is called after iterate 0 and after
+        each DaD iteration with the current model (for recordings; it may be updated in
+        place later, so copy what you keep).
+        """
         self._check_params()
         train = check_trajectories(train, "train")
         if val is None:
@@ -182,6 +188,8 @@ class DaD(Learner):
             return rec
 
         self.history_ = [record(0, time.perf_counter() - t0, {"added": int(len(X0))})]
+        if on_iteration is not None:
+            on_iteration(0, model)
         self.single_step_model_ = copy.deepcopy(model)
         best, best_val, best_it = self.single_step_model_, self.history_[0]["val_nrmse_pct"], 0
         bar = progress.task("DaD iterations", total=int(self.iterations)) if progress else None
@@ -202,6 +210,8 @@ class DaD(Learner):
                 model = self._wrap(reg)
             rec = record(it, time.perf_counter() - t1, info)
             self.history_.append(rec)
+            if on_iteration is not None:
+                on_iteration(it, model)
             if rec["val_nrmse_pct"] < best_val:
                 best, best_val, best_it = copy.deepcopy(model), rec["val_nrmse_pct"], it
             if bar:
