@@ -1,8 +1,17 @@
 """The learner registry: one place maps names to classes.
 
 Built-in learners register here; third-party packages add theirs through the
-``dadbench.learners`` entry-point group (``name = "pkg.module:Class"``), with no edit to
-dadbench.
+``dadbench.learners`` entry-point group, with no edit to dadbench. In the plugin's
+``pyproject.toml``::
+
+    [project.entry-points."dadbench.learners"]
+    my-learner = "my_pkg.module:MyLearner"
+
+``MyLearner`` should subclass :class:`Learner` (or follow its contract: keyword-only
+``__init__`` that only stores, ``fit(train, val, *, progress=None)`` returning self with a
+fitted ``model_``); its ``description`` class attribute is what ``dadbench list`` shows.
+A built-in name wins over a plugin of the same name; a plugin that fails to import is
+listed with its error instead of breaking dadbench.
 """
 
 from __future__ import annotations
@@ -11,8 +20,11 @@ from importlib.metadata import entry_points
 
 from dadbench.errors import DadbenchError, unknown_name
 from dadbench.learners.base import Learner
+from dadbench.learners.bptt import BPTT
 from dadbench.learners.dad import DaD
+from dadbench.learners.lagged_error import LaggedError
 from dadbench.learners.single_step import SingleStep
+from dadbench.learners.variants import VARIANTS, make_variant
 
 ENTRY_POINT_GROUP = "dadbench.learners"
 
@@ -27,7 +39,7 @@ def register(cls: type[Learner]) -> type[Learner]:
     return cls
 
 
-for _cls in (SingleStep, DaD):
+for _cls in (SingleStep, DaD, LaggedError, BPTT, *VARIANTS):
     register(_cls)
 
 
@@ -75,5 +87,5 @@ def make_learner(name: str, **params) -> Learner:
     return cls(**params)
 
 
-__all__ = ["Learner", "SingleStep", "DaD", "register", "available_learners",
+__all__ = ["Learner", "SingleStep", "DaD", "LaggedError", "BPTT", "make_variant", "register", "available_learners",
            "get_learner_class", "make_learner", "ENTRY_POINT_GROUP"]

@@ -170,6 +170,8 @@ class DaD(Learner):
         reg, X0, Y0 = self._fit_single_step(train, val)
         incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
         agg_X, agg_Y = [X0], [Y0]
+        pool = _Reservoir(max(0, int(self.max_aggregate) - len(X0)), X0.shape[1],
+                          Y0.shape[1])
         model = self._wrap(reg)
 
         def record(it, seconds, info):
@@ -201,13 +203,12 @@ class DaD(Learner):
             if incremental:
                 reg.partial_fit(Xh, Yh)
             else:
-                agg_X.append(Xh)
-                agg_Y.append(Yh)
-                AX, AY = self._capped(agg_X, agg_Y, rng)
+                pool.add(Xh, Yh, rng)
+                agg_X, agg_Y = [X0, pool.X], [Y0, pool.Y]
                 reg = self._new_regressor(self.base_params_)
-                reg.fit(AX, AY)
-                agg_X, agg_Y = [AX[: len(X0)], AX[len(X0):]], [AY[: len(X0)], AY[len(X0):]]
+                reg.fit(np.concatenate(agg_X), np.concatenate(agg_Y))
                 model = self._wrap(reg)
+            info["pairs_seen"] = int(len(X0) + pool.seen) if not incremental else None
             rec = record(it, time.perf_counter() - t1, info)
             self.history_.append(rec)
             if on_iteration is not None:
@@ -223,12 +224,27 @@ class DaD(Learner):
         self.fit_seconds_ = time.perf_counter() - t0
         return self
 
-    def _capped(self, agg_X, agg_Y, rng):
-        X0, Y0 = agg_X[0], agg_Y[0]
-        extra_X = np.concatenate(agg_X[1:]) if len(agg_X) > 1 else X0[:0]
-        extra_Y = np.concatenate(agg_Y[1:]) if len(agg_Y) > 1 else Y0[:0]
-        room = max(0, int(self.max_aggregate) - len(X0))
-        if len(extra_X) > room:
-            keep = np.sort(rng.choice(len(extra_X), size=room, replace=False))
-            extra_X, extra_Y = extra_X[keep], extra_Y[keep]
-        return np.concatenate([X0, extra_X]), np.concatenate([Y0, extra_Y])
+
+class _Reservoir:
+    """A uniform random subset, without replacement, of at most ``room`` rows out of all
+    rows ever added (bottom-k sampling: each row gets a U(0, 1) key on arrival and the
+    ``room`` smallest keys are kept). Unlike re-subsampling the previous subset, this keeps
+    every iteration's pairs in proportion to their number."""
+
+    def __init__(self, room: int, d_in: int, d_out: int):
+        self.room = int(room)
+        self.X = np.empty((0, d_in))
+        self.Y = np.empty((0, d_out))
+        self.keys = np.empty(0)
+        self.seen = 0
+
+    def add(self, X, Y, rng: np.random.Generator) -> None:
+        self.seen += len(X)
+        keys = np.concatenate([self.keys, rng.random(len(X))])
+        AX = np.concatenate([self.X, X])
+        AY = np.concatenate([self.Y, Y])
+        if len(keys) > self.room:
+            keep = np.sort(np.argpartition(keys, self.room)[: self.room]) if self.room else \
+                np.empty(0, dtype=np.int64)
+            AX, AY, keys = AX[keep], AY[keep], keys[keep]
+        self.X, self.Y, self.keys = AX, AY, keys

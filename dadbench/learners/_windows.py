@@ -1,0 +1,37 @@
+"""Start points and truth windows shared by the multi-step objectives (lagged-error, bptt)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dadbench.errors import DadbenchError
+
+
+def start_indices(T: int, *, starts: str = "every", stride: int = 1) -> np.ndarray:
+    """Start steps ``s`` of the windows: ``0`` only, or ``0, stride, 2*stride, ... <= T-2``."""
+    if starts == "first":
+        return np.array([0])
+    if starts == "every":
+        return np.arange(0, T - 1, max(1, int(stride)))
+    raise DadbenchError(f"starts must be 'first' or 'every', got {starts!r}")
+
+
+def windows(trajs: np.ndarray, *, starts: str = "every", stride: int = 1,
+            horizon: int | None = None):
+    """Multi-step windows of ``trajs`` (K, T, d).
+
+    Returns
+    -------
+    X0 : (N, d)        start states ``x_s``, N = K * len(start indices)
+    Y : (N, H, d)      true ``x_{s+1} .. x_{s+H}`` (padded with the last state past T-1)
+    mask : (N, H) bool  whether ``s + h <= T - 1``
+    H : int             the horizon, ``min(horizon, T - 1)``
+    """
+    K, T, d = trajs.shape
+    s_idx = start_indices(T, starts=starts, stride=stride)
+    H = T - 1 if horizon is None else max(1, min(int(horizon), T - 1))
+    tgt = s_idx[:, None] + np.arange(1, H + 1)[None, :]  # (S, H)
+    mask = np.broadcast_to(tgt <= T - 1, (K, len(s_idx), H)).reshape(-1, H)
+    X0 = trajs[:, s_idx].reshape(-1, d)
+    Y = trajs[:, np.minimum(tgt, T - 1)].reshape(-1, H, d)
+    return X0, Y, np.ascontiguousarray(mask), H

@@ -1,0 +1,294 @@
+"""Backpropagation through time: the multi-step error of the RFF model, by gradient.
+
+The objective is the lagged error of :mod:`dadbench.learners.lagged_error` (same windows,
+same ridge penalty), but minimized over the RFF weights ``W`` (p, d) *directly*, with
+analytic gradients through the cos/sin features and L-BFGS
+(``scipy.optimize.minimize(method="L-BFGS-B")``), starting from the single-step ridge
+solution::
+
+    z = (x - mu) / s,   u = Omega^T z,   phi(x) = [cos u, sin u, 1] / sqrt(m)
+    x_hat_{h} = W^T phi(x_hat_{h-1})        (+ x_hat_{h-1} with target="delta")
+
+    d phi / d x = [-sin u * Omega^T ; cos u * Omega^T] diag(1/s) / sqrt(m)
+
+The adjoint ``a_h = dL/d x_hat_h`` is carried backwards from ``h = H`` to ``1``;
+``dL/dW = sum_h phi(x_hat_{h-1})^T a_h``. The windows are processed in chunks, so memory
+is O(chunk * H * p), whatever the number of windows.
+
+The differentiable forward is this module's own (the shared rollout has no gradients); it
+clips states to the divergence bound box instead of stopping a row, so the objective
+stays finite. Evaluation, validation selection and everything outside the optimizer go
+through the shared :func:`dadbench.rollout.rollout`.
+
+Gradient collapse (the paper's claim) is recorded, not assumed: ``gradient_norms_`` holds,
+at the start and at the end of the optimization,
+
+* ``dW_per_step``: the norm of step ``h``'s share ``phi(x_hat_{h-1})^T a_h`` of dL/dW;
+* ``adjoint_last``: ``||d l_H / d x_hat_h||`` for ``h = H .. 0``, the gradient of the
+  *final* step's loss carried back through the model (it collapses if it shrinks
+  geometrically with ``H - h``).
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+import scipy.optimize
+
+from dadbench.errors import DadbenchError
+from dadbench.learners._windows import windows
+from dadbench.learners.base import Learner, check_trajectories
+from dadbench.metrics import normalized_error_pct
+from dadbench.regressors import RFFRidge
+
+_CHUNK = 2048
+
+
+class RFFRollout:
+    """Differentiable multi-step forward of a fitted :class:`RFFRidge` (float64).
+
+    Parameters
+    ----------
+    reg : fitted RFFRidge (its standardization and frequencies are used; ``W`` is passed)
+    target : {"next", "delta"}
+    bounds : (lo, hi) or None
+        States are clipped to this box (zero gradient outside it).
+    trig_dtype : numpy dtype
+        dtype of the cos/sin evaluation (float32 is ~10x faster; float64 for tests).
+    """
+
+    def __init__(self, reg: RFFRidge, *, target: str, bounds=None, trig_dtype=np.float64):
+        self.mu = reg.mean_
+        self.s = reg.scale_
+        self.Om = reg.omega_
+        self.m = reg.omega_.shape[1]
+        self.target = target
+        self.bounds = bounds
+        self.trig_dtype = trig_dtype
+
+    def _phi(self, x):
+        u = (((x - self.mu) / self.s) @ self.Om).astype(self.trig_dtype)
+        c = np.cos(u).astype(np.float64)
+        sn = np.sin(u).astype(np.float64)
+        inv = 1.0 / np.sqrt(self.m)
+        phi = np.empty((len(x), 2 * self.m + 1))
+        phi[:, : self.m] = c * inv
+        phi[:, self.m : 2 * self.m] = sn * inv
+        phi[:, -1] = 1.0
+        return phi, c, sn
+
+    def loss_grad(self, W, X0, Y, mask, *, weight: float, diagnostics: bool = False):
+        """Sum of ``weight * mask * ||x_hat_h - y_h||^2`` and its gradient in ``W``.
+
+        Parameters
+        ----------
+        W : (p, d)
+        X0 : (N, d) starts;  Y : (N, H, d) truths;  mask : (N, H) bool
+        weight : float, the factor of each squared error (1/n for a mean)
+        diagnostics : also return per-step gradient norms (see module doc)
+
+        Returns
+        -------
+        loss : float;  grad : (p, d);  diag : dict or None
+        """
+        N, H, d = Y.shape
+        m = self.m
+        inv = 1.0 / np.sqrt(m)
+        loss = 0.0
+        grad = np.zeros_like(W)
+        dW_steps = np.zeros((H, *W.shape)) if diagnostics else None
+        adj_last = np.zeros(H + 1) if diagnostics else None
+        for a0 in range(0, N, _CHUNK):
+            b0 = min(N, a0 + _CHUNK)
+            n = b0 - a0
+            xs = [X0[a0:b0]]
+            phis, cs, sns, inside = [], [], [], []
+            for _h in range(H):
+                phi, c, sn = self._phi(xs[-1])
+                nxt = phi @ W
+                if self.target == "delta":
+                    nxt = nxt + xs[-1]
+                if self.bounds is not None:
+                    ins = (nxt >= self.bounds[0]) & (nxt <= self.bounds[1])
+                    nxt = np.clip(nxt, self.bounds[0], self.bounds[1])
+                else:
+                    ins = None
+                phis.append(phi)
+                cs.append(c)
+                sns.append(sn)
+                inside.append(ins)
+                xs.append(nxt)
+            mk = mask[a0:b0]
+            res = [(xs[h + 1] - Y[a0:b0, h]) * mk[:, h, None] for h in range(H)]
+            loss += weight * float(sum(np.sum(r * r) for r in res))
+            adjs = [np.zeros((n, d))]
+            if diagnostics:
+                adjs.append(np.zeros((n, d)))  # only the last step's loss
+            for h in range(H - 1, -1, -1):  # x_{h+1} = f(x_h)
+                adjs[0] = adjs[0] + 2.0 * weight * res[h]
+                if diagnostics and h == H - 1:
+                    adjs[1] = 2.0 * weight * res[h]
+                    adj_last[H] += float(np.sum(adjs[1] ** 2))
+                for i, ad in enumerate(adjs):
+                    if inside[h] is not None:
+                        ad = ad * inside[h]
+                    if i == 0:
+                        gw = phis[h].T @ ad
+                        grad += gw
+                        if diagnostics:
+                            dW_steps[h] += gw
+                    gphi = ad @ W.T
+                    gu = (-gphi[:, :m] * sns[h] + gphi[:, m : 2 * m] * cs[h]) * inv
+                    gx = (gu @ self.Om.T) / self.s
+                    if self.target == "delta":
+                        gx = gx + ad
+                    adjs[i] = gx
+                    if diagnostics and i == 1:
+                        adj_last[h] += float(np.sum(gx**2))
+        diag = None
+        if diagnostics:
+            diag = {"dW_per_step": [float(np.linalg.norm(g)) for g in dW_steps],
+                    "adjoint_last": np.sqrt(adj_last).tolist()}
+        return loss, grad, diag
+
+
+class BPTT(Learner):
+    """Multi-step squared error of the RFF model, minimized by L-BFGS with analytic
+    gradients (backpropagation through time).
+
+    Parameters
+    ----------
+    base : "rff" (the only base with gradients here)
+    base_params, target, tune, random_state
+        As for :class:`~dadbench.learners.single_step.SingleStep`; the start is that
+        model and its tuned lambda is the penalty of the objective.
+    horizon : int
+        Steps simulated from each start (H).
+    starts : {"every", "first"};  stride : int
+        Window start points, as for lagged-error.
+    max_iter : int
+        L-BFGS iterations.
+    float32_trig : bool
+        Evaluate cos/sin in float32 (faster; the gradient is then exact to ~1e-7).
+
+    Fitted attributes
+    -----------------
+    model_ : the better of start and optimum on validation
+    single_step_model_ : the start
+    gradient_norms_ : {"initial": {...}, "final": {...}} (see the module doc)
+    history_ : per-L-BFGS-iteration objective and gradient norm (first and last entries
+        also carry train/val multi-step errors)
+    optimizer_ : dict (scipy's message, nit, nfev)
+    """
+
+    name = "bptt"
+    description = ("multi-step error by backprop through time: analytic RFF gradients, "
+                   "L-BFGS from single-step")
+
+    def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
+                 horizon=5, starts="every", stride=1, max_iter=30, float32_trig=True,
+                 random_state=0):
+        self.base = base
+        self.base_params = base_params
+        self.target = target
+        self.tune = tune
+        self.horizon = horizon
+        self.starts = starts
+        self.stride = stride
+        self.max_iter = max_iter
+        self.float32_trig = float32_trig
+        self.random_state = random_state
+
+    def objective(self, W, X0, Y, mask, *, diagnostics=False):
+        """Mean multi-step squared error + lam ||W'||^2, and its gradient (p, d)."""
+        n = max(int(mask.sum()), 1)
+        loss, grad, diag = self.forward_.loss_grad(W, X0, Y, mask, weight=1.0 / n,
+                                                   diagnostics=diagnostics)
+        lam = self.alpha_
+        loss += lam * float(np.sum(W[:-1] ** 2))
+        grad = grad.copy()
+        grad[:-1] += 2.0 * lam * W[:-1]
+        return loss, grad, diag
+
+    def fit(self, train, val=None, *, progress=None):
+        if int(self.horizon) < 1:
+            raise DadbenchError(f"horizon must be a positive integer, got {self.horizon}")
+        if int(self.max_iter) < 0:
+            raise DadbenchError(f"max_iter must be >= 0, got {self.max_iter}")
+        train = check_trajectories(train, "train")
+        val = None if val is None else check_trajectories(val, "val")
+        t0 = time.perf_counter()
+        reg, _, _ = self._fit_single_step(train, val)
+        if not isinstance(reg, RFFRidge):
+            raise DadbenchError(
+                f"bptt needs the RFF base (analytic gradients through cos/sin), got "
+                f"{self.base!r}: use --base rff")
+        self.alpha_ = float(reg.alpha)
+        self.forward_ = RFFRollout(reg, target=self.target, bounds=self.bounds_,
+                                   trig_dtype=np.float32 if self.float32_trig else np.float64)
+        X0, Y, mask, H = windows(train, starts=self.starts, stride=self.stride,
+                                 horizon=self.horizon)
+        W0 = reg.coef_.copy()
+        shape = W0.shape
+        J0, g0, diag0 = self.objective(W0, X0, Y, mask, diagnostics=True)
+        scale = 1.0 / max(J0, 1e-300)  # L-BFGS tolerances are absolute: start at J = 1
+        self.history_ = []
+
+        last = {}
+
+        def f(w):
+            J, g, _ = self.objective(w.reshape(shape), X0, Y, mask)
+            last.update(x=w.copy(), J=J, g=g)
+            return J * scale, (g * scale).ravel()
+
+        def score(m, data):
+            return None if data is None else normalized_error_pct(m.simulate(data).states,
+                                                                  data)
+
+        model0 = self._wrap(reg)
+        self.single_step_model_ = copy.deepcopy(model0)
+        self.history_.append({"iteration": 0, "objective": J0,
+                              "grad_norm": float(np.linalg.norm(g0)),
+                              "train_nrmse_pct": score(model0, train),
+                              "val_nrmse_pct": score(model0, val),
+                              "fit_seconds": time.perf_counter() - t0})
+        t1 = time.perf_counter()
+        bar = progress.task("BPTT (L-BFGS)", total=int(self.max_iter)) if progress else None
+
+        def callback(intermediate_result):
+            w = intermediate_result.x
+            if "x" in last and np.array_equal(last["x"], w):
+                J, g = last["J"], last["g"]
+            else:
+                J, g, _ = self.objective(w.reshape(shape), X0, Y, mask)
+            self.history_.append({"iteration": len(self.history_), "objective": J,
+                                  "grad_norm": float(np.linalg.norm(g))})
+            if bar:
+                bar.advance(J=f"{J:.4g}")
+
+        res = scipy.optimize.minimize(f, W0.ravel(), jac=True, method="L-BFGS-B",
+                                      callback=callback,
+                                      options={"maxiter": int(self.max_iter)})
+        if bar:
+            bar.close()
+        W = res.x.reshape(shape)
+        J1, _, diag1 = self.objective(W, X0, Y, mask, diagnostics=True)
+        final = copy.copy(reg)
+        final.coef_ = W
+        model1 = self._wrap(final)
+        self.final_model_ = model1
+        self.optimizer_ = {"message": str(res.message), "nit": int(res.nit),
+                           "nfev": int(res.nfev), "objective_start": J0,
+                           "objective_end": J1, "seconds": time.perf_counter() - t1}
+        self.gradient_norms_ = {"horizon": H, "initial": diag0, "final": diag1}
+        end = {"train_nrmse_pct": score(model1, train), "val_nrmse_pct": score(model1, val)}
+        if len(self.history_) == 1:
+            self.history_.append({"iteration": 1, "objective": J1, "grad_norm": None})
+        self.history_[-1].update(end, fit_seconds=time.perf_counter() - t1)
+        pick_final = val is None or end["val_nrmse_pct"] < self.history_[0]["val_nrmse_pct"]
+        self.model_ = model1 if pick_final else self.single_step_model_
+        self.best_iteration_ = len(self.history_) - 1 if pick_final else 0
+        self.fit_seconds_ = time.perf_counter() - t0
+        return self

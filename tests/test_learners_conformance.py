@@ -1,0 +1,148 @@
+"""The common conformance suite: every registered learner honours the same contract.
+
+Parametrized over :func:`dadbench.learners.available_learners`, so a new built-in (or an
+installed plugin) is checked without writing a test for it (cf. sklearn's test_common).
+"""
+
+import inspect
+import pickle
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+from dadbench.learners import available_learners
+from dadbench.simulate import generate
+from dadbench.tasks import get_task
+
+LEARNERS = sorted(available_learners())
+BUILTIN = [n for n, c in available_learners().items() if c.__module__.startswith("dadbench.")]
+
+# small settings, applied only where the learner has the parameter
+_FAST = {"base_params": {"n_features": 40}, "iterations": 2, "max_iter": 3, "horizon": 3}
+
+
+def _fast(cls, **extra):
+    names = cls._get_param_names()
+    return {k: v for k, v in {**_FAST, **extra}.items() if k in names}
+
+
+@pytest.fixture(scope="module")
+def tiny():
+    ds = generate(get_task("pendulum"), seed=1, trajectories=16)
+    train, val = ds.part("train"), ds.part("val")
+    train.setflags(write=False)  # an in-place write in fit raises
+    val.setflags(write=False)
+    return train, val, ds.part("test", clean=True)
+
+
+@pytest.fixture(scope="module")
+def fitted(tiny):
+    """One fitted instance per learner, shared by the checks that only read it."""
+    train, val, _ = tiny
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            cls = available_learners()[name]
+            cache[name] = cls(**_fast(cls, random_state=0)).fit(train, val)
+        return cache[name]
+
+    return get
+
+
+def test_registry_has_the_issue_learners():
+    for name in ("single-step", "dad", "lagged-error", "bptt", "dad-first", "single-step-ms"):
+        assert name in LEARNERS
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_init_only_stores_keyword_only_arguments(name):
+    cls = available_learners()[name]
+    sig = inspect.signature(cls.__init__)
+    params = [p for p in sig.parameters.values() if p.name != "self"]
+    assert all(p.kind is p.KEYWORD_ONLY for p in params), "arguments must be keyword-only"
+    est = cls()
+    assert sorted(vars(est)) == sorted(cls._get_param_names())
+    for p in params:
+        assert getattr(est, p.name) is p.default or getattr(est, p.name) == p.default
+    assert cls.description and "\n" not in cls.description
+
+
+@pytest.mark.parametrize("name", BUILTIN)
+def test_every_builtin_learner_has_the_tuning_criterion(name):
+    cls = available_learners()[name]
+    assert "tune" in cls._get_param_names()
+    assert cls().tune in ("one-step-cv", "multi-step-val")
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_get_set_params_and_clone(name):
+    cls = available_learners()[name]
+    est = cls(**_fast(cls, random_state=7))
+    params = est.get_params()
+    c = clone(est)
+    assert type(c) is type(est) and c is not est
+    assert c.get_params() == params
+    assert est.set_params(random_state=11) is est and est.random_state == 11
+    assert c.random_state == 7  # clone is independent
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_fit_returns_self_with_fitted_attributes_ending_in_underscore(name, tiny):
+    train, val, _ = tiny
+    cls = available_learners()[name]
+    est = cls(**_fast(cls, random_state=0))
+    before = set(vars(est))
+    assert not hasattr(est, "model_")
+    out = est.fit(train, val)
+    assert out is est
+    new = set(vars(est)) - before
+    assert new and all(a.endswith("_") for a in new), sorted(new)
+    assert isinstance(est.history_, list) and est.history_
+    assert all(isinstance(h, dict) for h in est.history_)
+    # the constructor parameters are untouched by fit
+    assert est.get_params() == cls(**_fast(cls, random_state=0)).get_params()
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_shapes_and_finite_output(name, tiny, fitted):
+    _, _, test = tiny
+    est = fitted(name)
+    K, T, d = test.shape
+    one = est.predict(test[:, 0])
+    assert one.shape == (K, d) and np.all(np.isfinite(one))
+    ro = est.rollout(test[:, 0], 7)
+    assert ro.states.shape == (K, 8, d) and ro.diverged_at.shape == (K,)
+    np.testing.assert_array_equal(ro.states[:, 0], test[:, 0])
+    sim = est.simulate(test)
+    assert sim.states.shape == (K, T, d) and np.all(np.isfinite(sim.states))
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_deterministic_under_a_seed(name, tiny, fitted):
+    train, val, test = tiny
+    cls = available_learners()[name]
+    a = fitted(name)
+    b = cls(**_fast(cls, random_state=0)).fit(train, val)
+    np.testing.assert_array_equal(a.simulate(test).states, b.simulate(test).states)
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_does_not_mutate_inputs(name, tiny):
+    train, val, _ = tiny
+    tr, va = np.array(train), np.array(val)  # writeable copies
+    tr0, va0 = tr.copy(), va.copy()
+    cls = available_learners()[name]
+    cls(**_fast(cls, random_state=0)).fit(tr, va)
+    np.testing.assert_array_equal(tr, tr0)
+    np.testing.assert_array_equal(va, va0)
+
+
+@pytest.mark.parametrize("name", LEARNERS)
+def test_fitted_learner_pickles_and_clone_is_unfitted(name, tiny, fitted):
+    _, _, test = tiny
+    est = fitted(name)
+    back = pickle.loads(pickle.dumps(est))
+    np.testing.assert_array_equal(back.predict(test[:, 0]), est.predict(test[:, 0]))
+    assert not hasattr(clone(est), "model_")
