@@ -1,0 +1,123 @@
+"""The learner registry: built-ins, variants, and third-party learners via entry points."""
+
+import json
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from dadbench.cli import main
+from dadbench.errors import DadbenchError
+from dadbench.learners import (
+    ENTRY_POINT_GROUP,
+    DaD,
+    SingleStep,
+    available_learners,
+    make_learner,
+)
+from dadbench.simulate import generate
+from dadbench.tasks import get_task
+
+PLUGIN = textwrap.dedent('''
+    from dadbench.learners import SingleStep
+
+
+    class TinyPlugin(SingleStep):
+        """A throwaway third-party learner."""
+
+        name = "tiny-plugin"
+        description = "a throwaway plugin learner from an installed dist"
+''')
+
+
+@pytest.fixture
+def plugin_dist(tmp_path, monkeypatch):
+    """A real (tiny) installed distribution on sys.path, with an entry_points.txt."""
+    site = tmp_path / "site"
+    pkg = site / "dadbench_tiny_plugin"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text(PLUGIN)
+    info = site / "dadbench_tiny_plugin-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: dadbench-tiny-plugin\n"
+                                   "Version: 0.1\n")
+    (info / "entry_points.txt").write_text(
+        f"[{ENTRY_POINT_GROUP}]\n"
+        "tiny-plugin = dadbench_tiny_plugin:TinyPlugin\n"
+        "broken-plugin = dadbench_no_such_module:Nope\n"
+        "single-step = dadbench_tiny_plugin:TinyPlugin\n")  # may not shadow a built-in
+    monkeypatch.syspath_prepend(str(site))
+    yield site
+    sys.modules.pop("dadbench_tiny_plugin", None)
+
+
+def _cli(argv, capsys):
+    try:
+        main(argv)
+        code = 0
+    except SystemExit as exc:
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_entry_point_learner_is_discovered_and_fits(plugin_dist):
+    learners = available_learners()
+    assert "tiny-plugin" in learners
+    cls = learners["tiny-plugin"]
+    assert cls.__module__ == "dadbench_tiny_plugin" and issubclass(cls, SingleStep)
+    assert learners["single-step"] is SingleStep  # a built-in name wins
+    ds = generate(get_task("pendulum"), seed=0, trajectories=12)
+    est = make_learner("tiny-plugin", base_params={"n_features": 20}).fit(
+        ds.part("train"), ds.part("val"))
+    assert np.all(np.isfinite(est.simulate(ds.part("test")).states))
+
+
+def test_broken_plugin_is_listed_not_fatal(plugin_dist):
+    learners = available_learners()
+    assert "failed to load" in learners["broken-plugin"].description
+    with pytest.raises(DadbenchError, match="broken-plugin"):
+        make_learner("broken-plugin")
+
+
+def test_list_shows_every_learner_with_one_line(plugin_dist, capsys):
+    code, out, _ = _cli(["list", "--json"], capsys)
+    assert code == 0
+    listed = json.loads(out)["learners"]
+    assert set(listed) == set(available_learners())
+    assert listed["tiny-plugin"] == "a throwaway plugin learner from an installed dist"
+    assert all(d and "\n" not in d for d in listed.values())
+    code, out, _ = _cli(["list"], capsys)
+    for name in ("single-step", "dad", "lagged-error", "bptt", "dad-first",
+                 "single-step-ms", "tiny-plugin"):
+        assert any(line.split()[:1] == [name] for line in out.splitlines()), name
+
+
+def test_plugin_runs_from_the_cli(plugin_dist, tmp_path, capsys):
+    code, out, err = _cli(["run", "-t", "pendulum", "-l", "tiny-plugin", "-k", "12", "--json",
+                           "--out", str(tmp_path), "--base-param", "n_features=20"], capsys)
+    assert code == 0, err
+    assert json.loads(out)["learner"] == "tiny-plugin"
+
+
+def test_without_the_dist_there_is_no_plugin():
+    assert "tiny-plugin" not in available_learners()
+
+
+def test_variants_are_their_parents_with_other_defaults():
+    from dadbench.learners.variants import DaDFirst, SingleStepMS
+
+    assert issubclass(DaDFirst, DaD) and issubclass(SingleStepMS, SingleStep)
+    first = make_learner("dad-first")
+    assert (first.starts, first.horizon, first.truncate) == ("first", None, None)
+    assert make_learner("single-step-ms").tune == "multi-step-val"
+    assert set(DaDFirst._get_param_names()) == set(DaD._get_param_names())
+    assert make_learner("dad-first", horizon=3).horizon == 3
+    with pytest.raises(TypeError):
+        DaDFirst(no_such_param=1)
+
+
+def test_unknown_learner_parameter_is_one_line_error():
+    with pytest.raises(DadbenchError, match="has no parameter 'horizn'"):
+        make_learner("dad", horizn=3)
