@@ -95,7 +95,11 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def to_jsonable(obj: Any) -> Any:
-    """Convert numpy scalars / arrays (recursively) to plain JSON types."""
+    """Convert numpy scalars / arrays (recursively) to plain JSON types.
+
+    Non-finite floats become ``None`` (NaN) or ``"inf"`` / ``"-inf"``; other objects their
+    ``repr`` (classes ``module:Name``), so the output always passes ``allow_nan=False``.
+    """
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -108,7 +112,15 @@ def to_jsonable(obj: Any) -> Any:
         return None if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
     if isinstance(obj, Path):
         return str(obj)
-    return obj
+    if obj is None or isinstance(obj, str | int | float | bool):
+        return obj
+    # anything else (a base-regressor object, a class): a readable description, so that
+    # a record can always be written and never fails at the end of a long run
+    if isinstance(obj, type):
+        return f"{obj.__module__}:{obj.__qualname__}"
+    if type(obj).__repr__ is object.__repr__:  # its repr would hold a memory address
+        return f"{type(obj).__module__}:{type(obj).__qualname__}"
+    return repr(obj)
 
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:

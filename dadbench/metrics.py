@@ -8,6 +8,15 @@ trajectory ``k`` rolled out from its true ``x_0`` over its remaining ``T-1`` sta
 
 and the reported error is ``100 * mean_k e_k / p_k`` (%). Scores compare against the
 clean simulator states by default.
+
+Divergence is scored, not dropped. A rollout that leaves the model's bound box (a
+non-finite value, or beyond ``rollout.DIVERGENCE_FACTOR`` = 10 times the training data's
+range around its centre, per channel) is stopped at that step and holds its last in-bound
+prediction for the rest of the horizon; ``e_k`` is computed on that held trajectory, so
+it stays finite and large. :func:`evaluate` reports the share of diverged test rollouts
+(``diverged_fraction``), the step at which each left the bound (``divergence_steps``: the
+index ``t`` of the first out-of-bound prediction, -1 for none) and their mean
+(``mean_divergence_step``).
 """
 
 from __future__ import annotations
@@ -61,8 +70,9 @@ def evaluate(model, truth: np.ndarray, *, channel_names: list[str] | None = None
     ch = channel_nrmse(pred, truth)
     d = truth.shape[-1]
     X = truth[:, :-1].reshape(-1, d)
-    one = model.predict(X).reshape(truth[:, 1:].shape)
-    one_rmse = float(np.sqrt(np.mean(np.sum((one - truth[:, 1:]) ** 2, axis=2))))
+    with np.errstate(over="ignore", invalid="ignore"):
+        one = model.predict(X).reshape(truth[:, 1:].shape)
+        one_rmse = float(np.sqrt(np.mean(np.sum((one - truth[:, 1:]) ** 2, axis=2))))
     names = channel_names or [f"x{i}" for i in range(d)]
     div = ro.diverged_at
     return {
@@ -74,6 +84,7 @@ def evaluate(model, truth: np.ndarray, *, channel_names: list[str] | None = None
         "horizon_rmse": horizon_rmse(pred, truth).tolist(),
         "one_step_rmse": one_rmse,
         "diverged_fraction": float(np.mean(div >= 0)),
+        "divergence_steps": div.tolist(),
         "mean_divergence_step": float(div[div >= 0].mean()) if np.any(div >= 0) else None,
         "n_trajectories": int(truth.shape[0]),
     }

@@ -85,7 +85,8 @@ def rollout(predict: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, steps: 
         if active.size == 0:
             out[:, t] = out[:, t - 1]
             continue
-        nxt = np.asarray(predict(cur), dtype=np.float64).reshape(len(active), d)
+        with np.errstate(over="ignore", invalid="ignore"):  # divergence is data, not noise
+            nxt = np.asarray(predict(cur), dtype=np.float64).reshape(len(active), d)
         ok = np.all(np.isfinite(nxt), axis=1)
         if bounds is not None:
             ok &= np.all((nxt >= bounds[0]) & (nxt <= bounds[1]), axis=1)
@@ -112,7 +113,8 @@ def rollout_plain(predict, x0, steps, *, bounds=None) -> Rollout:
         stopped = False
         for t in range(1, steps + 1):
             if not stopped:
-                y = np.asarray(predict(x[None, :]), dtype=np.float64).reshape(d)
+                with np.errstate(over="ignore", invalid="ignore"):
+                    y = np.asarray(predict(x[None, :]), dtype=np.float64).reshape(d)
                 bad = not np.all(np.isfinite(y))
                 if bounds is not None and not bad:
                     bad = bool(np.any(y < bounds[0]) or np.any(y > bounds[1]))
