@@ -203,7 +203,6 @@ def test_dad_fit_over_a_blowup_base_is_recorded_not_crashed(tmp_path):
     assert m["diverged_fraction"] == 1.0
     assert np.isfinite(m["nrmse_pct"]) and m["mean_divergence_step"] >= 1
     assert all(s >= 1 for s in m["divergence_steps"])
-    assert rec["learner"]["params"]["base"].endswith(":Times10")
     assert rec["metrics"]["baseline"]["test"]["diverged_fraction"] == 1.0
     for h in rec["history"]:
         assert np.isfinite(h["val_nrmse_pct"]) and np.isfinite(h["train_nrmse_pct"])
@@ -215,6 +214,7 @@ def test_dad_fit_over_a_blowup_base_is_recorded_not_crashed(tmp_path):
 
     back = json.loads(text, parse_constant=_reject)
     assert back["metrics"]["test"]["diverged_fraction"] == 1.0
+    assert back["learner"]["params"]["base"] == "test_divergence:Times10"
 
 
 def test_cli_reports_divergence_of_an_imported_blowup_model(tmp_path):
