@@ -193,6 +193,127 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
     click.echo(f"record: {row['record']}")
 
 
+def _csv_list(text: str | None) -> list[str] | None:
+    if text is None or text.strip().lower() in ("", "all"):
+        return None
+    return [p.strip() for p in text.split(",") if p.strip()]
+
+
+@cli.command()
+@click.option("--tasks", default=None, metavar="A,B",
+              help="Comma-separated task ids/names/paths (default: every default task).")
+@click.option("--learners", default=None, metavar="A,B",
+              help="Comma-separated learners (default: every registered learner).")
+@click.option("--bases", default=None, metavar="A,B",
+              help="Comma-separated base regressors. Default: rff for every learner, plus "
+                   "single-step and dad over ExtraTreesRegressor.")
+@click.option("--seeds", default="5", show_default=True,
+              help="Number of seeds (5 -> 0..4), a list (0,3,7) or a range (2-5).")
+@_traj_opt
+@click.option("--iterations", "-n", type=click.IntRange(min=0), default=None,
+              help="Iterations of the learners that iterate.")
+@click.option("--base-param", "base_param", multiple=True, metavar="NAME=VALUE",
+              help="Base regressor keyword argument (repeatable; needs --bases).")
+@click.option("--param", "learner_param", multiple=True, metavar="NAME=VALUE",
+              help="Learner keyword argument, given to the learners that take it.")
+@click.option("--executor", type=click.Choice(["local", "ray"]), default="local",
+              show_default=True, help="Process pool here, or Ray tasks.")
+@click.option("--address", default=None,
+              help="Ray cluster address (default: start a local Ray instance).")
+@click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
+              help="Parallel cells (default: the number of CPUs).")
+@click.option("--blas-threads", type=click.IntRange(min=1), default=None,
+              help="BLAS threads per worker (default: 1).")
+@click.option("--out", "-o", "out_dir", type=click.Path(file_okay=False),
+              default="results/runs", show_default=True, help="Folder for the run records.")
+@_cache_opt
+@click.option("--dry-run", is_flag=True, help="List the cells and whether each is done.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, learner_param,
+          executor, address, jobs, blas_threads, out_dir, cache_dir, dry_run, as_json, quiet):
+    """Run a grid of task x learner x base x seed cells; finished cells are skipped."""
+    from dadbench.progress import TqdmProgress
+    from dadbench.sweep import (
+        Grid,
+        check_learner_params,
+        default_grids,
+        is_done,
+        parse_seeds,
+        plan,
+        registered_learners,
+        run_sweep,
+    )
+
+    seed_list = parse_seeds(seeds)
+    task_list, learner_list = _csv_list(tasks), _csv_list(learners)
+    bp, lp = _parse_kv(base_param, "--base-param"), _parse_kv(learner_param, "--param")
+    if bp and bases is None:
+        raise DadbenchError("--base-param needs --bases (the default sweep has several "
+                            "base regressors): name the base, e.g. --bases rff")
+    if lp:
+        check_learner_params(learner_list or registered_learners(), lp)
+    if bases is None:
+        grids = default_grids(tasks=task_list, seeds=seed_list, trajectories=trajectories,
+                              iterations=iterations, learners=learner_list)
+        for g in grids:
+            g.learner_params.update(lp)
+    else:
+        grids = [Grid(tasks=task_list, learners=learner_list, bases=_csv_list(bases) or ["rff"],
+                      seeds=seed_list, trajectories=trajectories, iterations=iterations,
+                      base_params=bp, learner_params=lp)]
+    cells = plan(grids)
+    if dry_run:
+        rows = [{"cell": c.label, "hash": c.config_hash, "done": is_done(c, out_dir)}
+                for c in cells]
+        if as_json:
+            click.echo(json.dumps(rows))
+        else:
+            for r in rows:
+                click.echo(f"{'done' if r['done'] else 'todo'}  {r['cell']}  {r['hash']}")
+            click.echo(f"{len(rows)} cells, {sum(r['done'] for r in rows)} done")
+        return
+    prog = TqdmProgress(enabled=not quiet and not as_json)
+    res = run_sweep(cells, out_dir=out_dir, executor=executor, jobs=jobs,
+                    blas_threads=blas_threads, address=address, cache=cache_dir,
+                    command="dadbench " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+                    progress=prog)
+    if as_json:
+        click.echo(json.dumps(res.as_dict()))
+    else:
+        click.echo(f"{res.cells} cells: {res.skipped} already done, {res.done} ran, "
+                   f"{len(res.failed)} failed, in {res.seconds:.1f} s (datasets "
+                   f"{res.datasets_seconds:.1f} s); records in {out_dir}")
+        for f in res.failed:
+            click.echo(f"failed: {f['cell']}: {f['error']}", err=True)
+    if res.failed:
+        sys.exit(1)
+
+
+@cli.command()
+@click.option("--runs", "runs_dir", type=click.Path(file_okay=False), default="results/runs",
+              show_default=True, help="Folder with the run records.")
+@click.option("--out", "-o", "out_dir", type=click.Path(file_okay=False), default="results",
+              show_default=True, help="Folder for leaderboard.md, leaderboard.csv, figures/.")
+@click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
+@click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+def leaderboard(runs_dir, out_dir, no_figures, quiet):
+    """Aggregate run records into results/leaderboard.md, .csv and figures."""
+    from dadbench.leaderboard import write_leaderboard
+    from dadbench.progress import TqdmProgress
+
+    if not Path(runs_dir).is_dir():
+        raise DadbenchError(f"runs folder {runs_dir!r} does not exist: run 'dadbench sweep' "
+                            "first or pass --runs")
+    res = write_leaderboard(runs_dir, out_dir, figures=not no_figures,
+                            command="dadbench " + " ".join(shlex.quote(a) for a in sys.argv[1:]),
+                            progress=TqdmProgress(enabled=not quiet))
+    click.echo(f"{res['records']} records -> {len(res['rows'])} rows: wrote {res['markdown']}, "
+               f"{res['csv']} and {len(res['figures'])} figures")
+    if res["dropped"]:
+        click.echo(f"ignored {res['dropped']} record(s) of an older task spec", err=True)
+
+
 def _check_rrd_path(path: str) -> Path:
     from dadbench.io import _writable_dir
 

@@ -264,6 +264,7 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
             "relative_change": rel,
         },
         "history": getattr(est, "history_", []),
+        "example_rollout": example_rollout(est, baseline_model, test_clean),
         "timings": {"dataset_seconds": t_data, "fit_seconds": t_fit,
                     "baseline_seconds": t_base, "wall_seconds": time.perf_counter() - t_start},
         "versions": package_versions(),
@@ -273,6 +274,19 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     if out_dir is not None:
         record["path"] = str(write_record(record, out_dir))
     return record
+
+
+def example_rollout(model, baseline, test_clean, *, index: int = 0) -> dict:
+    """Test trajectory ``index``: truth, the model's and the baseline's rollouts (T, d),
+    rounded to 6 significant digits (for the leaderboard's example-rollout figure)."""
+    truth = test_clean[index : index + 1]
+
+    def r(a):
+        return [[float(f"{v:.6g}") for v in row] for row in a]
+
+    return {"test_index": int(index), "truth": r(truth[0]),
+            "pred": r(model.simulate(truth).states[0]),
+            "baseline_pred": r(baseline.simulate(truth).states[0])}
 
 
 def summary_row(record: dict) -> dict:

@@ -1,0 +1,216 @@
+"""Leaderboard figures (PNG, matplotlib with the Agg backend; no display needed).
+
+Per task:
+
+* ``<task>_dad_iterations.png`` -- the paper's Fig. 4/5 from the records' ``history``:
+  multi-step error on the training and the (held-out) validation trajectories against
+  the DaD iteration, and the single-step loss on the aggregate; mean over seeds with a
+  min-max band. The learner never sees the test trajectories, so per-iteration *test*
+  error is not recorded; the returned model's test error (and single-step's) is drawn
+  as a horizontal line instead.
+* ``<task>_horizon.png`` -- RMSE of the predicted state against the horizon step, every
+  learner x base, mean over seeds.
+* ``<task>_rollout.png`` -- one test trajectory (the lowest seed's first), truth against
+  each learner, for up to four channels.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from dadbench.io import _writable_dir
+
+MAX_CHANNELS = 4
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _label(rec: dict) -> str:
+    from dadbench.leaderboard import base_label
+
+    c = rec["config"]
+    return f"{c['learner']} ({base_label(c['base'])})"
+
+
+def _save(fig, path: Path) -> Path:
+    import io
+
+    from dadbench.io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight",
+                metadata={"Software": None})
+    atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def _by_task(records):
+    out = defaultdict(list)
+    for r in records:
+        out[r["config"]["task_id"]].append(r)
+    return dict(sorted(out.items()))
+
+
+def _groups(recs):
+    g = defaultdict(list)
+    for r in recs:
+        c = r["config"]
+        g[(c["learner"], c["base"])].append(r)
+    order = {"single-step": 0, "dad": 1}
+    return dict(sorted(g.items(), key=lambda kv: (kv[0][1] != "rff",
+                                                  order.get(kv[0][0], 2), kv[0])))
+
+
+def _stack(seqs):
+    """Stack ragged per-seed sequences (truncated to the shortest): (n_seeds, L)."""
+    L = min(len(s) for s in seqs)
+    return np.array([[np.nan if v is None else float(v) for v in s[:L]] for s in seqs])
+
+
+def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
+    """The DaD-iteration figure for one task (``None`` when no record iterates)."""
+    it_groups = {k: v for k, v in _groups(recs).items()
+                 if all(len(r.get("history") or []) > 1 and
+                        "val_nrmse_pct" in r["history"][0] for r in v)}
+    if not it_groups:
+        return None
+    plt = _plt()
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for i, rs in enumerate(it_groups.values()):
+        col = colors[i % len(colors)]
+        lab = _label(rs[0])
+        for key, style, name in (("train_nrmse_pct", "--", "train"),
+                                 ("val_nrmse_pct", "-", "validation")):
+            a = _stack([[h.get(key) for h in r["history"]] for r in rs])
+            x = np.arange(a.shape[1])
+            ax1.plot(x, np.nanmean(a, 0), style, color=col, label=f"{lab}, {name}")
+            if len(rs) > 1:
+                ax1.fill_between(x, np.nanmin(a, 0), np.nanmax(a, 0), color=col, alpha=0.12)
+        test = np.mean([r["metrics"]["test"]["nrmse_pct"] for r in rs])
+        ss = np.mean([r["metrics"]["baseline"]["test"]["nrmse_pct"] for r in rs])
+        ax1.axhline(test, color=col, ls=":", lw=1.5, label=f"{lab}, test (returned model)")
+        ax1.axhline(ss, color=col, ls="-.", lw=1, alpha=0.6, label=f"{lab}, test single-step")
+        if all("aggregate_loss" in r["history"][0] for r in rs):
+            a = _stack([[h.get("aggregate_loss") for h in r["history"]] for r in rs])
+            x = np.arange(a.shape[1])
+            ax2.plot(x, np.nanmean(a, 0), color=col, label=lab)
+            if len(rs) > 1:
+                ax2.fill_between(x, np.nanmin(a, 0), np.nanmax(a, 0), color=col, alpha=0.12)
+    n = max(len(v) for v in it_groups.values())
+    ax1.set(xlabel="DaD iteration (0 = single-step)", ylabel="normalized multi-step error %",
+            title=f"{task_id}: multi-step error (mean over {n} seed(s), band min-max)")
+    ax1.set_yscale("log")
+    ax1.legend(fontsize=7)
+    ax2.set(xlabel="DaD iteration", ylabel="single-step loss on the aggregate (MSE)",
+            title="training loss on the aggregated data")
+    ax2.set_yscale("log")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def horizon(task_id: str, recs: list[dict], path: Path) -> Path | None:
+    """Error against horizon for every learner x base of one task."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    drawn = 0
+    for (_, _), rs in _groups(recs).items():
+        hs = [r["metrics"]["test"].get("horizon_rmse") for r in rs]
+        hs = [h for h in hs if h]
+        if not hs:
+            continue
+        a = _stack(hs)
+        ax.plot(np.arange(a.shape[1]), np.nanmean(a, 0), marker=".", ms=3,
+                label=f"{_label(rs[0])}, {len(hs)} seed(s)")
+        drawn += 1
+    if not drawn:
+        plt.close(fig)
+        return None
+    ax.set(xlabel="horizon step t (rollout from the true x_0)",
+           ylabel="RMSE of the state vector", title=f"{task_id}: error against horizon")
+    ax.set_yscale("symlog", linthresh=1e-3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def rollout(task_id: str, recs: list[dict], path: Path) -> Path | None:
+    """One test trajectory: truth against each learner (up to four channels)."""
+    with_ex = [r for r in recs if r.get("example_rollout")]
+    if not with_ex:
+        return None
+    seed = min(r["config"]["seed"] for r in with_ex)
+    chosen = {}
+    for r in with_ex:
+        if r["config"]["seed"] == seed and int(r["config"]["trajectories"]) == int(
+                with_ex[0]["config"]["trajectories"]):
+            chosen.setdefault((r["config"]["learner"], r["config"]["base"]), r)
+    chosen = dict(sorted(chosen.items(), key=lambda kv: (kv[0][1] != "rff", kv[0])))
+    first = next(iter(chosen.values()))
+    truth = np.array(first["example_rollout"]["truth"], dtype=float)
+    names = first.get("task", {}).get("channels") or [f"x{i}" for i in range(truth.shape[1])]
+    nch = min(MAX_CHANNELS, truth.shape[1])
+    plt = _plt()
+    fig, axes = plt.subplots(nch, 1, figsize=(8, 1.9 * nch + 0.6), sharex=True, squeeze=False)
+    t = np.arange(truth.shape[0])
+    for j in range(nch):
+        ax = axes[j, 0]
+        ax.plot(t, truth[:, j], color="k", lw=2.2, label="truth")
+        for (_, _), r in chosen.items():
+            p = np.array([[np.nan if v is None else v for v in row]
+                          for row in r["example_rollout"]["pred"]], dtype=float)
+            ax.plot(t, p[:, j], lw=1.2, label=_label(r))
+        ax.set_ylabel(names[j] if j < len(names) else f"x{j}")
+    axes[0, 0].set_title(f"{task_id}: test trajectory "
+                         f"{first['example_rollout']['test_index']} of seed {seed}, "
+                         "rollouts from the true x_0")
+    axes[-1, 0].set_xlabel("step")
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    out = _save(fig, path)
+    plt.close(fig)
+    return out
+
+
+def make_figures(records: list[dict], out_dir: str | Path, *, progress=None) -> list[dict]:
+    """Write every figure for ``records`` into ``out_dir``.
+
+    Returns
+    -------
+    list of ``{"path", "caption", "kind", "task"}``.
+    """
+    out_dir = Path(out_dir)
+    _writable_dir(out_dir)
+    figs = []
+    by_task = _by_task(records)
+    bar = progress.task("figures", total=len(by_task)) if progress and by_task else None
+    for tid, recs in by_task.items():
+        for kind, fn, cap in (
+                ("dad_iterations", dad_iterations,
+                 f"{tid}: DaD iterations (train / validation multi-step error, aggregate loss)"),
+                ("horizon", horizon, f"{tid}: error against horizon, every learner"),
+                ("rollout", rollout, f"{tid}: example test rollout, truth against each learner"),
+        ):
+            p = fn(tid, recs, out_dir / f"{tid}_{kind}.png")
+            if p is not None:
+                figs.append({"path": str(p), "caption": cap, "kind": kind, "task": tid})
+        if bar:
+            bar.advance(1, task=tid)
+    if bar:
+        bar.close()
+    return figs
