@@ -23,7 +23,12 @@ from sklearn.base import BaseEstimator, RegressorMixin
 
 from dadbench.errors import DadbenchError, unknown_name
 
-_CHUNK = 8192
+#: Rows per block of the Gram accumulation. A (2048, 1001) float64 block is 16 MB, against
+#: 65 MB for 8192 rows: the feature build writes less far-away memory and the symmetric
+#: rank-k update ``P.T @ P`` still runs at full speed (``python -m dadbench.bench``, (a)).
+_CHUNK = 2048
+#: Rows per block of :meth:`NormalEquationRidge.predict` (features then ``P @ C``).
+_PREDICT_CHUNK = 1024
 
 
 class NormalEquationRidge(RegressorMixin, BaseEstimator):
@@ -44,8 +49,8 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
     def _init_map(self, X: np.ndarray) -> None:
         raise NotImplementedError
 
-    def features(self, X: np.ndarray) -> np.ndarray:
-        """Feature matrix (n, p) with a trailing column of ones."""
+    def features(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Feature matrix (n, p) with a trailing column of ones (into ``out`` if given)."""
         raise NotImplementedError
 
     # -- accumulation ---------------------------------------------------------------
@@ -56,9 +61,10 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         p = self.n_outputs_features_
         G = np.zeros((p, p))
         B = np.zeros((p, Y.shape[1]))
+        buf = np.empty((min(_CHUNK, len(X)), p))  # one feature block, reused
         for s in range(0, len(X), _CHUNK):
-            P = self.features(X[s : s + _CHUNK])
-            G += P.T @ P
+            P = self.features(X[s : s + _CHUNK], out=buf[: len(X[s : s + _CHUNK])])
+            G += P.T @ P  # numpy uses syrk for P.T @ P
             B += P.T @ Y[s : s + _CHUNK]
         return G, B, float(np.sum(Y * Y))
 
@@ -117,7 +123,15 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 
     def predict(self, X):
         X = np.asarray(X, dtype=np.float64)
-        out = self.features(X) @ self.coef_
+        n = len(X)
+        if n <= _PREDICT_CHUNK:
+            out = self.features(X) @ self.coef_
+        else:  # block-wise, so each feature block is still in cache for its product
+            out = np.empty((n, self.coef_.shape[1]))
+            buf = np.empty((_PREDICT_CHUNK, self.n_outputs_features_))
+            for s in range(0, n, _PREDICT_CHUNK):
+                e = min(n, s + _PREDICT_CHUNK)
+                np.matmul(self.features(X[s:e], out=buf[: e - s]), self.coef_, out=out[s:e])
         return out[:, 0] if self._single_output_ else out
 
     def _validate_xy(self, X, Y):
@@ -171,15 +185,20 @@ class RFFRidge(NormalEquationRidge):
         self.sigma = sigma
         self.omega_ = self.omega_unit_ / float(sigma)
 
-    def features(self, X):
+    def features(self, X, out=None):
         Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
         proj = (Z @ self.omega_).astype(np.float32)
         m = proj.shape[1]
-        out = np.empty((len(Z), 2 * m + 1))
+        if out is None:
+            out = np.empty((len(Z), 2 * m + 1))
         inv = 1.0 / np.sqrt(m)
-        out[:, :m] = np.cos(proj)
-        out[:, m : 2 * m] = np.sin(proj)
-        out[:, : 2 * m] *= inv
+        # trig in float32 into one scratch buffer, then one fused cast-and-scale pass into
+        # the float64 output: the same values as float64(cos(proj)) * inv, one write each
+        trig = np.empty_like(proj)
+        np.cos(proj, out=trig)
+        np.multiply(trig, inv, out=out[:, :m], dtype=np.float64)
+        np.sin(proj, out=trig)
+        np.multiply(trig, inv, out=out[:, m : 2 * m], dtype=np.float64)
         out[:, -1] = 1.0
         return out
 
@@ -196,9 +215,13 @@ class LinearRidge(NormalEquationRidge):
         self.scale_ = np.where(std > 1e-12, std, 1.0)
         self.n_outputs_features_ = X.shape[1] + 1
 
-    def features(self, X):
+    def features(self, X, out=None):
         Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
-        return np.hstack([Z, np.ones((len(Z), 1))])
+        if out is None:
+            return np.hstack([Z, np.ones((len(Z), 1))])
+        out[:, :-1] = Z
+        out[:, -1] = 1.0
+        return out
 
 
 BUILTIN_REGRESSORS: dict[str, tuple[type, str]] = {

@@ -1,0 +1,146 @@
+"""Fast paths equal plain references (issue 6).
+
+Covered elsewhere, not repeated here: float32 trig features against float64 features
+(tests/test_rff.py, atol 1e-6), incremental ridge against a direct solve on the stacked
+data (tests/test_rff.py), ``mujoco.rollout`` generation against an ``mj_step`` loop
+(tests/test_simulate.py), and ``mujoco.batch`` closed-loop generation against its plain
+loop (tests/test_helicopter.py).
+
+Documented tolerances:
+
+* float32 trig: features within 1e-6 absolute of float64 trig (entries are O(1/sqrt(m)));
+  ridge weights within 1e-5 relative and predictions within 1e-6 relative of a fit on
+  float64 features (ridge penalty 1e-6 here; a smaller penalty amplifies the difference).
+* blocked Gram accumulation and blocked prediction: equal to the one-shot products up to
+  summation order, 1e-12 relative.
+* batched rollout: equal to the one-row-at-a-time reference to 1e-12 relative (BLAS may
+  round a batch and a single row differently in the last bit); divergence steps exactly.
+"""
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+from dadbench import regressors
+from dadbench.regressors import LinearRidge, RFFRidge
+from dadbench.rollout import DynamicsModel, data_bounds, rollout, rollout_plain
+
+
+def _data(n, d=4, seed=0):
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(n, d))
+    Y = np.tanh(X @ rng.normal(size=(d, d))) + 0.01 * rng.normal(size=(n, d))
+    return X, Y
+
+
+def _float64_features(reg, X):
+    proj = ((X - reg.mean_) / reg.scale_) @ reg.omega_
+    trig = np.hstack([np.cos(proj), np.sin(proj)]) / np.sqrt(proj.shape[1])
+    return np.hstack([trig, np.ones((len(X), 1))])
+
+
+def _solve(reg, P, Y):
+    A = P.T @ P
+    idx = np.arange(A.shape[0] - 1)
+    A[idx, idx] += len(P) * reg.alpha
+    A[-1, -1] += 1e-12 * len(P)
+    return scipy.linalg.solve(A, P.T @ Y, assume_a="pos")
+
+
+# -- float32 trig ------------------------------------------------------------------------
+def test_float32_trig_weights_and_predictions_match_float64():
+    X, Y = _data(6000)
+    reg = RFFRidge(n_features=300, sigma=2.0, alpha=1e-6, random_state=0).fit(X, Y)
+    P64 = _float64_features(reg, X)
+    np.testing.assert_array_equal(P64[:, -1], 1.0)
+    C64 = _solve(reg, P64, Y)
+    rel_w = np.linalg.norm(reg.coef_ - C64) / np.linalg.norm(C64)
+    assert rel_w < 1e-5
+    Xt, _ = _data(500, seed=3)
+    pred64 = _float64_features(reg, Xt) @ C64
+    rel_p = np.abs(reg.predict(Xt) - pred64).max() / np.abs(pred64).max()
+    assert rel_p < 1e-6
+    # and the float32 path is really used: it differs from float64 trig in the last bits
+    assert not np.array_equal(reg.features(X[:100]), P64[:100])
+
+
+def test_fused_cast_and_scale_is_exactly_float64_of_float32_trig():
+    X, _ = _data(700)
+    reg = RFFRidge(n_features=64, random_state=1)
+    reg._init_map(X)
+    Z = (X - reg.mean_) / reg.scale_
+    proj = (Z @ reg.omega_).astype(np.float32)
+    ref = np.hstack([np.cos(proj).astype(np.float64), np.sin(proj).astype(np.float64)])
+    ref *= 1.0 / np.sqrt(64)
+    P = reg.features(X)
+    np.testing.assert_array_equal(P[:, :-1], ref)
+    buf = np.full((700, 129), np.nan)
+    out = reg.features(X, out=buf)
+    assert out is buf
+    np.testing.assert_array_equal(buf, P)
+
+
+# -- blocked Gram accumulation and prediction --------------------------------------------
+@pytest.mark.parametrize("cls", [RFFRidge, LinearRidge])
+def test_blocked_gram_equals_one_shot_product(cls, monkeypatch):
+    monkeypatch.setattr(regressors, "_CHUNK", 300)  # many blocks and a ragged last one
+    X, Y = _data(1000)
+    reg = cls(n_features=40) if cls is RFFRidge else cls()
+    reg._init_map(X)
+    G, B, yy = reg.accumulate(X, Y)
+    P = reg.features(X)
+    np.testing.assert_allclose(G, P.T @ P, rtol=1e-12, atol=1e-12 * np.abs(G).max())
+    np.testing.assert_allclose(B, P.T @ Y, rtol=1e-12, atol=1e-12 * np.abs(B).max())
+    np.testing.assert_allclose(yy, np.sum(Y * Y), rtol=1e-12)
+    np.testing.assert_array_equal(G, G.T)
+
+
+@pytest.mark.parametrize("n", [1, 999, 2500])
+def test_blocked_predict_equals_one_shot(n, monkeypatch):
+    monkeypatch.setattr(regressors, "_PREDICT_CHUNK", 1000)
+    X, Y = _data(3000)
+    reg = RFFRidge(n_features=50, sigma=2.0, random_state=0).fit(X, Y)
+    Xt = X[:n] + 0.1
+    ref = reg.features(Xt) @ reg.coef_
+    np.testing.assert_allclose(reg.predict(Xt), ref, rtol=1e-12, atol=1e-12)
+    single = RFFRidge(n_features=50, sigma=2.0, random_state=0).fit(X, Y[:, 0])
+    assert single.predict(Xt).shape == (n,)
+
+
+# -- batched rollout ---------------------------------------------------------------------
+class _Nonlinear:
+    """A one-step model whose rows leave the bound box (or turn NaN) at different steps."""
+
+    def predict(self, X):
+        Y = 1.3 * X + 0.2 * np.sin(3.0 * X[:, ::-1])
+        Y[np.abs(X[:, 0]) > 40.0, 1] = np.nan
+        return Y
+
+
+@pytest.mark.parametrize("bounded", [True, False])
+def test_batched_rollout_equals_plain(bounded):
+    rng = np.random.default_rng(0)
+    x0 = rng.normal(size=(37, 3)) * np.linspace(0.01, 3.0, 37)[:, None]
+    bounds = (np.full(3, -25.0), np.full(3, 25.0)) if bounded else None
+    model = _Nonlinear()
+    out = np.full((37, 13, 3), np.nan)
+    fast = rollout(model.predict, x0, 12, bounds=bounds, out=out)
+    plain = rollout_plain(model.predict, x0, 12, bounds=bounds)
+    assert fast.states is out  # the preallocated buffer is filled, not replaced
+    np.testing.assert_array_equal(fast.diverged_at, plain.diverged_at)
+    np.testing.assert_allclose(fast.states, plain.states, rtol=1e-12, atol=0)
+    # the case mix is real: some rows diverge, at different steps, some never
+    steps = set(fast.diverged_at.tolist())
+    assert -1 in steps and len(steps) >= 3
+
+
+def test_rff_model_rollout_equals_plain():
+    X, _ = _data(2000, d=3)
+    trajs = np.cumsum(0.1 * X.reshape(40, 50, 3), axis=1)
+    Xin, Xn = trajs[:, :-1].reshape(-1, 3), trajs[:, 1:].reshape(-1, 3)
+    reg = RFFRidge(n_features=60, sigma=3.0, alpha=1e-6, random_state=0).fit(Xin, Xn)
+    model = DynamicsModel(reg, target="next", bounds=data_bounds(trajs, factor=0.5))
+    fast = model.rollout(trajs[:, 0], 49)
+    plain = rollout_plain(model.predict, trajs[:, 0], 49, bounds=model.bounds)
+    np.testing.assert_array_equal(fast.diverged_at, plain.diverged_at)
+    np.testing.assert_allclose(fast.states, plain.states, rtol=1e-12, atol=1e-12)
