@@ -116,6 +116,10 @@ def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
             title="training loss on the aggregated data")
     ax2.set_yscale("log")
     ax2.legend(fontsize=7)
+    from matplotlib.ticker import MaxNLocator
+
+    for ax in (ax1, ax2):
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     fig.tight_layout()
     out = _save(fig, path)
     plt.close(fig)
