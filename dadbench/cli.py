@@ -193,6 +193,27 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
     click.echo(f"record: {row['record']}")
 
 
+def _preflight_cells(cells) -> None:
+    """Check every distinct configuration of a sweep's cells (seeds aside) before any data
+    is generated: a bad base or parameter fails the whole sweep at once, with exit 2."""
+    from dadbench.runner import preflight
+    from dadbench.tasks import get_task
+
+    tasks, seen = {}, set()
+    for c in cells:
+        if c.task_ref not in tasks:
+            tasks[c.task_ref] = get_task(c.task_ref)
+        t = tasks[c.task_ref]
+        key = (t.state_dim, c.learner, c.base, c.iterations, c.trajectories,
+               json.dumps(c.base_params, sort_keys=True, default=str),
+               json.dumps(c.learner_params, sort_keys=True, default=str))
+        if key not in seen:
+            seen.add(key)
+            preflight(t, c.learner, seed=c.seed, trajectories=c.trajectories,
+                      iterations=c.iterations, base=c.base, base_params=c.base_params,
+                      learner_params=c.learner_params)
+
+
 def _csv_list(text: str | None) -> list[str] | None:
     if text is None or text.strip().lower() in ("", "all"):
         return None
@@ -273,6 +294,7 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
                 click.echo(f"{'done' if r['done'] else 'todo'}  {r['cell']}  {r['hash']}")
             click.echo(f"{len(rows)} cells, {sum(r['done'] for r in rows)} done")
         return
+    _preflight_cells(cells)  # a bad base / parameter is a usage error, before any work
     prog = TqdmProgress(enabled=not quiet and not as_json)
     res = run_sweep(cells, out_dir=out_dir, executor=executor, jobs=jobs,
                     blas_threads=blas_threads, address=address, cache=cache_dir,
@@ -390,23 +412,30 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
     """Record true and predicted test rollouts of one or more learners to a rerun file."""
     from dadbench import viz
     from dadbench.progress import TqdmProgress
-    from dadbench.runner import run_experiment
+    from dadbench.runner import preflight, run_experiment
+    from dadbench.tasks import get_task
 
-    _check_rrd_path(out)
+    if Path(out).suffix != ".rrd":
+        _check_rrd_path(out)  # the one-line error
     names = [n.strip() for n in learners.split(",") if n.strip()]
     if not names:
         raise DadbenchError("--learner is empty: name at least one learner, e.g. -l dad")
     chosen = _int_list(trajectory, "--trajectory")
+    for name in names:  # every learner's options, before the first one is fit
+        preflight(get_task(task), name, seed=seed, trajectories=trajectories,
+                  iterations=iterations, base=base,
+                  base_params=_parse_kv(base_param, "--base-param"),
+                  learner_params=_parse_kv(learner_param, "--param"))
     if chosen:  # fail before the long work: the split's size follows from K alone
         import numpy as np
 
         from dadbench.data import make_splits
-        from dadbench.tasks import get_task
 
         t = get_task(task)
         K = int(trajectories or t.spec.simulation.trajectories)
         viz.pick_trajectories(len(make_splits(K, t.spec.split, np.random.default_rng(0))
                                   ["test"]), chosen)
+    _check_rrd_path(out)  # creates the folder: after every other check
     fitted, got = [], viz.FitCollector()
     for name in names:
         recorder = viz.IterationRecorder()

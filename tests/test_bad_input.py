@@ -295,6 +295,56 @@ CASES = [
 ]
 
 
+def _sweep(*extra, tasks="pendulum", learners="dad", bases="linear", seeds="1"):
+    def build(ws):
+        return ["sweep", "--tasks", tasks, "--learners", learners, "--bases", bases, "--seeds",
+                seeds, "-k", "12", "-n", "1", "-q", "--jobs", "1", "--out", ws / "out",
+                "--cache-dir", ws / "cache", *extra]
+    return build
+
+
+def _record(*extra, learners="dad", out="rec.rrd"):
+    def build(ws):
+        o = out if str(out).startswith("/") else ws / "out" / out
+        return ["record", "-t", "pendulum", "-l", learners, "-k", "12", "-n", "1", "-b",
+                "linear", "-q", "--cache-dir", ws / "cache", "-o", o, *extra]
+    return build
+
+
+# the surfaces added later: sweep (issue 4) and rerun recordings (issue 5)
+CASES += [
+    ("sweep-unknown-task", _sweep(tasks="pendulm"), ["unknown task 'pendulm'",
+                                                     "did you mean"], 2),
+    ("sweep-unknown-learner", _sweep(learners="dad,dadd"), ["unknown learner 'dadd'",
+                                                            "did you mean 'dad'"], 2),
+    ("sweep-unknown-base", _sweep(bases="linear,rf"), ["unknown base regressor 'rf'",
+                                                       "did you mean 'rff'"], 2),
+    ("sweep-base-param-invalid", _sweep("--base-param", "n_features=0", learners="dad,single-step",
+                                        bases="rff", seeds="3"),
+     ["n_features must be positive", "check the --base-param values"], 2),
+    ("sweep-base-param-unknown", _sweep("--base-param", "bogus=1"),
+     ["does not accept", "bogus"], 2),
+    ("sweep-learner-param-invalid", _sweep("--param", "horizon=0"),
+     ["horizon must be a positive integer"], 2),
+    ("sweep-learner-param-unknown", _sweep("--param", "bogus=1"),
+     ["no learner in the sweep has a parameter 'bogus'"], 2),
+    ("sweep-seeds-not-integer", _sweep(seeds="abc"), ["--seeds 'abc'", "give a count"], 2),
+    ("sweep-trajectories-zero", lambda ws: ["sweep", "--tasks", "pendulum", "-k", "0"],
+     ["'--trajectories'", "0 is not in the range x>=3"], 2),
+    ("sweep-jobs-zero", _sweep("--jobs", "0"), ["'--jobs'", "0 is not in the range x>=1"], 2),
+    ("sweep-out-unwritable", lambda ws: [*_sweep()(ws)[:-4], "--out", "/proc",
+                                         "--cache-dir", ws / "cache"],
+     ["output folder '/proc' is not writable", "choose a writable folder"], 2),
+    ("record-not-rrd", _record(out="rec.txt"), ["must end in .rrd", "--out run.rrd"], 2),
+    ("record-unknown-learner", _record(learners="single-step,dadd"),
+     ["unknown learner 'dadd'"], 2),
+    ("record-out-unwritable", _record(out="/proc/x.rrd"), ["'/proc' is not writable"], 2),
+    ("record-trajectory-not-integer", _record("-i", "abc"),
+     ["--trajectory 'abc' is not an integer", "e.g. 0,3"], 2),
+    ("run-rerun-not-rrd", _run_case("--rerun", "x.txt"), ["must end in .rrd"], 2),
+]
+
+
 def _plain_file(ws: Path) -> Path:
     p = ws / "inputs" / "a_plain_file"
     p.write_text("not a folder")
@@ -312,7 +362,7 @@ def test_catalogue(case, build, words, exit_code, ws, capsys):
 
 def test_catalogue_cases_are_unique():
     ids = [c[0] for c in CASES]
-    assert len(ids) == len(set(ids)) and len(ids) >= 50
+    assert len(ids) == len(set(ids)) and len(ids) >= 66
 
 
 # --------------------------------------------------------------------------------------
