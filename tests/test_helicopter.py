@@ -76,9 +76,6 @@ def test_linearization_is_the_sampled_substep_model(task):
     nx = 2 * m.nv + m.na
     d = mujoco.MjData(m)
     eps = 1e-6
-    e = np.zeros(nx)
-    e[4] = eps  # pitch
-    x0 = np.concatenate([t["qpos"], np.zeros(m.nv), t["act"]])
 
     def period(dq_pitch, du):
         d.qpos[:] = t["qpos"]
@@ -96,7 +93,6 @@ def test_linearization_is_the_sampled_substep_model(task):
     du = np.array([0, 0, 0, eps])
     colb = (period(0, du) - period(0, -du)) / (2 * eps)
     np.testing.assert_allclose(colb, ds["B"][:nx, 3], atol=1e-5)
-    assert x0.size == m.nq + m.nv + m.na
 
 
 def test_quat_error_is_the_rotation_vector_to_first_order(task):
@@ -138,10 +134,13 @@ def test_saturation_is_respected(task):
     m = task.model
     e = np.zeros((3, 2 * m.nv + m.na))
     e[0, 0], e[1, 0], e[2, 4] = 50.0, -50.0, 3.0  # far off: the raw law exceeds the range
-    u = c.command(e, np.zeros((3, c.state_dim)))
+    z = np.zeros((3, c.state_dim))
+    raw = c.trim["ctrl"] - np.concatenate([e, z], axis=1) @ c.design["K"].T
+    u = c.command(e, z)
     lo, hi = m.actuator_ctrlrange[c.ctrl_ids].T
+    assert np.any(raw > hi) and np.any(raw < lo)
     assert np.all(u >= lo) and np.all(u <= hi)
-    assert np.any(u == hi) or np.any(u == lo)
+    np.testing.assert_allclose(u, np.clip(raw, lo, hi), atol=1e-12)
     # and along whole trajectories from hard starts
     hard = sample_initial_state(task, np.random.default_rng(3), 20)
     hard[:, 7:10] *= 3.0  # velocities beyond the task's ranges
@@ -189,4 +188,4 @@ def test_bad_controller_keys_are_named(task, tmp_path):
         p = tmp_path / "bad.toml"
         p.write_text(text.replace(old, new, 1))
         with pytest.raises(DadbenchError, match=pat):
-            get_task(str(p)).controller.design
+            _ = get_task(str(p)).controller.design
