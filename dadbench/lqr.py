@@ -148,8 +148,10 @@ class LQRController:
         if len(sp.R) != len(ids):
             raise self._err("R", f"needs {len(ids)} weights (one per actuator), got "
                             f"{len(sp.R)}")
-        if min(sp.Q) < 0 or min(sp.R) <= 0:
-            raise self._err("Q", "weights must be >= 0 (Q) and > 0 (R)")
+        if not (np.all(np.isfinite(sp.Q)) and min(sp.Q) >= 0):
+            raise self._err("Q", "weights must be finite and >= 0: fix them")
+        if not (np.all(np.isfinite(sp.R)) and min(sp.R) > 0):
+            raise self._err("R", "weights must be finite and > 0: fix them")
         if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
             raise DadbenchError(f"{self.task.model_path}: mjd_transitionFD does not support "
                                 "the RK4 integrator: use Euler or implicitfast")

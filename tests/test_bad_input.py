@@ -345,6 +345,43 @@ CASES += [
 ]
 
 
+def _heli(pattern: str, repl: str):
+    """A copy of the bundled helicopter task with one controller line changed."""
+    import re
+
+    from dadbench.paths import tasks_dir
+
+    def build(ws):
+        text = (tasks_dir() / "helicopter.toml").read_text()
+        text = re.sub(r'(?m)^model = .*$', f'model = "{models_dir() / "helicopter.xml"}"', text)
+        new, n = re.subn(pattern, repl, text, count=1, flags=re.M)
+        assert n == 1, pattern
+        return _gen_argv(_write(ws, "heli.toml", new), ws)[:3] + [
+            "-k", "3", "--out", ws / "out" / "d.npz"]
+    return build
+
+
+# the helicopter's LQR controller table (issue 3)
+CASES += [
+    ("lqr-unknown-controller-type", _heli(r'^type = "lqr"', 'type = "lqrr"'),
+     ["unknown controller type 'lqrr'", "did you mean 'lqr'"], 2),
+    ("lqr-unknown-key", _heli(r"^(period = .*)$", r"\1\nbogus = 3"),
+     ["unknown key 'controller.bogus'", "remove it"], 2),
+    ("lqr-R-wrong-length", _heli(r"^R = \[.*\]", "R = [10.0, 10.0]"),
+     ["key 'controller.R'", "one per actuator", "got 2"], 2),
+    ("lqr-R-wrong-type", _heli(r"^R = \[.*\]", 'R = "ten"'),
+     ["key 'controller.R'", "valid list", "fix the value"], 2),
+    ("lqr-R-negative", _heli(r"^R = \[[^,]*,", "R = [-1.0,"),
+     ["key 'controller.R'", "finite and > 0"], 2),
+    ("lqr-Q-nan", _heli(r"^Q = \[[^,]*,", "Q = [nan,"),
+     ["key 'controller.Q'", "finite and >= 0", "fix them"], 2),
+    ("lqr-actuator-missing", _heli(r'"collective"\]', '"collectiv"]'),
+     ["key 'controller.actuators'", "no actuator 'collectiv'", "use one of"], 2),
+    ("lqr-period-zero", _heli(r"^period = .*$", "period = 0.0"),
+     ["key 'controller.period'", "greater than 0"], 2),
+]
+
+
 def _plain_file(ws: Path) -> Path:
     p = ws / "inputs" / "a_plain_file"
     p.write_text("not a folder")
@@ -362,7 +399,7 @@ def test_catalogue(case, build, words, exit_code, ws, capsys):
 
 def test_catalogue_cases_are_unique():
     ids = [c[0] for c in CASES]
-    assert len(ids) == len(set(ids)) and len(ids) >= 66
+    assert len(ids) == len(set(ids)) and len(ids) >= 74
 
 
 # --------------------------------------------------------------------------------------
