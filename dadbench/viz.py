@@ -31,12 +31,13 @@ Entity layout (``<k>`` is the trajectory's index in the test split, ``<who>`` is
     /traj_<k>/scene/<who>/<body>              body pose (Transform3D), per step
     /traj_<k>/scene/<who>/<body>/<geom>       geom primitive (static)
     /traj_<k>/scene/trace/<who>               traced path (LineStrips3D), per step
-    /traj_<k>/series/<ch>/<who>               channel value (Scalars)
-    /traj_<k>/error/<ch>/<learner>            prediction - truth (Scalars)
+    /traj_<k>/series/<ch>                     channel value (Scalars), one series per
+                                              source: truth, then each learner
+    /traj_<k>/error/<ch>                      prediction - truth, one series per learner
     /traj_<k>/nrmse/<learner>                 running normalized error in % (Scalars)
     /traj_<k>/dad/<learner>/path              predicted path per dad_iteration
     /traj_<k>/dad/<learner>/nrmse             trajectory error per dad_iteration
-    /traj_<k>/dad/<learner>/iter_<j>/<ch>     iterate j's prediction (Scalars, step)
+    /traj_<k>/dad/<learner>/iterates/<ch>     truth, then every iterate (Scalars, step)
     /traj_<k>/dad/truth_path                  the true path (static)
 """
 
@@ -57,10 +58,11 @@ import numpy as np
 from dadbench.errors import DadbenchError
 
 TRUTH = "truth"
-TRUTH_COLOR = (235, 235, 235, 255)
+#: The truth's colour (opaque); visible on the viewer's light and dark themes.
+TRUTH_COLOR = (31, 100, 190, 255)
 #: Learner colours, in order; ghosts use them with :data:`GHOST_ALPHA`.
-PALETTE = [(255, 140, 0), (0, 190, 255), (235, 70, 200), (90, 220, 90), (250, 220, 40),
-           (160, 120, 255), (255, 90, 90), (120, 200, 200)]
+PALETTE = [(255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
+           (227, 119, 194), (188, 189, 34), (23, 190, 207)]
 GHOST_ALPHA = 110
 #: MuJoCo's viewer shows geom groups 0-2 by default; higher groups are usually collision
 #: geometry.
@@ -468,18 +470,17 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
                 columns(ent, step_idx, rr.LineStrips3D.columns(
                     strips=[tr[: t + 1] for t in range(T)]))
 
-            for c, (cn, cp) in enumerate(zip(ch_names, ch_parts, strict=True)):
-                ent = f"{root}/series/{cp}/{TRUTH}"
-                static(ent, rr.SeriesLines(colors=[TRUTH_COLOR], names=[f"{cn} truth"]))
-                columns(ent, step_idx, rr.Scalars.columns(scalars=truth[k, :, c]))
-                for n in labels:
-                    ent = f"{root}/series/{cp}/{who_parts[n]}"
-                    static(ent, rr.SeriesLines(colors=[colors[n]], names=[f"{cn} {n}"]))
-                    columns(ent, step_idx, rr.Scalars.columns(scalars=preds[n][k, :, c]))
-                    ent = f"{root}/error/{cp}/{who_parts[n]}"
-                    static(ent, rr.SeriesLines(colors=[colors[n]], names=[f"{n} - truth"]))
-                    columns(ent, step_idx, rr.Scalars.columns(
-                        scalars=preds[n][k, :, c] - truth[k, :, c]))
+            # one entity per channel, one series (instance) per source: few, larger chunks
+            vals = np.stack([truth[k]] + [preds[n][k] for n in labels], axis=-1)  # T, d, 1+L
+            for c, cp in enumerate(ch_parts):
+                ent = f"{root}/series/{cp}"
+                static(ent, rr.SeriesLines(colors=[colors[w] for w in (TRUTH, *labels)],
+                                           names=[TRUTH, *labels]))
+                columns(ent, step_idx, _multi(rr, vals[:, c]))
+                ent = f"{root}/error/{cp}"
+                static(ent, rr.SeriesLines(colors=[colors[n] for n in labels],
+                                           names=[f"{n} - truth" for n in labels]))
+                columns(ent, step_idx, _multi(rr, vals[:, c, 1:] - vals[:, c, :1]))
             for n in labels:
                 ent = f"{root}/nrmse/{who_parts[n]}"
                 static(ent, rr.SeriesLines(colors=[colors[n]], names=[f"{n} (%)"]))
@@ -494,8 +495,10 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
                 _log_dad(rec, rr, columns, static, f"{root}/dad/{who_parts[n]}", task, it, k,
                          truth[k], colors[n], n, ch_names, ch_parts, step_idx)
 
+        eyes = {tid: _eye(rrb, poses[TRUTH], slice(k * T, (k + 1) * T))
+                for k, tid in enumerate(ids)}
         rec.send_blueprint(_blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts,
-                                      dad, m.nbody > 1))
+                                      dad, eyes))
         rec.flush()
     finally:
         rec.disconnect()
@@ -539,24 +542,45 @@ def _log_dad(rec, rr, columns, static, root, task, it: DadIterations, k, truth_k
     if it.best is not None:
         static(f"{root}/best", rr.TextDocument(f"{label} returns iteration {it.best} "
                                                "(lowest validation error)"))
-    # a fan of curves per channel on the step timeline: iterate j in a shade toward `color`
+    # a fan of curves per channel on the step timeline: the truth, then iterate j in a
+    # shade from grey toward `color`; the returned iterate drawn thicker
+    shades, names, widths = [TRUTH_COLOR], [TRUTH], [2.0]
     for j, itn in enumerate(iters.tolist()):
         w = 0.3 + 0.7 * (j / max(n_it - 1, 1))
-        shade = tuple(int(120 * (1 - w) + c * w) for c in color[:3])
-        for c, (cn, cp) in enumerate(zip(ch_names, ch_parts, strict=True)):
-            ent = f"{root}/iter_{itn}/{cp}"
-            best = " (returned)" if it.best is not None and itn == it.best else ""
-            static(ent, rr.SeriesLines(colors=[shade], names=[f"{cn} iter {itn}{best}"],
-                                       widths=[2.5 if best else 1.0]))
-            columns(ent, step_idx, rr.Scalars.columns(scalars=S[j, :, c]))
+        shades.append(tuple(int(120 * (1 - w) + c * w) for c in color[:3]))
+        best = it.best is not None and itn == it.best
+        names.append(f"iteration {itn}" + (" (returned)" if best else ""))
+        widths.append(3.0 if best else 1.0)
+    vals = np.concatenate([truth_k[:, None, :], np.moveaxis(S, 0, 1)], axis=1)  # T, 1+I, d
+    for c, cp in enumerate(ch_parts):
+        ent = f"{root}/iterates/{cp}"
+        static(ent, rr.SeriesLines(colors=shades, names=names, widths=widths))
+        columns(ent, step_idx, _multi(rr, vals[:, :, c]))
 
 
-def _blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts, dad, has_bodies):
+def _eye(rrb, poses: Poses, rows: slice):
+    """A camera that frames one true trajectory: from the front (-y), a little above (z up)."""
+    pts = np.concatenate([poses.xpos[rows].reshape(-1, 3), poses.trace[rows]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = (lo + hi) / 2
+    r = max(float(np.max(hi - lo)) / 2, 0.6)
+    return rrb.EyeControls3D(position=centre + r * np.array([0.35, -2.6, 0.9]),
+                             look_target=centre, eye_up=[0.0, 0.0, 1.0])
+
+
+def _multi(rr, values: np.ndarray):
+    """Scalars columns with ``values.shape[1]`` instances (series) per row: (T, n)."""
+    T, n = values.shape
+    return rr.Scalars.columns(scalars=np.ascontiguousarray(values).ravel()).partition([n] * T)
+
+
+def _blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts, dad, eyes):
     tabs = []
     for tid in ids:
         root = f"/traj_{tid}"
-        scene = rrb.Spatial3DView(name=f"trajectory {tid}: truth and ghosts", origin="/",
-                                  contents=["+ /world/**", f"+ {root}/scene/**"])
+        scene = rrb.Spatial3DView(name=f"trajectory {tid}: truth (blue) and ghosts",
+                                  origin="/", contents=["+ /world/**", f"+ {root}/scene/**"],
+                                  eye_controls=eyes[tid])
         nrmse = rrb.TimeSeriesView(name="running normalized error (%)", origin=f"{root}/nrmse")
         values = rrb.Grid(*[rrb.TimeSeriesView(name=cn, origin=f"{root}/series/{cp}")
                             for cn, cp in zip(ch_names, ch_parts, strict=True)],
@@ -573,21 +597,21 @@ def _blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts, dad, has_bodies)
             wp = who_parts[n]
             scene = rrb.Spatial3DView(
                 name=f"{n}: path per iteration (scrub dad_iteration)", origin="/",
-                contents=["+ /world/**", f"+ {root}/truth_path", f"+ {root}/{wp}/path"])
+                contents=["+ /world/**", f"+ {root}/truth_path", f"+ {root}/{wp}/path"],
+                eye_controls=eyes[tid])
             err = rrb.TimeSeriesView(name=f"{n}: error per iteration (timeline dad_iteration)",
                                      origin=f"{root}/{wp}",
                                      contents=[f"+ {root}/{wp}/nrmse",
                                                f"+ {root}/{wp}/train_nrmse_pct",
                                                f"+ {root}/{wp}/val_nrmse_pct"])
-            fan = rrb.Grid(*[rrb.TimeSeriesView(
-                name=f"{cn}: every iterate", origin=f"{root}/{wp}",
-                contents=[f"+ /traj_{tid}/series/{cp}/{TRUTH}",
-                          f"+ {root}/{wp}/iter_*/{cp}"])
-                for cn, cp in zip(ch_names, ch_parts, strict=True)])
+            fan = rrb.Grid(*[rrb.TimeSeriesView(name=f"{cn}: every iterate",
+                                                origin=f"{root}/{wp}/iterates/{cp}")
+                             for cn, cp in zip(ch_names, ch_parts, strict=True)])
             tabs.append(rrb.Horizontal(rrb.Vertical(scene, err, row_shares=[3, 2]), fan,
                                        name=f"{n} iterations, trajectory {tid}"))
-    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="time"),
-                         rrb.SelectionPanel(expanded=False), auto_views=False)
+    return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="time", state="collapsed"),
+                         rrb.BlueprintPanel(state="collapsed"),
+                         rrb.SelectionPanel(state="collapsed"), auto_views=False)
 
 
 def open_viewer(path: Path) -> None:

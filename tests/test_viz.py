@@ -41,10 +41,16 @@ def read_rrd(path):
     return reader, set(store.schema().entity_paths()), chunks
 
 
-def column(batches, name):
-    """All rows of component ``name`` (each row holding one instance) as an array."""
+def column(batches, name, *, instances=False):
+    """All rows of component ``name`` as an array: (rows,) + one instance's shape, or
+    (rows, instances, ...) with ``instances=True``."""
     rows = [r for b in batches if name in b.schema.names for r in b.column(name).to_pylist()]
-    return np.array([r[0] for r in rows], dtype=np.float64)
+    return np.array(rows if instances else [r[0] for r in rows], dtype=np.float64)
+
+
+def series_names(batches):
+    return [n for b in batches if "SeriesLines:names" in b.schema.names
+            for n in b.column("SeriesLines:names").to_pylist()[0]]
 
 
 def timeline(batches, name):
@@ -94,18 +100,19 @@ def test_record_roundtrip_every_task(tid, tmp_path, capsys):
             assert f"{r}/scene/trace/{who}" in paths
             for b in bodies:
                 assert f"{r}/scene/{who}/{b}" in paths
-            for c in chans:
-                assert f"{r}/series/{c}/{who}" in paths
         for lrn in learners:
             assert f"{r}/nrmse/{lrn}" in paths
-            for c in chans:
-                assert f"{r}/error/{c}/{lrn}" in paths
+        for c in chans:  # one series per source, named in the legend
+            assert series_names(chunks[f"{r}/series/{c}"]) == ["truth", *learners]
+            assert series_names(chunks[f"{r}/error/{c}"]) == [f"{n} - truth" for n in learners]
+            assert series_names(chunks[f"{r}/dad/dad/iterates/{c}"])[:2] == ["truth",
+                                                                            "iteration 0"]
         assert f"{r}/dad/dad/path" in paths and f"{r}/dad/dad/nrmse" in paths
     assert not any(p.startswith("/traj_1/") for p in paths)
 
     # time points: one per recorded state, on both timelines; sent as one chunk (bulk)
     dt = task.spec.simulation.dt
-    for ent in (f"/traj_0/scene/truth/{bodies[0]}", f"/traj_2/series/{chans[0]}/dad"):
+    for ent in (f"/traj_0/scene/truth/{bodies[0]}", f"/traj_2/series/{chans[0]}"):
         assert len([b for b in chunks[ent] if "step" in b.schema.names]) == 1
         np.testing.assert_array_equal(timeline(chunks[ent], "step"), np.arange(T))
         np.testing.assert_allclose(timeline(chunks[ent], "time").astype(np.int64) / 1e9,
@@ -118,9 +125,9 @@ def test_record_roundtrip_every_task(tid, tmp_path, capsys):
     test = ds.part("test", clean=True)
     for k in (0, 2):
         for c, cp in enumerate(chans):
-            np.testing.assert_array_equal(
-                column(chunks[f"/traj_{k}/series/{cp}/truth"], "Scalars:scalars"),
-                test[k, :, c])
+            vals = column(chunks[f"/traj_{k}/series/{cp}"], "Scalars:scalars", instances=True)
+            assert vals.shape == (T, 1 + len(learners))
+            np.testing.assert_array_equal(vals[:, 0], test[k, :, c])
         poses = [_kinematics(m, _explicit_qpos(task, x)) for x in test[k]]
         for bi, b in enumerate(bodies, start=1):
             ch = chunks[f"/traj_{k}/scene/truth/{b}"]
@@ -131,10 +138,16 @@ def test_record_roundtrip_every_task(tid, tmp_path, capsys):
             np.testing.assert_allclose(quat, want, atol=1e-5)
 
     # per-step error and the running normalized error agree with the metric module
-    pred = np.stack([column(chunks[f"/traj_0/series/{c}/dad"], "Scalars:scalars")
-                     for c in chans], axis=1)
-    err = column(chunks[f"/traj_0/error/{chans[0]}/dad"], "Scalars:scalars")
-    np.testing.assert_allclose(err, pred[:, 0] - test[0, :, 0], atol=1e-12)
+    pred = np.stack([column(chunks[f"/traj_0/series/{c}"], "Scalars:scalars",
+                            instances=True)[:, 2] for c in chans], axis=1)
+    err = column(chunks[f"/traj_0/error/{chans[0]}"], "Scalars:scalars", instances=True)
+    np.testing.assert_allclose(err[:, 1], pred[:, 0] - test[0, :, 0], atol=1e-12)
+    fan = column(chunks[f"/traj_0/dad/dad/iterates/{chans[0]}"], "Scalars:scalars",
+                 instances=True)
+    assert fan.shape == (T, 1 + 3)  # truth + iterates 0, 1, 2
+    np.testing.assert_array_equal(fan[:, 0], test[0, :, 0])
+    # the returned model is one of the iterates: its rollout is in the fan
+    assert any(np.array_equal(fan[:, j], pred[:, 0]) for j in range(1, 4))
     nrmse = column(chunks["/traj_0/nrmse/dad"], "Scalars:scalars")
     assert nrmse[0] == 0 and np.all(np.diff(nrmse) > -100)
     assert nrmse[-1] == pytest.approx(100 * trajectory_nrmse(pred[None], test[:1])[0],
