@@ -105,14 +105,14 @@ _cache_opt = click.option("--cache-dir", type=click.Path(file_okay=False), defau
 def generate(task, seed, trajectories, out):
     """Generate a task's dataset (train/val/test, clean states and observations)."""
     from dadbench.data import save_dataset
-    from dadbench.io import _writable_dir
+    from dadbench.io import output_dir
     from dadbench.simulate import generate as gen
     from dadbench.tasks import get_task
 
     t = get_task(task)
-    _writable_dir(Path(out).parent)  # fail before the long work, not after it
-    ds = gen(t, seed=seed, trajectories=trajectories)
-    npz, side = save_dataset(ds, out)
+    with output_dir(Path(out).parent):  # fails before the long work; no empty folder left
+        ds = gen(t, seed=seed, trajectories=trajectories)
+        npz, side = save_dataset(ds, out)
     click.echo(f"wrote {npz} and {side}: {ds.shape[0]} trajectories x {ds.shape[1]} states x "
                f"{ds.shape[2]} channels, hash {ds.hash}")
 

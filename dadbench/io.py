@@ -6,6 +6,7 @@ the complete new file, or nothing -- never a truncated one.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -42,6 +43,27 @@ def _writable_dir(path: Path) -> None:
         os.unlink(probe)
     except OSError:
         pass
+
+
+@contextlib.contextmanager
+def output_dir(path: str | os.PathLike):
+    """Create ``path`` for writing (see :func:`_writable_dir`) for the ``with`` block; if the
+    block fails, remove the folders this created, as long as they are still empty."""
+    path = Path(path)
+    created, p = [], path
+    while not p.exists() and p != p.parent:
+        created.append(p)
+        p = p.parent
+    _writable_dir(path)
+    try:
+        yield path
+    except BaseException:
+        for d in created:  # deepest first
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        raise
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

@@ -212,11 +212,14 @@ def generate(task, *, seed: int, trajectories: int | None = None, threads: int |
         batch = split_state(task.model, full)
         controller_meta = ctrl.metadata()
     clean = task.observe(batch).reshape(K, T, -1)
-    if not np.all(np.isfinite(clean)):
-        bad = int(np.sum(~np.all(np.isfinite(clean), axis=(1, 2))))
+    # MuJoCo calls a value beyond mjMAXVAL (1e10) unstable; auto-reset is off (tasks.py)
+    sane = np.isfinite(clean) & (np.abs(clean) < mujoco.mjMAXVAL)
+    if not np.all(sane):
+        bad = int(np.sum(~np.all(sane, axis=(1, 2))))
         raise DivergenceError(
-            f"task {task.id}: the simulator produced non-finite states in {bad} of {K} "
-            "trajectories: lower the initial-state ranges or the time step in the task file"
+            f"task {task.id}: the simulation became unstable (NaN, inf or beyond 1e10) in "
+            f"{bad} of {K} trajectories: lower the initial-state ranges or the time step in "
+            "the task file"
         )
     obs = clean.copy()
     sensor = task.spec.noise.sensor

@@ -164,8 +164,15 @@ class Task:
 
     @cached_property
     def model(self) -> mujoco.MjModel:
+        """The MjModel, with MuJoCo's auto-reset disabled.
+
+        By default ``mj_step`` silently resets a simulation whose state becomes NaN, inf or
+        huge, which would put reset states into a dataset as if they were data. Without
+        the reset the bad values stay, and generation stops with a
+        :class:`~dadbench.errors.DivergenceError` instead.
+        """
         try:
-            return mujoco.MjModel.from_xml_path(str(self.model_path))
+            m = mujoco.MjModel.from_xml_path(str(self.model_path))
         except Exception as exc:  # mujoco raises ValueError with a multi-line text
             lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
             first = " ".join(lines) or type(exc).__name__
@@ -173,6 +180,8 @@ class Task:
                 f"{self.path}: model {str(self.model_path)!r} is not valid MJCF ({first}): "
                 "fix the XML file"
             ) from None
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        return m
 
     @cached_property
     def controller(self):

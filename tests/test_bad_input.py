@@ -228,6 +228,11 @@ CASES = [
      ["base regressor 'rff'", "fails a trial fit", "invalid literal", "--base-param"], 2),
     ("sigma-zero", _run_case("--base-param", "sigma=0", fast=["-k", "12", "-n", "1", "-q"]),
      ["sigma must be positive"], 2),
+    # a simulation that blows up (MuJoCo would silently reset it: auto-reset is off)
+    ("simulation-unstable", _toml_case(_replace("qvel = { hinge = [-1.0, 1.0] }",
+                                                "qvel = { hinge = [1e30, 1e30] }")),
+     ["simulation became unstable", "in 12 of 12 trajectories",
+      "lower the initial-state ranges"], 1),
     # the split
     ("split-not-one", _toml_case(_replace("train = 0.5", "train = 0.4")),
      ["key 'split'", "must sum to 1, got 0.9", "adjust the fractions"], 2),
@@ -399,7 +404,7 @@ def test_catalogue(case, build, words, exit_code, ws, capsys):
 
 def test_catalogue_cases_are_unique():
     ids = [c[0] for c in CASES]
-    assert len(ids) == len(set(ids)) and len(ids) >= 74
+    assert len(ids) == len(set(ids)) and len(ids) >= 75
 
 
 # --------------------------------------------------------------------------------------
