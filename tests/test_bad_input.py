@@ -347,6 +347,12 @@ CASES += [
     ("record-trajectory-not-integer", _record("-i", "abc"),
      ["--trajectory 'abc' is not an integer", "e.g. 0,3"], 2),
     ("run-rerun-not-rrd", _run_case("--rerun", "x.txt"), ["must end in .rrd"], 2),
+    ("leaderboard-runs-missing", lambda ws: ["leaderboard", "--runs", ws / "inputs" / "nope",
+                                             "--out", ws / "out", "-q"],
+     ["runs folder", "does not exist", "pass --runs"], 2),
+    ("leaderboard-out-unwritable", lambda ws: ["leaderboard", "--runs", ws / "inputs",
+                                               "--out", "/proc", "-q", "--no-figures"],
+     ["output folder '/proc' is not writable"], 2),
 ]
 
 
@@ -404,7 +410,7 @@ def test_catalogue(case, build, words, exit_code, ws, capsys):
 
 def test_catalogue_cases_are_unique():
     ids = [c[0] for c in CASES]
-    assert len(ids) == len(set(ids)) and len(ids) >= 75
+    assert len(ids) == len(set(ids)) and len(ids) >= 77
 
 
 # --------------------------------------------------------------------------------------

@@ -14,6 +14,9 @@
   diverging model) moved by 1.3e-3. Pin the BLAS threads (``--blas-threads``, or
   ``threadpoolctl``) for results that must match bit for bit.
 
+* The number of sweep workers changes nothing: 1 and 2 local workers give identical
+  records (Ray against local is in ``tests/test_sweep.py``).
+
 Killing a real sweep and resuming it is tested in ``tests/test_sweep.py`` (the sweep's
 own tests); the record-level atomicity it relies on is tested in ``tests/test_atomic.py``.
 """
@@ -135,3 +138,22 @@ def test_blas_thread_count_changes_results_only_within_tolerance(task, K, base_p
                                a["metrics"]["baseline"]["test"]["nrmse_pct"], rtol=BLAS_RTOL)
     np.testing.assert_allclose([h["val_nrmse_pct"] for h in b["history"]],
                                [h["val_nrmse_pct"] for h in a["history"]], rtol=BLAS_RTOL)
+
+
+def test_sweep_worker_count_does_not_change_records(tmp_path):
+    """1 worker (in this process) and 2 pool workers give the same records, bit for bit."""
+    from dadbench.sweep import Grid, plan, run_sweep
+
+    cells = plan(Grid(tasks=["pendulum"], learners=["single-step", "dad"], bases=["rff"],
+                      seeds=[0], trajectories=12, iterations=1,
+                      base_params={"n_features": 40}))
+    out = {}
+    for jobs in (1, 2):
+        res = run_sweep(cells, out_dir=tmp_path / f"j{jobs}", jobs=jobs, blas_threads=1,
+                        cache=tmp_path / f"cache{jobs}")
+        assert res.done == len(cells) == 2 and not res.failed
+        out[jobs] = {p.name: _strip(json.loads(p.read_text()))
+                     for p in (tmp_path / f"j{jobs}").glob("*.json")}
+    assert out[1].keys() == out[2].keys() and len(out[1]) == 2
+    for name in out[1]:
+        assert out[1][name] == out[2][name], name
