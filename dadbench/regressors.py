@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+from scipy.linalg.blas import dsyrk as _dsyrk
 from sklearn.base import BaseEstimator, RegressorMixin
 
 from dadbench.errors import DadbenchError, unknown_name
@@ -29,6 +30,8 @@ from dadbench.errors import DadbenchError, unknown_name
 _CHUNK = 2048
 #: Rows per block of :meth:`NormalEquationRidge.predict` (features then ``P @ C``).
 _PREDICT_CHUNK = 1024
+#: Rows per block of the RFF projection and float32 trig inside :meth:`RFFRidge.features`.
+_TRIG_BLOCK = 256
 
 
 class NormalEquationRidge(RegressorMixin, BaseEstimator):
@@ -62,10 +65,15 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         G = np.zeros((p, p))
         B = np.zeros((p, Y.shape[1]))
         buf = np.empty((min(_CHUNK, len(X)), p))  # one feature block, reused
+        G = np.asfortranarray(G)
         for s in range(0, len(X), _CHUNK):
             P = self.features(X[s : s + _CHUNK], out=buf[: len(X[s : s + _CHUNK])])
-            G += P.T @ P  # numpy uses syrk for P.T @ P
+            # G += P.T @ P as one in-place symmetric rank-k update (upper triangle): no
+            # (p, p) temporary, no add pass, no symmetrizing copy per block
+            G = _dsyrk(1.0, P.T, beta=1.0, c=G, trans=0, lower=0, overwrite_c=1)
             B += P.T @ Y[s : s + _CHUNK]
+        G = np.triu(G)
+        G += np.triu(G, 1).T
         return G, B, float(np.sum(Y * Y))
 
     def fit(self, X, Y):
@@ -187,18 +195,22 @@ class RFFRidge(NormalEquationRidge):
 
     def features(self, X, out=None):
         Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
-        proj = (Z @ self.omega_).astype(np.float32)
-        m = proj.shape[1]
+        m = self.omega_.shape[1]
         if out is None:
             out = np.empty((len(Z), 2 * m + 1))
         inv = 1.0 / np.sqrt(m)
+        # Blocks of _TRIG_BLOCK rows, so the projection and the float32 trig stay in cache;
         # trig in float32 into one scratch buffer, then one fused cast-and-scale pass into
-        # the float64 output: the same values as float64(cos(proj)) * inv, one write each
-        trig = np.empty_like(proj)
-        np.cos(proj, out=trig)
-        np.multiply(trig, inv, out=out[:, :m], dtype=np.float64)
-        np.sin(proj, out=trig)
-        np.multiply(trig, inv, out=out[:, m : 2 * m], dtype=np.float64)
+        # the float64 output: the same values as float64(cos(proj)) * inv, one write each.
+        trig = np.empty((min(_TRIG_BLOCK, len(Z)), m), dtype=np.float32)
+        for s in range(0, len(Z), _TRIG_BLOCK):
+            e = min(len(Z), s + _TRIG_BLOCK)
+            proj = (Z[s:e] @ self.omega_).astype(np.float32)
+            t = trig[: e - s]
+            np.cos(proj, out=t)
+            np.multiply(t, inv, out=out[s:e, :m], dtype=np.float64)
+            np.sin(proj, out=t)
+            np.multiply(t, inv, out=out[s:e, m : 2 * m], dtype=np.float64)
         out[:, -1] = 1.0
         return out
 
