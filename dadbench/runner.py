@@ -125,11 +125,62 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
         if callable(fn):
             try:
                 fn()
-            except DadbenchError as exc:
+            except (DadbenchError, ValueError, TypeError) as exc:
                 raise DadbenchError(f"learner {learner!r}: {exc}: check the --param and "
                                     "--iterations values") from None
     check_base(base, config["base_params"], state_dim=task.state_dim, seed=int(seed))
+    check_learner(est, learner, steps=task.spec.simulation.steps, state_dim=task.state_dim)
     return est
+
+
+def trial_trajectories(K: int, T: int, d: int, *, seed: int = 0) -> np.ndarray:
+    """Smooth, stable synthetic trajectories (K, T, d) for trial fits: a damped rotation
+    of each pair of channels plus a little noise."""
+    rng = np.random.default_rng(seed)
+    A = 0.95 * np.eye(d)
+    for i in range(0, d - 1, 2):
+        c, s_ = np.cos(0.3), np.sin(0.3)
+        A[i:i + 2, i:i + 2] = 0.95 * np.array([[c, -s_], [s_, c]])
+    X = np.empty((K, T, d))
+    X[:, 0] = rng.uniform(-1.0, 1.0, size=(K, d))
+    for t in range(1, T):
+        X[:, t] = X[:, t - 1] @ A.T + 0.01 * rng.standard_normal((K, d))
+    return X
+
+
+def check_learner(est, name: str, *, steps: int, state_dim: int) -> None:
+    """Fit a copy of the learner, with at most one iteration, on small synthetic
+    trajectories (:func:`trial_trajectories`), so that a parameter only the fit reads
+    (``starts``, say) fails before the long work. Well under a second for the built-in
+    learners."""
+    from sklearn.base import clone
+
+    trial = clone(est)
+    ps = trial.get_params(deep=False)
+    fast = {k: 1 for k in ("iterations", "max_iter")
+            if isinstance(ps.get(k), int | np.integer) and ps[k] > 1}
+    if "tune" in ps:  # its value is checked above; the grid search is the slow part
+        fast["tune"] = "none"
+    if ps.get("base") == "rff":  # the user's RFF parameters were checked by check_base
+        bp = dict(ps.get("base_params") or {})
+        bp["n_features"] = 16
+        fast["base_params"] = bp
+    trial.set_params(**fast)
+    T = max(3, min(int(steps), 30))
+    train = trial_trajectories(8, T, state_dim, seed=1)
+    val = trial_trajectories(4, T, state_dim, seed=2)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            trial.fit(train, val)
+    except DadbenchError as exc:
+        raise DadbenchError(f"learner {name!r}: {exc}: check the --param values") from None
+    except Exception as exc:
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise DadbenchError(
+            f"learner {name!r} fails a trial fit on synthetic trajectories "
+            f"({type(exc).__name__}: {first}): check the --param values"
+        ) from None
 
 
 def check_supplied_dataset(task, dataset, *, source: str = "dataset") -> None:

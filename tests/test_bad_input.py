@@ -273,6 +273,14 @@ CASES = [
      ["learner 'dad' has no parameter 'bogus'", "its parameters are"], 2),
     ("learner-param-invalid", _run_case("--param", "horizon=0"),
      ["horizon must be a positive integer"], 2),
+    ("learner-param-not-a-number", _run_case("--param", "horizon=abc"),
+     ["learner 'dad'", "invalid literal", "check the --param"], 2),
+    ("learner-param-read-only-in-fit", _run_case("--param", "starts=foo"),
+     ["learner 'dad'", "starts must be 'first' or 'every'", "check the --param values"], 2),
+    ("learner-needs-another-base", lambda ws: ["run", "-t", "pendulum", "-l", "bptt", "-k",
+                                               "12", "-b", "linear", "-q", "--out", ws / "out",
+                                               "--cache-dir", ws / "cache"],
+     ["learner 'bptt'", "needs the RFF base", "use --base rff"], 2),
     # --seed
     ("seed-not-integer", _run_case("--seed", "abc"),
      ["'--seed'", "'abc' is not a valid integer"], 2),
@@ -410,7 +418,7 @@ def test_catalogue(case, build, words, exit_code, ws, capsys):
 
 def test_catalogue_cases_are_unique():
     ids = [c[0] for c in CASES]
-    assert len(ids) == len(set(ids)) and len(ids) >= 77
+    assert len(ids) == len(set(ids)) and len(ids) >= 80
 
 
 # --------------------------------------------------------------------------------------
