@@ -6,7 +6,7 @@
 # How: Xvfb (a virtual X display) + Debian's chromium rendering WebGL with SwiftShader
 # (CPU) + the web viewer that the installed rerun-sdk serves itself (`rerun --serve-web`,
 # nothing downloaded); ImageMagick's `import` grabs the screen.
-# Needs: apt-get install xvfb chromium imagemagick (Debian 12).
+# Needs: apt-get install xvfb chromium imagemagick xdotool (Debian 12).
 #
 # The native viewer does not work this way here: under Xvfb with Mesa's lavapipe (Vulkan
 # on the CPU) it starts but its window stays black to X screen grabs, and with
@@ -29,5 +29,10 @@ DISPLAY=$disp chromium --no-sandbox --user-data-dir="$tmp/profile" --no-first-ru
   --window-position=0,0 --window-size=1600,900 --kiosk "$url" >"$tmp/chromium.log" 2>&1 &
 pids+=($!)
 sleep "$wait_s"
+# CLICKS="x,y x,y": click these screen points first (e.g. a tab), 15 s apart
+for xy in ${CLICKS:-}; do
+  DISPLAY=$disp xdotool mousemove "${xy%,*}" "${xy#*,}" click 1
+  sleep 15
+done
 DISPLAY=$disp import -window root "$out"
 echo "wrote $out"

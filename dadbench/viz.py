@@ -36,7 +36,9 @@ Entity layout (``<k>`` is the trajectory's index in the test split, ``<who>`` is
     /traj_<k>/error/<ch>                      prediction - truth, one series per learner
     /traj_<k>/nrmse/<learner>                 running normalized error in % (Scalars)
     /traj_<k>/dad/<learner>/path              predicted path per dad_iteration
+    /traj_<k>/dad/<learner>/all_paths         every iterate's path (static, faint)
     /traj_<k>/dad/<learner>/nrmse             trajectory error per dad_iteration
+    /traj_<k>/dad/<learner>/error_bars        the same as a bar chart (static)
     /traj_<k>/dad/<learner>/iterates/<ch>     truth, then every iterate (Scalars, step)
     /traj_<k>/dad/truth_path                  the true path (static)
 """
@@ -519,10 +521,15 @@ def _log_dad(rec, rr, columns, static, root, task, it: DadIterations, k, truth_k
     idx = [rr.TimeColumn("dad_iteration", sequence=iters)]
     S = it.states[:, k]  # (n_it, T, d)
     P = body_poses(task, S.reshape(n_it * T, -1))
+    strips = [P.trace[j * T:(j + 1) * T] for j in range(n_it)]
+    shades = _shades(color, n_it)
+    # every iterate's path, faint and static (visible on any timeline) ...
+    static(f"{root}/all_paths", rr.LineStrips3D(strips, colors=[(*c, 90) for c in shades],
+                                                radii=[0.002]))
+    # ... and the current one, thick, on the dad_iteration timeline
     ent = f"{root}/path"
-    static(ent, rr.LineStrips3D.from_fields(colors=[color], radii=[0.005]))
-    columns(ent, idx, rr.LineStrips3D.columns(
-        strips=[P.trace[j * T:(j + 1) * T] for j in range(n_it)]))
+    static(ent, rr.LineStrips3D.from_fields(colors=[color], radii=[0.006]))
+    columns(ent, idx, rr.LineStrips3D.columns(strips=strips))
     # per-iteration error of this trajectory, plus the learner's own train/val error
     err = np.array([100.0 * np.sqrt(np.mean(np.sum((S[j, 1:] - truth_k[1:]) ** 2, axis=-1))
                                     / max(np.mean(np.sum(truth_k[1:] ** 2, axis=-1)), 1e-24))
@@ -530,6 +537,7 @@ def _log_dad(rec, rr, columns, static, root, task, it: DadIterations, k, truth_k
     ent = f"{root}/nrmse"
     static(ent, rr.SeriesLines(colors=[color], names=[f"{label}: this trajectory (%)"]))
     columns(ent, idx, rr.Scalars.columns(scalars=err))
+    static(f"{root}/error_bars", rr.BarChart(err, abscissa=iters, color=color))
     hist = {int(h["iteration"]): h for h in it.history if "iteration" in h}
     for key, shade in (("train_nrmse_pct", 0.45), ("val_nrmse_pct", 0.75)):
         vals = [(i, hist[i][key]) for i in iters.tolist() if i in hist and key in hist[i]]
@@ -546,8 +554,7 @@ def _log_dad(rec, rr, columns, static, root, task, it: DadIterations, k, truth_k
     # shade from grey toward `color`; the returned iterate drawn thicker
     shades, names, widths = [TRUTH_COLOR], [TRUTH], [2.0]
     for j, itn in enumerate(iters.tolist()):
-        w = 0.3 + 0.7 * (j / max(n_it - 1, 1))
-        shades.append(tuple(int(120 * (1 - w) + c * w) for c in color[:3]))
+        shades.append(_shades(color, n_it)[j])
         best = it.best is not None and itn == it.best
         names.append(f"iteration {itn}" + (" (returned)" if best else ""))
         widths.append(3.0 if best else 1.0)
@@ -566,6 +573,15 @@ def _eye(rrb, poses: Poses, rows: slice):
     r = max(float(np.max(hi - lo)) / 2, 0.6)
     return rrb.EyeControls3D(position=centre + r * np.array([0.35, -2.6, 0.9]),
                              look_target=centre, eye_up=[0.0, 0.0, 1.0])
+
+
+def _shades(color, n: int) -> list[tuple[int, int, int]]:
+    """``n`` shades from grey (first) to ``color`` (last)."""
+    out = []
+    for j in range(n):
+        w = 0.3 + 0.7 * (j / max(n - 1, 1))
+        out.append(tuple(int(150 * (1 - w) + c * w) for c in color[:3]))
+    return out
 
 
 def _multi(rr, values: np.ndarray):
@@ -596,18 +612,24 @@ def _blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts, dad, eyes):
             root = f"/traj_{tid}/dad"
             wp = who_parts[n]
             scene = rrb.Spatial3DView(
-                name=f"{n}: path per iteration (scrub dad_iteration)", origin="/",
-                contents=["+ /world/**", f"+ {root}/truth_path", f"+ {root}/{wp}/path"],
+                name=f"{n}: traced path of every iterate (timeline dad_iteration: one)",
+                origin="/", contents=["+ /world/**", f"+ {root}/truth_path",
+                                      f"+ {root}/{wp}/path", f"+ {root}/{wp}/all_paths"],
                 eye_controls=eyes[tid])
+            bars = rrb.BarChartView(name=f"{n}: this trajectory's error (%) per iteration",
+                                    origin=f"{root}/{wp}/error_bars",
+                                    plot_legend=rrb.PlotLegend(visible=False))
             err = rrb.TimeSeriesView(name=f"{n}: error per iteration (timeline dad_iteration)",
                                      origin=f"{root}/{wp}",
                                      contents=[f"+ {root}/{wp}/nrmse",
                                                f"+ {root}/{wp}/train_nrmse_pct",
                                                f"+ {root}/{wp}/val_nrmse_pct"])
-            fan = rrb.Grid(*[rrb.TimeSeriesView(name=f"{cn}: every iterate",
-                                                origin=f"{root}/{wp}/iterates/{cp}")
+            fan = rrb.Grid(*[rrb.TimeSeriesView(name=f"{cn}: truth and every iterate",
+                                                origin=f"{root}/{wp}/iterates/{cp}",
+                                                plot_legend=rrb.PlotLegend(visible=False))
                              for cn, cp in zip(ch_names, ch_parts, strict=True)])
-            tabs.append(rrb.Horizontal(rrb.Vertical(scene, err, row_shares=[3, 2]), fan,
+            tabs.append(rrb.Horizontal(rrb.Vertical(scene, rrb.Horizontal(bars, err),
+                                                    row_shares=[3, 2]), fan,
                                        name=f"{n} iterations, trajectory {tid}"))
     return rrb.Blueprint(rrb.Tabs(*tabs), rrb.TimePanel(timeline="time", state="collapsed"),
                          rrb.BlueprintPanel(state="collapsed"),

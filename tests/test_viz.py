@@ -108,6 +108,7 @@ def test_record_roundtrip_every_task(tid, tmp_path, capsys):
             assert series_names(chunks[f"{r}/dad/dad/iterates/{c}"])[:2] == ["truth",
                                                                             "iteration 0"]
         assert f"{r}/dad/dad/path" in paths and f"{r}/dad/dad/nrmse" in paths
+        assert f"{r}/dad/dad/all_paths" in paths and f"{r}/dad/dad/error_bars" in paths
     assert not any(p.startswith("/traj_1/") for p in paths)
 
     # time points: one per recorded state, on both timelines; sent as one chunk (bulk)
@@ -119,6 +120,9 @@ def test_record_roundtrip_every_task(tid, tmp_path, capsys):
                                    np.arange(T) * dt, atol=1e-9)
     it = timeline(chunks["/traj_0/dad/dad/path"], "dad_iteration")
     np.testing.assert_array_equal(it, [0, 1, 2])
+    per_it = column(chunks["/traj_0/dad/dad/nrmse"], "Scalars:scalars")
+    bars = [b for b in chunks["/traj_0/dad/dad/error_bars"] if "BarChart:values" in b.schema.names]
+    assert len(per_it) == 3 and len(bars) == 1
 
     # the logged truth equals the clean test states, and its body poses mj_kinematics
     ds, _ = load_or_generate(task, seed=0, trajectories=30)
@@ -187,6 +191,17 @@ def test_spawn_without_display_writes_file_then_fails_in_one_line(tmp_path, caps
     assert len(lines) == 1 and lines[0].startswith("dadbench: error:")
     assert "display" in lines[0] and "Traceback" not in err
     assert out.is_file() and out.stat().st_size > 0
+
+
+def test_spawn_with_a_display_opens_the_viewer_on_the_file(tmp_path, monkeypatch):
+    calls = []
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(viz.subprocess, "Popen", lambda args, **kw: calls.append(args))
+    task = get_task("pendulum")
+    truth = np.zeros((1, 4, 3))
+    truth[..., 0] = 1.0
+    info = viz.write_recording(tmp_path / "v.rrd", task, truth, {"a": truth}, spawn=True)
+    assert len(calls) == 1 and calls[0][-1] == str(info.path) and "rerun" in calls[0]
 
 
 @pytest.mark.parametrize("argv, words", [
