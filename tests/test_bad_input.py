@@ -658,3 +658,15 @@ def test_real_entry_point_usage_error(tmp_path):
     assert res.stderr.strip().splitlines() == [
         "dadbench: error: Invalid value for '--seed' / '-s': 'abc' is not a valid integer "
         "range. (see 'dadbench run --help')"]
+
+
+def test_unwritable_cache_is_a_warning_not_a_failure(ws, capsys):
+    """The cache is an optimisation: if it cannot be written the run goes on, and says so."""
+    blocker = _plain_file(ws)
+    code, out, err = _cli(["run", "-t", "pendulum", "-l", "single-step", "-k", "12", "-b",
+                           "linear", "-q", "--json", "--out", ws / "out", "--cache-dir",
+                           blocker / "cache"], capsys)
+    assert code == 0, err
+    warn = [ln for ln in err.splitlines() if ln.startswith("dadbench: warning:")]
+    assert len(warn) == 1 and "could not write the dataset cache" in warn[0], err
+    assert json.loads(out)["test_nrmse_pct"] > 0 and len(list((ws / "out").glob("*.json"))) == 1
