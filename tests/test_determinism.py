@@ -5,15 +5,11 @@
   separate processes.
 * The number of BLAS threads changes results only within a documented tolerance:
   :data:`BLAS_RTOL` = 1e-4, relative, on every normalized error in the record. Measured
-  on the 2-core development machine (numpy's OpenBLAS, threadpoolctl limits 1 vs 2, DaD
-  over RFF ridge, 7 configurations on pendulum and cartpole): from 1e-15 to 1.8e-5
-  relative per trajectory, at most 6e-6 on the headline number. Datasets are
-  bit-identical (generation uses no BLAS) and so are the tuned sigma / lambda and the
-  chosen DaD iterate. The difference grows where the fit is ill-conditioned *and* the
-  model unstable: cartpole with a fixed sigma = 4, lambda = 1e-8 (an 890 % error, a
-  diverging model) moved by 1.3e-3. Pin the BLAS threads (``--blas-threads``, or
-  ``threadpoolctl``) for results that must match bit for bit.
-
+  with ``benchmarks/blas_threads.py`` (numpy's OpenBLAS, threadpoolctl limits 1 vs 2, DaD
+  over RFF ridge, 7 configurations on pendulum and cartpole): at most 6.1e-6 relative
+  per trajectory, 9e-7 on the headline number; datasets, the tuned sigma / lambda and the
+  chosen DaD iterate identical. An ill-conditioned fit of a diverging model moved by
+  1.3e-3 in an earlier measurement (see docs/reliability.md).
 * The number of sweep workers changes nothing: 1 and 2 local workers give identical
   records (Ray against local is in ``tests/test_sweep.py``).
 
