@@ -1,0 +1,58 @@
+"""Smoke test of the performance harness on minimal sizes. Timings are never asserted."""
+
+import json
+
+from dadbench import bench
+
+
+def test_bench_tiny_writes_json_and_markdown(tmp_path):
+    out = tmp_path / "bench"
+    res = bench.run_bench(mode="tiny", out=out, only="acdf", task_ref="pendulum",
+                          cache=tmp_path / "cache")
+    data = json.loads((out / "bench.json").read_text())
+    md = (out / "bench.md").read_text()
+    assert data["mode"] == "tiny" and data["figures"].keys() == {"a", "c", "d", "f"}
+    assert data["machine"]["blas_pinned_threads"] == 1
+    assert any(t["user_api"] == "blas" for t in data["machine"]["threadpools"])
+    for key, fig in data["figures"].items():
+        assert "error" not in fig, (key, fig.get("error"))
+        assert isinstance(fig["met"], bool) and fig["target"] == bench.TARGETS[key]
+    a = data["figures"]["a"]
+    assert a["bound_s"] > 0 and a["ratio"] == a["per_iteration_cpu_s"] / a["bound_s"]
+    assert set(a["bound_parts_s"]) == {"trig", "gram_syrk", "thin_products", "solve"}
+    c = data["figures"]["c"]
+    assert len(c["incremental_cum_cpu_s"]) == len(c["refit_cum_cpu_s"]) == c["iterations"]
+    assert c["final_coef_rel_diff"] < 1e-6  # refit and incremental iterates agree
+    assert c["refit_rows_processed_total"] > c["incremental_rows_processed_total"]
+    d = data["figures"]["d"]["tasks"]["cartpole-v0"]
+    assert d["threads_1"]["generate_steps_per_s"] > 0 and "threads_2" in d
+    assert [r["K"] for r in data["figures"]["f"]["runs"]] == list(bench.SIZES["tiny"]["f_K"])
+    # the markdown table has one row per figure, and names the BLAS thread count
+    for key in "abcdef":
+        assert f"| {key} |" in md
+    assert "pinned to **1 thread(s)**" in md
+    assert res["figures"]["a"]["ratio"] == a["ratio"]
+
+
+def test_child_rss_reports_peak_memory(tmp_path):
+    row = bench._child_rss("pendulum", 8, 1, tmp_path / "cache", 20)
+    assert row["N"] == 1 and row["ru_maxrss_kib"] >= row["ru_maxrss_after_data_kib"] > 0
+    assert row["aggregate_rows_total"] > 0
+
+
+def test_refit_dad_iterates_equal_incremental(tmp_path):
+    from dadbench.data import load_or_generate
+    from dadbench.learners import DaD
+    from dadbench.tasks import get_task
+
+    ds, _ = load_or_generate(get_task("pendulum"), seed=0, trajectories=10,
+                             cache=tmp_path / "cache")
+    train, val = ds.part("train"), ds.part("val")
+    params = {"n_features": 30, "sigma": 2.0, "alpha": 1e-4}
+    coefs = []
+    DaD(iterations=3, base_params=params).fit(
+        train, val, on_iteration=lambda it, m: coefs.append(m.regressor.coef_.copy()))
+    ref = bench.refit_dad(train, val, params, 3)
+    assert len(ref) == len(coefs) == 4
+    for a, b in zip(coefs, ref, strict=True):
+        assert abs(a - b).max() <= 1e-8 * abs(a).max()
