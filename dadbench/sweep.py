@@ -485,8 +485,16 @@ def _run_ray(todo, datasets, *, out_dir, jobs, blas_threads, address, command, t
                             "--executor local)") from None
     started_here = False
     if not ray.is_initialized():
-        kw = {"address": address} if address else {"num_cpus": jobs}
-        ray.init(include_dashboard=False, log_to_driver=False, **kw)
+        # a cluster: dadbench must be installed on every node (records come back here)
+        kw = ({"address": address} if address else
+              {"num_cpus": jobs, "include_dashboard": False})
+        try:
+            ray.init(log_to_driver=False, **kw)
+        except (ConnectionError, ValueError, RuntimeError) as exc:
+            raise DadbenchError(f"cannot start or reach Ray ({type(exc).__name__}: "
+                                f"{str(exc).strip().splitlines()[0] if str(exc).strip() else ''}"
+                                "): check --address, or leave it out for a local "
+                                "instance") from None
         started_here = True
     try:
         @ray.remote(num_cpus=1, max_retries=1)
