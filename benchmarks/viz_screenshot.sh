@@ -17,7 +17,10 @@ rec=$(realpath "$1"); out=$2; wait_s=${3:-45}
 disp=:${DISPLAY_NUM:-97}; grpc=${GRPC_PORT:-9886}; web=${WEB_PORT:-9096}
 tmp=$(mktemp -d)
 pids=()
-cleanup() { for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done; rm -rf "$tmp"; }
+cleanup() {
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+  sleep 2; rm -rf "$tmp" 2>/dev/null || true
+}
 trap cleanup EXIT
 Xvfb "$disp" -screen 0 1600x900x24 >"$tmp/xvfb.log" 2>&1 & pids+=($!)
 rerun_bin=$(python -c "import os, rerun_cli; print(os.path.join(os.path.dirname(rerun_cli.__file__), 'rerun'))")

@@ -497,7 +497,9 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
                 _log_dad(rec, rr, columns, static, f"{root}/dad/{who_parts[n]}", task, it, k,
                          truth[k], colors[n], n, ch_names, ch_parts, step_idx)
 
-        eyes = {tid: _eye(rrb, poses[TRUTH], slice(k * T, (k + 1) * T))
+        radius = max([float(m.geom_rbound[g]) for b in bodies for g in body_geoms[b]],
+                     default=0.0)
+        eyes = {tid: _eye(rrb, poses[TRUTH], slice(k * T, (k + 1) * T), radius)
                 for k, tid in enumerate(ids)}
         rec.send_blueprint(_blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts,
                                       dad, eyes))
@@ -565,12 +567,15 @@ def _log_dad(rec, rr, columns, static, root, task, it: DadIterations, k, truth_k
         columns(ent, step_idx, _multi(rr, vals[:, :, c]))
 
 
-def _eye(rrb, poses: Poses, rows: slice):
-    """A camera that frames one true trajectory: from the front (-y), a little above (z up)."""
-    pts = np.concatenate([poses.xpos[rows].reshape(-1, 3), poses.trace[rows]])
+def _eye(rrb, poses: Poses, rows: slice, body_radius: float):
+    """A camera that frames one true trajectory: from the front (-y), a little above (z up).
+
+    ``body_radius`` is the largest bounding radius of a moving geom (``geom_rbound``).
+    """
+    pts = np.concatenate([poses.xpos[rows, 1:].reshape(-1, 3), poses.trace[rows]])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     centre = (lo + hi) / 2
-    r = max(float(np.max(hi - lo)) / 2, 0.6)
+    r = max(float(np.max(hi - lo)) / 2 + body_radius, 0.6)
     return rrb.EyeControls3D(position=centre + r * np.array([0.35, -2.6, 0.9]),
                              look_target=centre, eye_up=[0.0, 0.0, 1.0])
 
@@ -590,18 +595,26 @@ def _multi(rr, values: np.ndarray):
     return rr.Scalars.columns(scalars=np.ascontiguousarray(values).ravel()).partition([n] * T)
 
 
+#: Channel plots show their legend up to this many channels (colours are the same in every
+#: plot, and the running-error plot names the learners).
+LEGEND_MAX_CHANNELS = 6
+
+
 def _blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts, dad, eyes):
     tabs = []
+    legend = rrb.PlotLegend(visible=len(ch_names) <= LEGEND_MAX_CHANNELS)
     for tid in ids:
         root = f"/traj_{tid}"
         scene = rrb.Spatial3DView(name=f"trajectory {tid}: truth (blue) and ghosts",
                                   origin="/", contents=["+ /world/**", f"+ {root}/scene/**"],
                                   eye_controls=eyes[tid])
         nrmse = rrb.TimeSeriesView(name="running normalized error (%)", origin=f"{root}/nrmse")
-        values = rrb.Grid(*[rrb.TimeSeriesView(name=cn, origin=f"{root}/series/{cp}")
+        values = rrb.Grid(*[rrb.TimeSeriesView(name=cn, origin=f"{root}/series/{cp}",
+                                               plot_legend=legend)
                             for cn, cp in zip(ch_names, ch_parts, strict=True)],
                           name="channels")
-        errors = rrb.Grid(*[rrb.TimeSeriesView(name=f"error {cn}", origin=f"{root}/error/{cp}")
+        errors = rrb.Grid(*[rrb.TimeSeriesView(name=f"error {cn}", origin=f"{root}/error/{cp}",
+                                               plot_legend=legend)
                             for cn, cp in zip(ch_names, ch_parts, strict=True)],
                           name="per-step error")
         left = rrb.Vertical(scene, nrmse, row_shares=[3, 1])
