@@ -79,47 +79,68 @@ def _stack(seqs):
 
 def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
     """The DaD-iteration figure for one task (``None`` when no record iterates)."""
-    it_groups = {k: v for k, v in _groups(recs).items()
+    import warnings
+
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+
+    groups = _groups(recs)
+    it_groups = {k: v for k, v in groups.items()
                  if all(len(r.get("history") or []) > 1 and
                         "val_nrmse_pct" in r["history"][0] for r in v)}
     if not it_groups:
         return None
     plt = _plt()
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.4))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    for i, rs in enumerate(it_groups.values()):
-        col = colors[i % len(colors)]
-        lab = _label(rs[0])
-        for key, style, name in (("train_nrmse_pct", "--", "train"),
-                                 ("val_nrmse_pct", "-", "validation")):
-            a = _stack([[h.get(key) for h in r["history"]] for r in rs])
-            x = np.arange(a.shape[1])
-            ax1.plot(x, np.nanmean(a, 0), style, color=col, label=f"{lab}, {name}")
-            if len(rs) > 1:
-                ax1.fill_between(x, np.nanmin(a, 0), np.nanmax(a, 0), color=col, alpha=0.12)
-        test = np.mean([r["metrics"]["test"]["nrmse_pct"] for r in rs])
-        ss = np.mean([r["metrics"]["baseline"]["test"]["nrmse_pct"] for r in rs])
-        ax1.axhline(test, color=col, ls=":", lw=1.5, label=f"{lab}, test (returned model)")
-        ax1.axhline(ss, color=col, ls="-.", lw=1, alpha=0.6, label=f"{lab}, test single-step")
-        if all("aggregate_loss" in r["history"][0] for r in rs):
-            a = _stack([[h.get("aggregate_loss") for h in r["history"]] for r in rs])
-            x = np.arange(a.shape[1])
-            ax2.plot(x, np.nanmean(a, 0), color=col, label=lab)
-            if len(rs) > 1:
-                ax2.fill_between(x, np.nanmin(a, 0), np.nanmax(a, 0), color=col, alpha=0.12)
-    n = max(len(v) for v in it_groups.values())
-    ax1.set(xlabel="DaD iteration (0 = single-step)", ylabel="normalized multi-step error %",
-            title=f"{task_id}: multi-step error (mean over {n} seed(s), band min-max)")
+    handles = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns (diverged steps)
+        for i, rs in enumerate(it_groups.values()):
+            col = colors[i % len(colors)]
+            handles.append(Line2D([], [], color=col, label=f"{_label(rs[0])}, {len(rs)} seed(s)"))
+            for key, style in (("train_nrmse_pct", "--"), ("val_nrmse_pct", "-")):
+                a = _stack([[h.get(key) for h in r["history"]] for r in rs])
+                x = np.arange(a.shape[1])
+                ax1.plot(x, np.nanmean(a, 0), style, color=col)
+                if len(rs) > 1 and key == "val_nrmse_pct":
+                    ax1.fill_between(x, np.nanmin(a, 0), np.nanmax(a, 0), color=col,
+                                     alpha=0.12)
+            ax1.axhline(np.mean([r["metrics"]["test"]["nrmse_pct"] for r in rs]), color=col,
+                        ls=":", lw=1.6)
+            if all("aggregate_loss" in r["history"][0] for r in rs):
+                a = _stack([[h.get("aggregate_loss") for h in r["history"]] for r in rs])
+                x = np.arange(a.shape[1])
+                ax2.plot(x, np.nanmean(a, 0), color=col, label=_label(rs[0]))
+                if len(rs) > 1:
+                    ax2.fill_between(x, np.nanmin(a, 0), np.nanmax(a, 0), color=col,
+                                     alpha=0.12)
+    ss = [r for (lrn, base), v in groups.items() if lrn == "single-step" and base == "rff"
+          for r in v]
+    if ss:
+        ax1.axhline(np.mean([r["metrics"]["test"]["nrmse_pct"] for r in ss]), color="k",
+                    ls="-.", lw=1.2)
+    styles = [Line2D([], [], color="gray", ls="-", label="validation (band: min-max)"),
+              Line2D([], [], color="gray", ls="--", label="train"),
+              Line2D([], [], color="gray", ls=":", label="test, returned model")]
+    if ss:
+        styles.append(Line2D([], [], color="k", ls="-.", label="test, single-step (rff)"))
+    leg = ax1.legend(handles=handles, fontsize=7, loc="upper right")
+    ax1.add_artist(leg)
+    ax1.legend(handles=styles, fontsize=7, loc="lower left")
+    ax1.set(xlabel="iteration (0 = single-step model)", ylabel="normalized multi-step error %",
+            title=f"{task_id}: multi-step error per iteration")
     ax1.set_yscale("log")
-    ax1.legend(fontsize=7)
-    ax2.set(xlabel="DaD iteration", ylabel="single-step loss on the aggregate (MSE)",
+    ax2.set(xlabel="iteration", ylabel="single-step loss on the aggregate (MSE)",
             title="training loss on the aggregated data")
     ax2.set_yscale("log")
-    ax2.legend(fontsize=7)
-    from matplotlib.ticker import MaxNLocator
-
+    if ax2.lines:
+        ax2.legend(fontsize=7)
     for ax in (ax1, ax2):
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    fig.text(0.01, -0.02, "train / validation: scored against the observations the learner "
+             "sees (noisy where the task adds sensor noise); test: against the clean states.",
+             fontsize=7)
     fig.tight_layout()
     out = _save(fig, path)
     plt.close(fig)

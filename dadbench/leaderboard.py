@@ -6,10 +6,11 @@ more than the seed):
 * test normalized multi-step error, mean over seeds with a 95 % **Student-t interval on
   the per-seed values** (each seed is a fresh dataset and a fresh learner, so the seed
   values are the independent samples; :func:`t_interval`);
-* the relative change against single-step *paired by seed on the same dataset*: every
-  record carries its own single-step baseline fit on that record's dataset (DaD's
-  iterate 0; the model itself for single-step; a separate fit otherwise), the change is
-  computed per seed and then averaged, with the same interval;
+* the relative change against single-step *paired by seed on the same dataset*: the
+  ``single-step`` learner's record of the same task, seed, base and base parameters
+  (dataset hash checked), or, without one, the record's own single-step baseline (DaD's
+  iterate 0); computed per seed, then averaged, with the same interval
+  (:func:`paired_baseline`);
 * per-channel NRMSE, the share of diverged test rollouts, fit time, number of seeds;
 * the paper's Table 1 beside our single-step and DaD rows (base ``rff``).
 
@@ -116,6 +117,28 @@ def settings_key(config: dict) -> str:
     return config_hash({k: v for k, v in config.items() if k != "seed"})[:8]
 
 
+def _pair_key(config: dict) -> str:
+    """What a single-step record must share with a record to be its paired baseline."""
+    keep = ("task_id", "spec_hash", "base", "base_params", "seed", "trajectories",
+            "dataset_hash")
+    return json.dumps({k: config.get(k) for k in keep}, sort_keys=True, default=str)
+
+
+def paired_baseline(record: dict, ss_index: dict[str, dict]) -> tuple[float, str]:
+    """The single-step test error to compare ``record`` with, and where it comes from.
+
+    The ``single-step`` learner's record for the same task, base (and its parameters),
+    seed and trajectory count, when one exists and its dataset hash matches: then every
+    learner is measured against the same baseline. Otherwise the record's own baseline
+    (DaD's iterate 0, or a separate single-step fit on the same dataset).
+    """
+    ss = ss_index.get(_pair_key(record["config"]))
+    if ss is not None and ss.get("dataset", {}).get("hash") == record.get("dataset", {}).get(
+            "hash"):
+        return float(ss["metrics"]["test"]["nrmse_pct"]), "single-step record"
+    return float(record["metrics"]["baseline"]["test"]["nrmse_pct"]), "own baseline"
+
+
 def task_name(task_id: str) -> str:
     return task_id.rsplit("-v", 1)[0]
 
@@ -145,14 +168,18 @@ def aggregate(records: list[dict], *, confidence: float = CONFIDENCE) -> list[di
     variants = defaultdict(set)
     for t, lrn, b, s in groups:
         variants[(t, lrn, b)].add(s)
+    ss_index = {_pair_key(r["config"]): r for r in records
+                if r["config"]["learner"] == "single-step"}
     rows = []
     for (tid, learner, base, skey), by_seed in groups.items():
         seeds = sorted(by_seed)
         recs = [by_seed[s] for s in seeds]
         cfg = recs[0]["config"]
         test = [r["metrics"]["test"]["nrmse_pct"] for r in recs]
-        basel = [r["metrics"]["baseline"]["test"]["nrmse_pct"] for r in recs]
-        rel = [100.0 * r["metrics"]["relative_change"] for r in recs]
+        pairs = [paired_baseline(r, ss_index) for r in recs]
+        basel = [b for b, _ in pairs]
+        rel = [100.0 * (e - b) / b if b > 0 else 0.0 for e, b in zip(test, basel, strict=True)]
+        n_paired = sum(src == "single-step record" for _, src in pairs)
         div = [r["metrics"]["test"]["diverged_fraction"] for r in recs]
         fit = [r["timings"]["fit_seconds"] for r in recs]
         wall = [r["timings"]["wall_seconds"] for r in recs]
@@ -172,6 +199,7 @@ def aggregate(records: list[dict], *, confidence: float = CONFIDENCE) -> list[di
             "test_nrmse_pct": e["mean"], "test_ci_lo": e["lo"], "test_ci_hi": e["hi"],
             "test_ci_half": e["half"],
             "single_step_nrmse_pct": float(np.mean(basel)),
+            "baseline_from_single_step_records": n_paired,
             "rel_change_pct": g["mean"], "rel_ci_lo": g["lo"], "rel_ci_hi": g["hi"],
             "rel_ci_half": g["half"],
             "diverged_pct": 100.0 * float(np.mean(div)),
@@ -256,9 +284,11 @@ def render_markdown(rows: list[dict], prov: dict, *, figures: list[dict] | None 
       "over trajectories), scored against the clean simulator states. "
       f"`± h`: half-width of the {pc} % Student-t interval over seeds "
       "(mean ± t_{0.975,n-1}·s/√n on the per-seed values; each seed is a new dataset and "
-      "a new learner). *vs single-step*: the relative change against the single-step model "
-      "fit on the same dataset with the same base regressor, computed per seed, then "
-      "averaged (same interval). *diverged*: share of test rollouts that left the data "
+      "a new learner). *single-step %* and *vs single-step*: the `single-step` learner's "
+      "test error on the same dataset (same task, seed, base regressor and parameters; "
+      "dataset hashes checked), and the relative change against it computed per seed, then "
+      "averaged (same interval); without such a record, the run's own single-step baseline "
+      "(DaD's iterate 0). *diverged*: share of test rollouts that left the data "
       "bounds. *fit s*: mean fit time per seed. *paper*: Table 1 of Venkatraman et al. "
       "(2015), same task and learner, RFF base only.\n\n")
     if not rows:
@@ -317,7 +347,8 @@ def render_markdown(rows: list[dict], prov: dict, *, figures: list[dict] | None 
 
 CSV_COLUMNS = ["task", "learner", "base", "base_full", "settings", "trajectories", "n_seeds",
                "seeds", "test_nrmse_pct", "test_ci_lo", "test_ci_hi", "test_ci_half",
-               "single_step_nrmse_pct", "rel_change_pct", "rel_ci_lo", "rel_ci_hi",
+               "single_step_nrmse_pct", "baseline_from_single_step_records", "rel_change_pct",
+               "rel_ci_lo", "rel_ci_hi",
                "rel_ci_half", "diverged_pct", "fit_seconds", "wall_seconds", "paper_nrmse_pct",
                "channel_nrmse", "learner_params", "base_params"]
 

@@ -80,6 +80,20 @@ def test_aggregate_pairs_by_seed_and_adds_the_paper():
     assert trees[0]["paper_nrmse_pct"] is None and trees[0]["base"] == "ExtraTreesRegressor"
 
 
+def test_baseline_is_the_single_step_record_on_the_same_dataset():
+    ss = [_fake("single-step", s, 10.0, 10.0) for s in (0, 1)]
+    # a learner whose own internal baseline is weaker (20 %) is still compared with 10 %
+    lag = [_fake("lagged-error", s, 8.0, 20.0) for s in (0, 1)]
+    row = {r["learner"]: r for r in aggregate(ss + lag)}["lagged-error"]
+    assert row["single_step_nrmse_pct"] == 10.0 and row["rel_change_pct"] == pytest.approx(-20)
+    assert row["baseline_from_single_step_records"] == 2
+    # a different dataset (hash) is no pair: fall back to the record's own baseline
+    lag[1]["dataset"]["hash"] = "other"
+    row = {r["learner"]: r for r in aggregate(ss + lag)}["lagged-error"]
+    assert row["baseline_from_single_step_records"] == 1
+    assert row["rel_change_pct"] == pytest.approx((-20 + -60) / 2)
+
+
 def test_records_differing_in_settings_are_separate_rows():
     a = _fake("dad", 0, 5.0, 10.0)
     b = copy.deepcopy(a)
