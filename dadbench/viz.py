@@ -504,8 +504,11 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
         rec.send_blueprint(_blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts,
                                       dad, eyes))
         rec.flush()
-    finally:
+    except BaseException:
         rec.disconnect()
+        tmp.unlink(missing_ok=True)  # no half-written file left behind
+        raise
+    rec.disconnect()
     os.replace(tmp, path)
     info = RecordingInfo(path=path, bytes=path.stat().st_size,
                          seconds=time.perf_counter() - t0, trajectories=ids, learners=labels,
