@@ -326,6 +326,19 @@ def test_running_nrmse_ends_at_the_trajectory_score():
     assert r[-1] == pytest.approx(100 * trajectory_nrmse(pred, truth)[0], rel=1e-12)
 
 
+def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
+    def boom(*a, **k):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(viz, "_blueprint", boom)
+    task = get_task("pendulum")
+    truth = np.zeros((1, 4, 3))
+    truth[..., 0] = 1.0
+    with pytest.raises(RuntimeError):
+        viz.write_recording(tmp_path / "x.rrd", task, truth, {"a": truth})
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_write_recording_rejects_mismatched_inputs(tmp_path):
     from dadbench.errors import DadbenchError
 
