@@ -62,18 +62,21 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         X = np.asarray(X, dtype=np.float64)
         Y = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
         p = self.n_outputs_features_
-        G = np.zeros((p, p))
-        B = np.zeros((p, Y.shape[1]))
-        buf = np.empty((min(_CHUNK, len(X)), p))  # one feature block, reused
-        G = np.asfortranarray(G)
+        q = p + Y.shape[1]
+        # One symmetric rank-k update (syrk) per block of the augmented matrix [Phi | Y]
+        # gives Phi^T Phi and Phi^T Y together, in place in the upper triangle of A: no
+        # (p, p) temporary or add pass per block, and no separate thin Phi^T Y product
+        # re-reading the block from memory. Symmetrized once at the end.
+        buf = np.empty((min(_CHUNK, len(X)), q))  # one [features | targets] block, reused
+        A = np.zeros((q, q), order="F")
         for s in range(0, len(X), _CHUNK):
-            P = self.features(X[s : s + _CHUNK], out=buf[: len(X[s : s + _CHUNK])])
-            # G += P.T @ P as one in-place symmetric rank-k update (upper triangle): no
-            # (p, p) temporary, no add pass, no symmetrizing copy per block
-            G = _dsyrk(1.0, P.T, beta=1.0, c=G, trans=0, lower=0, overwrite_c=1)
-            B += P.T @ Y[s : s + _CHUNK]
-        G = np.triu(G)
+            blk = buf[: len(X[s : s + _CHUNK])]
+            self.features(X[s : s + _CHUNK], out=blk[:, :p])
+            blk[:, p:] = Y[s : s + _CHUNK]
+            A = _dsyrk(1.0, blk.T, beta=1.0, c=A, trans=0, lower=0, overwrite_c=1)
+        G = np.triu(A[:p, :p])
         G += np.triu(G, 1).T
+        B = np.array(A[:p, p:])
         return G, B, float(np.sum(Y * Y))
 
     def fit(self, X, Y):
