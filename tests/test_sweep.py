@@ -153,11 +153,14 @@ def _check_exactly_once(out):
 
 def test_interrupted_sweep_resumes_with_nothing_lost_or_duplicated(tmp_path):
     out = tmp_path / "runs"
-    # 1. Ctrl-C (SIGINT) after the first record: exit 130, finished records kept
-    p = _start(tmp_path, out, "-j", "1")
+    # 1. Ctrl-C (SIGINT) to a 2-worker pool after the first record: exit 130, finished
+    #    records kept, workers ended
+    p = _start(tmp_path, out, "-j", "2")
     assert _wait_for_records(p, out, 1), p.communicate()
+    workers = _children(p.pid)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
+    _wait_gone(workers)
     n1 = len(_records(out))
     assert p.returncode == 130, err
     assert "interrupted" in err
@@ -166,12 +169,13 @@ def test_interrupted_sweep_resumes_with_nothing_lost_or_duplicated(tmp_path):
     # 2. SIGKILL of the main process of a 2-worker pool, part-way
     p = _start(tmp_path, out, "-j", "2")
     assert _wait_for_records(p, out, n1 + 1), p.communicate()
+    workers = _children(p.pid)
     p.kill()
     p.communicate(timeout=60)
+    _wait_gone(workers)  # orphaned workers end with their parent (PR_SET_PDEATHSIG)
     n2 = len(_records(out))
     assert n1 < n2 < N_CELLS, "the kill came too late to test anything"
     _check_exactly_once(out)
-    time.sleep(0.5)  # orphaned workers (if any) end with their parent (PR_SET_PDEATHSIG)
     # 3. resume: every cell ends up exactly once
     p = _start(tmp_path, out, "-j", "2", "--json")
     so, err = p.communicate(timeout=300)
@@ -186,6 +190,23 @@ def test_interrupted_sweep_resumes_with_nothing_lost_or_duplicated(tmp_path):
     so, err = p.communicate(timeout=120)
     assert p.returncode == 0, err
     assert json.loads(so)["done"] == 0 and json.loads(so)["skipped"] == N_CELLS
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has ended
+
+
+def _wait_gone(pids, timeout=20.0):
+    t0 = time.time()
+    while any(_alive(q) for q in pids):
+        if time.time() - t0 > timeout:
+            raise AssertionError(f"worker processes {[q for q in pids if _alive(q)]} "
+                                 "outlived the sweep")
+        time.sleep(0.1)
 
 
 def _children(pid: int) -> list[int]:
