@@ -47,6 +47,7 @@ VARIANTS = [
     ("DaD first, H=T, trunc 3", "dad", _dad(starts="first", horizon=None, truncate=3.0),
      "truncation"),
     ("DaD every, H=3", "dad", _dad(horizon=3), "restart, horizon"),
+    ("DaD every, H=3, trunc 3", "dad", _dad(horizon=3, truncate=3.0), "truncation"),
     ("DaD every, H=5", "dad", _dad(horizon=5), "restart, horizon"),
     ("DaD every, H=10", "dad", _dad(horizon=10), "restart, horizon"),
     ("DaD every, H=5, stride 2", "dad", _dad(stride=2), "fewer starts"),
@@ -183,11 +184,11 @@ def main(argv=None):
         done = {_key(r) for r in load_rows(raw)}
         variants = [v for v in VARIANTS if not a.only or any(o in v[0] for o in a.only)]
         jobs = []
-        for task in a.tasks:
-            from dadbench.tasks import get_task
+        from dadbench.tasks import get_task
 
-            tid = get_task(task).id
-            for seed in a.seeds:
+        for seed in a.seeds:  # seed-major: an interrupted sweep has every task and variant
+            for task in a.tasks:
+                tid = get_task(task).id
                 for label, learner, params, _ in variants:
                     if (tid, seed, a.trajectories, label) not in done:
                         jobs.append((task, seed, a.trajectories, label, learner, params,

@@ -87,7 +87,11 @@ def test_horizon_one_linearised_solve_is_single_step_ridge(pend):
     X0, Y, mask, H = windows(train, horizon=1)
     ro = model.rollout(X0, H)
     W = linearised_solve(reg, ro, X0, Y, mask, target="delta")
-    np.testing.assert_allclose(W, reg.coef_, rtol=1e-8, atol=1e-10)
+    # same normal equations (accumulated by a different BLAS path): equal to rounding,
+    # amplified by the condition number at the tuned lambda
+    assert np.linalg.norm(W - reg.coef_) / np.linalg.norm(reg.coef_) < 1e-5
+    F = reg.features(X0)
+    np.testing.assert_allclose(F @ W, F @ reg.coef_, rtol=1e-7, atol=1e-9)
 
 
 def test_lagged_error_rejects_bases_without_fixed_features(pend):

@@ -10,6 +10,13 @@ A learner:
 
 Rollouts go through the one shared batched :func:`dadbench.rollout.rollout`; no learner
 writes its own prediction loop.
+
+Every built-in learner has a ``tune`` parameter, the criterion that picks the RFF base's
+sigma and lambda (:mod:`dadbench.tuning`): ``"one-step-cv"`` (the paper's, the default),
+``"multi-step-val"`` (the stronger single-step baseline) or ``"none"``. Tuning applies to
+the ``rff`` base when ``base_params`` does not fix both ``sigma`` and ``alpha``; other
+bases are used with the parameters given (``tuning_`` is then ``None``). The iterative
+learners tune their iterate 0 (the single-step model) and keep those values.
 """
 
 from __future__ import annotations

@@ -178,8 +178,9 @@ class BPTT(Learner):
     model_ : the better of start and optimum on validation
     single_step_model_ : the start
     gradient_norms_ : {"initial": {...}, "final": {...}} (see the module doc)
-    history_ : per-L-BFGS-iteration objective and gradient norm (first and last entries
-        also carry train/val multi-step errors)
+    history_ : per-L-BFGS-iteration objective and gradient norm; the first and last
+        entries also carry train/val multi-step errors and the per-step gradient norms
+        (``grad_norm_per_step``, ``adjoint_last_per_step``), so run records show them
     optimizer_ : dict (scipy's message, nit, nfev)
     """
 
@@ -251,6 +252,8 @@ class BPTT(Learner):
         self.single_step_model_ = copy.deepcopy(model0)
         self.history_.append({"iteration": 0, "objective": J0,
                               "grad_norm": float(np.linalg.norm(g0)),
+                              "grad_norm_per_step": diag0["dW_per_step"],
+                              "adjoint_last_per_step": diag0["adjoint_last"],
                               "train_nrmse_pct": score(model0, train),
                               "val_nrmse_pct": score(model0, val),
                               "fit_seconds": time.perf_counter() - t0})
@@ -286,7 +289,9 @@ class BPTT(Learner):
         end = {"train_nrmse_pct": score(model1, train), "val_nrmse_pct": score(model1, val)}
         if len(self.history_) == 1:
             self.history_.append({"iteration": 1, "objective": J1, "grad_norm": None})
-        self.history_[-1].update(end, fit_seconds=time.perf_counter() - t1)
+        self.history_[-1].update(end, fit_seconds=time.perf_counter() - t1,
+                                 grad_norm_per_step=diag1["dW_per_step"],
+                                 adjoint_last_per_step=diag1["adjoint_last"])
         pick_final = val is None or end["val_nrmse_pct"] < self.history_[0]["val_nrmse_pct"]
         self.model_ = model1 if pick_final else self.single_step_model_
         self.best_iteration_ = len(self.history_) - 1 if pick_final else 0

@@ -17,10 +17,61 @@ Options beyond the plain algorithm (the paper's own remarks, measured in the REA
   exceeds ``truncate`` times the iteration's median deviation (the paper's "thresholding
   or filtering step" for large late-horizon corrections).
 
-Non-finite or diverged predictions are never aggregated. Base regressors with
-``partial_fit`` and ``incremental = True`` (RFF and linear ridge) add only the new rows;
-others are refit on the aggregate, capped at ``max_aggregate`` rows (the original pairs
-are always kept; DaD pairs beyond the cap are subsampled uniformly at random).
+Non-finite or diverged predictions are never aggregated.
+
+Aggregation and its memory cap
+------------------------------
+Base regressors with ``partial_fit`` and ``incremental = True`` (RFF and linear ridge)
+add only the new rows to their normal equations: memory stays O(features^2) whatever the
+aggregate size, and no cap applies. Every other regressor (trees, forests, k-NN, any
+sklearn regressor) is refit from scratch on the aggregate each iteration, and the
+aggregate is capped at ``max_aggregate`` rows (default 200 000, the authors' own
+subsampling level): the original single-step pairs are always kept, and of the DaD pairs
+a uniform random subset of ``max_aggregate - n_original`` is kept *over all iterations so
+far* (bottom-k sampling, :class:`_Reservoir`), so no iteration's corrections are thinned
+more than another's. Rows are (d_in + d_out) float64, so the cap bounds the aggregate at
+``max_aggregate * (d_in + d_out) * 8`` bytes (16 MB for cartpole); the refit time of the
+base regressor is usually what the cap really limits. ``history_`` records
+``aggregate_size`` (rows used) and ``pairs_seen``.
+
+Defaults, chosen by measurement
+-------------------------------
+``results/dad_variants.md`` (``benchmarks/dad_variants.py``: 5 seeds, pendulum-v0 and
+cartpole-v0, 200 trajectories per task, RFF base tuned by one-step CV, up to 15
+iterations; test error %, mean over seeds, change against single-step on the same data):
+
+==========================  ==============  ==============
+variant                      pendulum        cartpole
+==========================  ==============  ==============
+single-step (one-step-cv)    6.36            21.94
+single-step (multi-step-val) 5.19  (-17 %)   22.05  (+0 %)
+naive Alg. 1 (x_0, H=T)      6.36  (-0 %)    21.94  (+0 %)
+every step, H=3              3.19  (-48 %)   16.86  (-22 %)
+every step, H=5              4.01  (-40 %)   17.90  (-17 %)
+every 2nd step, H=5          3.63  (-44 %)   16.00  (-26 %)
+every step, H=5, trunc 3     3.88  (-42 %)   16.30  (-24 %)
+every step, H=5, residual    4.33  (-37 %)   17.21  (-20 %)
+==========================  ==============  ==============
+
+* ``starts="every"``: the naive Algorithm 1 (rollouts from ``x_0`` over the whole
+  trajectory) never produced an iterate better than iterate 0 on validation, in any of
+  the 10 runs (its validation-selected model *is* the single-step model); restarting from
+  every step cut the error by 20-50 %.
+* ``horizon=3``: the best or tied-best horizon on both tasks (H=3 vs H=5, stride 1), and
+  the cheapest of the restart variants per iteration after stride 2 (3 rows per start).
+  Stride 2 with H=5 is as good on cartpole and slightly worse on pendulum; the
+  differences between the restart variants are within the seed-to-seed spread.
+* ``iterations=10``: with H=3 the validation-selected iteration was at most 8 in all 10
+  runs (mean 2-4), and DaD's iterations do not depend on N, so N=10 returns exactly the
+  model that 15 iterations returned. Longer horizons kept improving to iteration 15.
+* ``truncate=None``: with H=3 a rollout has no late horizon to cut; at H=5 truncation
+  at 3x the median deviation helped a little (see the table), so it stays an option.
+* ``target="next"``: residual targets were worse than next-state targets for DaD on both
+  tasks (and the calibrated tasks' single-step baseline is the next-state model).
+
+Cost: each iteration adds ``K_train * (T - 2) * min(H, T - 2)`` rows, and the Gram update
+is rows x p^2 (p = 1001 for m = 500): 67k rows per iteration on a 1000-trajectory task
+with H=3.
 """
 
 from __future__ import annotations
@@ -96,7 +147,7 @@ class DaD(Learner):
         As for :class:`~dadbench.learners.single_step.SingleStep` (iterate 0 is exactly
         that model).
     iterations : int
-        Number of DaD iterations N.
+        Number of DaD iterations N (default 10; see "Defaults, chosen by measurement").
     starts : {"every", "first"}
         Rollout start points: every ``stride``-th step, or ``x_0`` only (Algorithm 1).
     stride : int
@@ -106,7 +157,8 @@ class DaD(Learner):
     truncate : float or None
         Deviation threshold, as a multiple of the iteration's median deviation.
     max_aggregate : int
-        Row cap of the aggregate for non-incremental base regressors.
+        Row cap of the aggregate for non-incremental base regressors (uniform over all
+        iterations; the original pairs are always kept).
 
     Fitted attributes
     -----------------
@@ -118,10 +170,11 @@ class DaD(Learner):
     """
 
     name = "dad"
-    description = "Data as Demonstrator (Algorithm 1), restarts along trajectories"
+    description = ("Data as Demonstrator (Algorithm 1), restarts from every step, "
+                   "horizon 3 (measured defaults)")
 
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
-                 iterations=20, starts="every", stride=1, horizon=5, truncate=None,
+                 iterations=10, starts="every", stride=1, horizon=3, truncate=None,
                  max_aggregate=200_000, random_state=0):
         self.base = base
         self.base_params = base_params
