@@ -45,13 +45,13 @@ import numpy as np
 # Sizes of each figure. "full" is the committed run (a few minutes on 2 shared cores);
 # "quick" is the smoke run; "tiny" is what the test suite runs (seconds).
 SIZES: dict[str, dict[str, Any]] = {
-    "full": {"a_K": 200, "a_N": 3, "a_repeats": 2, "b_K": 100, "b_N": (5, 50),
+    "full": {"a_K": 200, "a_N": 5, "a_repeats": 2, "b_K": 100, "b_N": (5, 50),
              "c_K": 40, "c_N": 20, "d_K": 300, "d_repeats": 2, "d_raw_traj": 60,
              "f_K": (250, 500, 1000, 2000), "f_N": 3, "e": True, "rate_repeats": 5},
-    "quick": {"a_K": 40, "a_N": 2, "a_repeats": 1, "b_K": 20, "b_N": (2, 6),
+    "quick": {"a_K": 40, "a_N": 3, "a_repeats": 1, "b_K": 20, "b_N": (2, 6),
               "c_K": 12, "c_N": 4, "d_K": 100, "d_repeats": 1, "d_raw_traj": 20,
               "f_K": (40, 80), "f_N": 1, "e": True, "e_K": 60, "rate_repeats": 3},
-    "tiny": {"a_K": 12, "a_N": 1, "a_repeats": 1, "b_K": 10, "b_N": (1, 2),
+    "tiny": {"a_K": 12, "a_N": 2, "a_repeats": 1, "b_K": 10, "b_N": (1, 2),
              "c_K": 8, "c_N": 2, "d_K": 12, "d_repeats": 1, "d_raw_traj": 4,
              "f_K": (10, 20), "f_N": 1, "e": False, "rate_repeats": 1, "n_features": 50,
              "d_tasks": ("cartpole",)},
@@ -224,11 +224,18 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
 
     train, val = _dataset(task, K, cache)
     params = _params(train, val, n_features)
-    # actual: (fit with N iterations - fit with 0 iterations) / N, fixed sigma / alpha
-    t0 = _best(lambda: _dad(0, params).fit(train, val), repeats)
-    tN = _best(lambda: _dad(N, params).fit(train, val), repeats)
-    per_iter = (tN["cpu"] - t0["cpu"]) / N
-    per_iter_wall = (tN["wall"] - t0["wall"]) / N
+    # actual: CPU time between consecutive iterations of a real DaD.fit (rollout, pairs,
+    # Gram update, solve, train / validation error), median over iterations, best of
+    # `repeats` fits; sigma / alpha fixed so that no tuning runs
+    per_iter, per_iter_wall = np.inf, np.inf
+    for _ in range(max(1, repeats)):
+        marks: list[tuple[float, float]] = []
+        _dad(N, params).fit(train, val,
+                            on_iteration=lambda it, model, marks=marks: marks.append(_clock()))
+        w = np.diff([m[0] for m in marks])
+        c = np.diff([m[1] for m in marks])
+        per_iter, per_iter_wall = min(per_iter, float(np.median(c))), min(
+            per_iter_wall, float(np.median(w)))
 
     # one iteration, stage by stage, on iterate 0 (the same work DaD.fit does)
     est = _dad(0, params).fit(train, val)
@@ -414,10 +421,12 @@ def figure_c(task, *, K: int, N: int, cache, n_features=None) -> dict[str, Any]:
         out = run(hook)
         return marks, coefs, out
 
+    cfg = {k: getattr(_dad(N, params), k) for k in ("starts", "stride", "horizon",
+                                                     "truncate", "target")}
     inc_marks, inc_coefs, inc = curve(
         lambda hook: _dad(N, params).fit(train, val, on_iteration=hook))
     ref_marks, ref_coefs, _ = curve(
-        lambda hook: refit_dad(train, val, params, N, on_iteration=hook))
+        lambda hook: refit_dad(train, val, params, N, on_iteration=hook, **cfg))
     # both hooks fire after iterate 0 and after each iteration: time of iterations 1..n
     inc_iter = np.array(inc_marks[1:]) - inc_marks[0]
     ref_iter = np.array(ref_marks[1:]) - ref_marks[0]
@@ -427,7 +436,7 @@ def figure_c(task, *, K: int, N: int, cache, n_features=None) -> dict[str, Any]:
                     for a, b in zip(inc_coefs, ref_coefs, strict=True)))
     rows_inc = [int(h["aggregate_size"]) for h in inc.history_]
     return {
-        "task": task.id, "trajectories": int(K), "iterations": int(N),
+        "task": task.id, "trajectories": int(K), "iterations": int(N), "dad_config": cfg,
         "aggregate_rows": rows_inc,
         "refit_rows_processed_total": int(sum(rows_inc[1:])),
         "incremental_rows_processed_total": int(rows_inc[-1] - rows_inc[0]),
@@ -631,7 +640,10 @@ def markdown(res: dict[str, Any]) -> str:
         + f", pinned to **{m['blas_pinned_threads']} thread(s)** (threadpoolctl); "
         f"load average {m.get('loadavg_start')} at start, {res.get('loadavg_end')} at end.",
         "",
-        "Every figure is a ratio of two timings from this one run. Single-threaded compute "
+        *([f"Figures {', '.join(res['merged_from']['figures'])} are kept from the run of "
+           f"{res['merged_from']['created']} (git {res['merged_from']['git_commit']}); each "
+           "figure records when it was measured.", ""] if res.get("merged_from") else []),
+        "Every figure is a ratio of two timings from one run. Single-threaded compute "
         "is timed in process CPU time; generation and the end-to-end run in wall time.", "",
         "| # | measurement | result | target | met |", "|---|---|---|---|---|",
     ]
@@ -778,7 +790,7 @@ def explain(F: dict[str, Any]) -> list[str]:
 
 def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads: int = 1,
               only: str = "abcdef", task_ref: str | None = None, cache=None,
-              e_threads: int | None = None,
+              e_threads: int | None = None, merge: bool = False,
               progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the figures in ``only`` and write ``bench.json`` / ``bench.md`` under ``out``."""
     from threadpoolctl import threadpool_limits
@@ -792,10 +804,18 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
     heli = next((t for t in sorted(known) if t.rsplit("-v", 1)[0] == "helicopter"), None)
     main_ref = task_ref or (heli or "cartpole")
     say = progress or (lambda s: None)
+    prior = None
+    if merge and (Path(out) / "bench.json").is_file():
+        prior = json.loads((Path(out) / "bench.json").read_text())
     res: dict[str, Any] = {"mode": mode, "created": now_iso(), "git_commit": git_commit(),
                            "command": "python -m dadbench.bench" + (
                                f" --{mode}" if mode != "full" else ""),
                            "sizes": {k: v for k, v in S.items()}, "figures": {}, "notes": []}
+    if prior is not None:  # keep the other figures of an earlier run, each with its stamp
+        res["figures"] = {k: v for k, v in prior.get("figures", {}).items() if k not in only}
+        res["merged_from"] = {"created": prior.get("created"),
+                              "git_commit": prior.get("git_commit"),
+                              "figures": sorted(res["figures"])}
     if heli is None:
         res["notes"].append("no helicopter task found: figures use cartpole")
     with threadpool_limits(limits=int(threads)):
@@ -821,11 +841,14 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
                 continue
             say(f"figure ({key}) ...")
             t0 = time.perf_counter()
+            stamp = {"measured_at": now_iso(), "git_commit": res["git_commit"],
+                     "loadavg_before": _loadavg()}
             try:
                 res["figures"][key] = jobs[key]()
             except Exception as exc:  # a failing figure is reported, the others still run
                 res["figures"][key] = {"error": f"{type(exc).__name__}: {exc}", "met": False}
             res["figures"][key]["bench_seconds"] = time.perf_counter() - t0
+            res["figures"][key].update(stamp)
             say(f"figure ({key}) done in {time.perf_counter() - t0:.1f} s")
             write(res, out)  # partial results survive an interrupted run
     res["loadavg_end"] = _loadavg()
@@ -859,6 +882,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--e-threads", type=int, default=None,
                     help="BLAS threads of the end-to-end run (e); default --threads")
     ap.add_argument("--child-rss", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the figures not in --only from the existing bench.json")
     ap.add_argument("--render", default=None, metavar="BENCH_JSON",
                     help="re-render bench.md (and its notes) from an existing bench.json")
     args = ap.parse_args(argv)
@@ -878,6 +903,7 @@ def main(argv: list[str] | None = None) -> int:
     mode = "quick" if args.quick else "tiny" if args.tiny else "full"
     res = run_bench(mode=mode, out=args.out, threads=args.threads, only=args.only,
                     task_ref=args.task, cache=args.cache, e_threads=args.e_threads,
+                    merge=args.merge,
                     progress=lambda s: print(s, file=sys.stderr, flush=True))
     print(markdown(res))
     return 0

@@ -32,6 +32,12 @@ def test_bench_tiny_writes_json_and_markdown(tmp_path):
         assert f"| {key} |" in md
     assert "pinned to **1 thread(s)**" in md
     assert res["figures"]["a"]["ratio"] == a["ratio"]
+    # --merge reruns one figure and keeps the others, each with its own time stamp
+    again = bench.run_bench(mode="tiny", out=out, only="f", task_ref="pendulum",
+                            cache=tmp_path / "cache", merge=True)
+    assert again["figures"].keys() == {"a", "c", "d", "f"}
+    assert again["figures"]["a"]["measured_at"] == a["measured_at"]
+    assert again["merged_from"]["figures"] == ["a", "c", "d"]
 
 
 def test_child_rss_reports_peak_memory(tmp_path):
@@ -52,7 +58,9 @@ def test_refit_dad_iterates_equal_incremental(tmp_path):
     coefs = []
     DaD(iterations=3, base_params=params).fit(
         train, val, on_iteration=lambda it, m: coefs.append(m.regressor.coef_.copy()))
-    ref = bench.refit_dad(train, val, params, 3)
+    est = DaD(iterations=3, base_params=params)
+    cfg = {k: getattr(est, k) for k in ("starts", "stride", "horizon", "truncate", "target")}
+    ref = bench.refit_dad(train, val, params, 3, **cfg)
     assert len(ref) == len(coefs) == 4
     for a, b in zip(coefs, ref, strict=True):
         assert abs(a - b).max() <= 1e-8 * abs(a).max()
