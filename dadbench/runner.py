@@ -45,6 +45,16 @@ def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = 
     lp = dict(learner_params or {})
     if iterations is not None and "iterations" in cls._get_param_names():
         lp["iterations"] = int(iterations)
+    # Every learner parameter, defaults included, and the package version: a change of a
+    # default or of the code's version changes the hash, so a sweep never reuses a record
+    # made under other defaults.
+    try:
+        resolved = {k: v for k, v in cls(**lp).get_params(deep=False).items()
+                    if k not in ("base", "base_params", "random_state")}
+    except Exception:  # bad parameters are reported by the caller's own checks
+        resolved = dict(lp)
+    from dadbench import __version__
+
     return {
         "task_id": task.id,
         "spec_hash": task.spec_hash,
@@ -52,6 +62,9 @@ def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = 
         "base": base_name(base),
         "base_params": dict(base_params or {}),
         "learner_params": lp,
+        "resolved_params": {k: v if isinstance(v, str | int | float | bool | type(None))
+                            else repr(v) for k, v in resolved.items()},
+        "dadbench_version": __version__,
         "seed": int(seed),
         "trajectories": int(trajectories or task.spec.simulation.trajectories),
     }
