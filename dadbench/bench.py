@@ -731,6 +731,8 @@ def markdown(res: dict[str, Any]) -> str:
         lines.append("")
     if res.get("notes"):
         lines += ["## Notes", ""] + [f"- {n}" for n in res["notes"]] + [""]
+    lines += ["Profile of one default run: `results/bench/profile.txt` "
+              "(`sh benchmarks/profile.sh helicopter`).", ""]
     return "\n".join(lines)
 
 
@@ -750,12 +752,21 @@ def explain(F: dict[str, Any]) -> list[str]:
             " (the block is written to memory once as float64 before syrk reads it); the "
             f"rollout and pairing take {st['rollout_and_pairs']:.3f} s and the train / "
             f"validation error {st['validation_and_train_error']:.3f} s, against "
-            f"{bp['trig'] + bp['thin_products']:.3f} s of trig and thin products for both.")
+            f"{bp['trig'] + bp['thin_products']:.3f} s of trig and thin products for both. "
+            "What is left needs DaD itself to change: the pairs' inputs are the rollout's own "
+            "states, so a rollout that accumulated their Gram rows as it goes would build "
+            "each feature block once, and the per-iteration training-set error is a "
+            "diagnostic only the validation error is needed for.")
     c = F.get("c")
     if c and "error" not in c:
         inc = np.array(c["incremental_cum_cpu_s"])
+        rows = c["aggregate_rows"]
+        scale = 1000.0 / c["trajectories"]
+        per_it = (rows[-1] - rows[0]) / max(1, len(rows) - 1) * scale
+        cap_it = int(np.ceil((200_000 - rows[0] * scale) / max(per_it, 1.0)))
         if len(inc) > 1:
-            slope = np.polyfit(np.arange(1, len(inc) + 1), np.array(c["ratio_vs_N"]), 1)[0]
+            slope, icpt = np.polyfit(np.arange(1, len(inc) + 1), np.array(c["ratio_vs_N"]), 1)
+            n10 = (10.0 - icpt) / slope if slope > 0 else float("inf")
             notes.append(
                 f"(c) The ratio grows linearly with N, by {slope:.2f} per iteration: refitting "
                 "processes the whole aggregate (iterate 0 plus every iteration's pairs) each "
@@ -763,17 +774,22 @@ def explain(F: dict[str, Any]) -> list[str]:
                 f"against {c['incremental_rows_processed_total']} incrementally. Both pay the "
                 "same rollout, evaluation and solve every iteration, which caps the ratio "
                 "below the row ratio "
-                f"({c['refit_rows_processed_total'] / max(1, c['incremental_rows_processed_total']):.1f}x)."
+                f"({c['refit_rows_processed_total'] / max(1, c['incremental_rows_processed_total']):.1f}x);"
+                f" on the fitted line the ratio reaches 10x at N = {n10:.0f}."
                 f" Iterates agree to {c['final_coef_rel_diff']:.1e} (relative, weights). The "
-                "reference code's 200k-row cap is not reached at this size; at the default "
-                "K=1000 it is, after 2 iterations, and refitting then discards data.")
+                "reference code's 200k-row cap is not reached at this size "
+                f"({c['aggregate_rows'][-1]} rows at N={c['iterations']}); at the default "
+                f"K=1000 the aggregate passes it after {cap_it} iterations, and refitting "
+                "then discards data.")
     e = F.get("e")
     if e and "error" not in e:
         notes.append(
             f"(e) {e['wall_s']:.1f} s wall for {e['cpu_s']:.1f} s of CPU time, load average "
             f"{e.get('loadavg_after')} on {os.cpu_count()} cores: the wall time is mostly "
-            "waiting for a core. The CPU time is the figure's intrinsic cost at "
-            f"{e['blas_threads']} BLAS thread(s).")
+            "waiting for a core. The CPU time is the run's own cost at "
+            f"{e['blas_threads']} BLAS thread(s); on an idle 2-core machine the wall time "
+            "would be at most about that (only generation runs on two threads), which is "
+            "a projection, not a measurement.")
     f = F.get("f")
     if f and "error" not in f:
         lf = f["linear_fit"]
