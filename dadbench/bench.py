@@ -589,7 +589,10 @@ def figure_e(task_ref: str, *, threads: int, K: int | None = None) -> dict[str, 
             "blas_threads": int(threads), "wall_s": wall, "cpu_s": cpu,
             "record_timings": rec.get("timings"), "test_nrmse_pct": row["test_nrmse_pct"],
             "single_step_nrmse_pct": row["single_step_nrmse_pct"],
-            "loadavg_after": _loadavg(), "target": TARGETS["e"], "met": bool(wall <= 60.0)}
+            "loadavg_after": _loadavg(), "target": TARGETS["e"],
+            # the target is about the default configuration; a smoke run (K given) never
+            # counts as meeting it
+            "met": bool(K is None and wall <= 60.0)}
 
 
 # -- (f) scaling in K --------------------------------------------------------------------
