@@ -124,14 +124,19 @@ def write_table(rows: list[dict], out: Path, command: str, threads: int) -> None
         "'fit s' the mean fit time of the learner alone, "
         f"{threads} BLAS thread per run, several runs in parallel on a loaded machine. "
         "'vs SS' is the mean of the per-seed relative change against the one-step-cv "
-        "single-step baseline on the same data.",
+        "single-step baseline on the same data. 'val err' is scored against the noisy "
+        "observations the learner sees (what DaD selects on), hence above the test error. "
+        "'n' is the number of seeds in the row.",
         "",
         "Command(s): " + "; ".join(f"`{c}`" for c in sorted({r.get("command", command)
                                                               for r in rows})),
         "",
         f"Versions: dadbench {v.get('dadbench')}, numpy {v.get('numpy')}, scikit-learn "
         f"{v.get('scikit-learn', v.get('sklearn'))}, mujoco {v.get('mujoco')}; "
-        f"git {rows[0]['git_commit'] if rows else None}; python {platform.python_version()}.",
+        + (f"git: first run at {rows[0]['git_commit']}, last at {rows[-1]['git_commit']} "
+         "(HEAD of the shared checkout when each record was written; each sweep process "
+         "loads the code once, at its start)" if rows else "git: -")
+        + f"; python {platform.python_version()}.",
         "",
     ]
     for task in tasks:

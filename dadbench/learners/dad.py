@@ -46,32 +46,46 @@ variant                      pendulum        cartpole
 single-step (one-step-cv)    6.36            21.94
 single-step (multi-step-val) 5.19  (-17 %)   22.05  (+0 %)
 naive Alg. 1 (x_0, H=T)      6.36  (-0 %)    21.94  (+0 %)
-every step, H=3              3.19  (-48 %)   16.86  (-22 %)
+naive Alg. 1, trunc 3        6.36  (+0 %)    19.03  (-12 %)
+every step, H=3  (default)   3.19  (-48 %)   16.86  (-22 %)
+every step, H=3, trunc 3     3.96  (-38 %)   16.28  (-24 %)
 every step, H=5              4.01  (-40 %)   17.90  (-17 %)
+every step, H=10             6.36  (+0 %)    22.08  (+1 %)
 every 2nd step, H=5          3.63  (-44 %)   16.00  (-26 %)
 every step, H=5, trunc 3     3.88  (-42 %)   16.30  (-24 %)
 every step, H=5, residual    4.33  (-37 %)   17.21  (-20 %)
+every step, H=5, tune ms     5.46  (-21 %)   21.12  (-2 %)
 ==========================  ==============  ==============
 
 * ``starts="every"``: the naive Algorithm 1 (rollouts from ``x_0`` over the whole
   trajectory) never produced an iterate better than iterate 0 on validation, in any of
   the 10 runs (its validation-selected model *is* the single-step model); restarting from
   every step cut the error by 20-50 %.
-* ``horizon=3``: the best or tied-best horizon on both tasks (H=3 vs H=5, stride 1), and
-  the cheapest of the restart variants per iteration after stride 2 (3 rows per start).
-  Stride 2 with H=5 is as good on cartpole and slightly worse on pendulum; the
-  differences between the restart variants are within the seed-to-seed spread.
+* ``horizon=3``: error grows with the horizon on both tasks (H=3 < H=5 < H=10; at H=10
+  no iterate beat iterate 0 on pendulum, and cartpole lost its gain), matching the
+  failure of the naive whole-trajectory rollout. Stride 2 with H=5 is as good on
+  cartpole and slightly worse on pendulum; the differences between the short-horizon
+  restart variants are within the seed-to-seed spread (std 1.5-4 points).
 * ``iterations=10``: with H=3 the validation-selected iteration was at most 8 in all 10
   runs (mean 2-4), and DaD's iterations do not depend on N, so N=10 returns exactly the
   model that 15 iterations returned. Longer horizons kept improving to iteration 15.
-* ``truncate=None``: with H=3 a rollout has no late horizon to cut; at H=5 truncation
-  at 3x the median deviation helped a little (see the table), so it stays an option.
+* ``truncate=None``: at H=3, truncating at 3x the median deviation cost 0.8 points on
+  pendulum and gained 0.6 on cartpole; at H=5 it helped a little on both. It rescues the
+  naive rollout on cartpole (-12 %) but not on pendulum. It stays an option.
 * ``target="next"``: residual targets were worse than next-state targets for DaD on both
   tasks (and the calibrated tasks' single-step baseline is the next-state model).
 
+* The multi-step-tuned start ("tune ms") is a stronger single-step model on pendulum,
+  but DaD gains less from it, and on cartpole it selects a sigma that DaD cannot improve:
+  one-step-CV tuning stays the default for DaD, and ``single-step-ms`` is the strong
+  baseline to compare with.
+
 Cost: each iteration adds ``K_train * (T - 2) * min(H, T - 2)`` rows, and the Gram update
 is rows x p^2 (p = 1001 for m = 500): 67k rows per iteration on a 1000-trajectory task
-with H=3.
+with H=3. Measured with these defaults on the full 1000-trajectory tasks (seed 0, 2 BLAS
+threads, shared machine): cartpole-v0 fit 44 s (of which 32 s is the one-step-CV grid
+search, about 1 s per DaD iteration), test 13.3 % against single-step 18.7 %;
+pendulum-v0 fit 16 s, test 3.4 % against 7.1 %.
 """
 
 from __future__ import annotations
