@@ -36,45 +36,46 @@ base regressor is usually what the cap really limits. ``history_`` records
 
 Defaults, chosen by measurement
 -------------------------------
-``results/dad_variants.md`` (``benchmarks/dad_variants.py``: 5 seeds, pendulum-v0 and
-cartpole-v0, 200 trajectories per task, RFF base tuned by one-step CV, up to 15
-iterations; test error %, mean over seeds, change against single-step on the same data):
+``results/dad_variants.md`` (``benchmarks/dad_variants.py``: 5 seeds, pendulum-v0,
+cartpole-v0 and helicopter-v0, 200 trajectories per task, RFF base tuned by one-step CV,
+up to 15 iterations; test error %, mean over seeds, change against single-step on the
+same data):
 
-==========================  ==============  ==============
-variant                      pendulum        cartpole
-==========================  ==============  ==============
-single-step (one-step-cv)    6.36            21.94
-single-step (multi-step-val) 5.19  (-17 %)   22.05  (+0 %)
-naive Alg. 1 (x_0, H=T)      6.36  (-0 %)    21.94  (+0 %)
-naive Alg. 1, trunc 3        6.36  (+0 %)    19.03  (-12 %)
-every step, H=3  (default)   3.19  (-48 %)   16.86  (-22 %)
-every step, H=3, trunc 3     3.96  (-38 %)   16.28  (-24 %)
-every step, H=5              4.01  (-40 %)   17.90  (-17 %)
-every step, H=10             6.36  (+0 %)    22.08  (+1 %)
-every 2nd step, H=5          3.63  (-44 %)   16.00  (-26 %)
-every step, H=5, trunc 3     3.88  (-42 %)   16.30  (-24 %)
-every step, H=5, residual    4.33  (-37 %)   17.21  (-20 %)
-every step, H=5, tune ms     5.46  (-21 %)   21.12  (-2 %)
-==========================  ==============  ==============
+==========================  ==============  ==============  ==============
+variant                      pendulum        cartpole        helicopter
+==========================  ==============  ==============  ==============
+single-step (one-step-cv)    6.36            21.94           51.67
+single-step (multi-step-val) 5.19  (-17 %)   22.05  (+0 %)   41.21  (-20 %)
+naive Alg. 1 (x_0, H=T)      6.36  (-0 %)    21.94  (+0 %)   38.89  (-25 %)
+naive Alg. 1, trunc 3        6.36  (+0 %)    19.03  (-12 %)  36.90  (-28 %)
+every step, H=3  (default)   3.19  (-48 %)   16.86  (-22 %)  32.09  (-38 %)
+every step, H=3, trunc 3     3.96  (-38 %)   16.28  (-24 %)  32.10  (-38 %)
+every step, H=5              4.01  (-40 %)   17.90  (-17 %)  36.74  (-29 %)
+every step, H=10             6.36  (+0 %)    22.08  (+1 %)   40.23  (-22 %)
+every 2nd step, H=5          3.63  (-44 %)   16.00  (-26 %)  31.88  (-38 %)
+every step, H=5, trunc 3     3.88  (-42 %)   16.30  (-24 %)  36.77  (-29 %)
+every step, H=5, residual    4.33  (-37 %)   17.21  (-20 %)  38.18  (-26 %)
+every step, H=5, tune ms     5.46  (-21 %)   21.12  (-2 %)   41.21  (-20 %)
+==========================  ==============  ==============  ==============
 
 * ``starts="every"``: the naive Algorithm 1 (rollouts from ``x_0`` over the whole
   trajectory) never produced an iterate better than iterate 0 on validation, in any of
-  the 10 runs (its validation-selected model *is* the single-step model); restarting from
-  every step cut the error by 20-50 %.
-* ``horizon=3``: error grows with the horizon on both tasks (H=3 < H=5 < H=10; at H=10
+  the 10 pendulum and cartpole runs (its validation-selected model *is* the single-step model); restarting from
+  every step cut the error by 20-50 %. On the LQR-controlled helicopter the naive
+  version does help (-25 %), but restarts with H=3 help more (-38 %).
+* ``horizon=3``: error grows with the horizon on all three tasks (H=3 < H=5 < H=10; at H=10
   no iterate beat iterate 0 on pendulum, and cartpole lost its gain), matching the
   failure of the naive whole-trajectory rollout. Stride 2 with H=5 is as good on
-  cartpole and slightly worse on pendulum; the differences between the short-horizon
+  cartpole and the helicopter and slightly worse on pendulum; the differences between the short-horizon
   restart variants are within the seed-to-seed spread (std 1.5-4 points).
-* ``iterations=10``: with H=3 the validation-selected iteration was at most 8 in all 10
-  runs (mean 2-4), and DaD's iterations do not depend on N, so N=10 returns exactly the
+* ``iterations=10``: with H=3 the validation-selected iteration was at most 8 in all 15
+  runs (mean 1-4), and DaD's iterations do not depend on N, so N=10 returns exactly the
   model that 15 iterations returned. Longer horizons kept improving to iteration 15.
 * ``truncate=None``: at H=3, truncating at 3x the median deviation cost 0.8 points on
   pendulum and gained 0.6 on cartpole; at H=5 it helped a little on both. It rescues the
   naive rollout on cartpole (-12 %) but not on pendulum. It stays an option.
-* ``target="next"``: residual targets were worse than next-state targets for DaD on both
-  tasks (and the calibrated tasks' single-step baseline is the next-state model).
-
+* ``target="next"``: residual targets were worse than next-state targets for DaD on all
+  three tasks (and the calibrated tasks' single-step baseline is the next-state model).
 * The multi-step-tuned start ("tune ms") is a stronger single-step model on pendulum,
   but DaD gains less from it, and on cartpole it selects a sigma that DaD cannot improve:
   one-step-CV tuning stays the default for DaD, and ``single-step-ms`` is the strong
