@@ -91,6 +91,13 @@ _seed_opt = click.option("--seed", "-s", type=click.IntRange(min=0), default=0,
                          show_default=True, help="Seeds the dataset and the learner.")
 _traj_opt = click.option("--trajectories", "-k", type=click.IntRange(min=3), default=None,
                          help="Override the task's trajectory count (quick runs).")
+_iter_opt = click.option("--iterations", "-n", type=click.IntRange(min=0), default=None,
+                         help="DaD iterations (learners that iterate).")
+_base_opt = click.option("--base", "-b", default="rff", show_default=True,
+                         help="Base regressor: rff, linear, or module:Class.")
+_base_param_opt = click.option("--base-param", "base_param", multiple=True, metavar="NAME=VALUE",
+                               help="Base regressor keyword argument (repeatable).")
+_quiet_opt = click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
 _cache_opt = click.option("--cache-dir", type=click.Path(file_okay=False), default=None,
                           help="Dataset cache folder (default: $DADBENCH_CACHE or the user "
                                "cache dir).")
@@ -139,12 +146,9 @@ RUN_COLUMNS = [("task", "task", ""), ("learner", "learner", ""), ("base", "base"
 @click.option("--learner", "-l", required=True, help="Learner name (see 'dadbench list').")
 @_seed_opt
 @_traj_opt
-@click.option("--iterations", "-n", type=click.IntRange(min=0), default=None,
-              help="DaD iterations (learners that iterate).")
-@click.option("--base", "-b", default="rff", show_default=True,
-              help="Base regressor: rff, linear, or module:Class.")
-@click.option("--base-param", "base_param", multiple=True, metavar="NAME=VALUE",
-              help="Base regressor keyword argument (repeatable).")
+@_iter_opt
+@_base_opt
+@_base_param_opt
 @click.option("--param", "learner_param", multiple=True, metavar="NAME=VALUE",
               help="Learner keyword argument, e.g. horizon=3 (repeatable).")
 @click.option("--out", "-o", "out_dir", type=click.Path(file_okay=False),
@@ -154,7 +158,7 @@ RUN_COLUMNS = [("task", "task", ""), ("learner", "learner", ""), ("base", "base"
               help="Run on this .npz dataset (as written by 'dadbench generate') instead of "
                    "generating one; it must match the task's channels.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object.")
-@click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+@_quiet_opt
 @click.option("--rerun", "rerun_path", type=click.Path(dir_okay=False), default=None,
               metavar="PATH.rrd", help="Also write a rerun recording of the first test "
                                        "rollouts (learner, single-step baseline, DaD iterates).")
@@ -250,7 +254,7 @@ def _csv_list(text: str | None) -> list[str] | None:
 @_cache_opt
 @click.option("--dry-run", is_flag=True, help="List the cells and whether each is done.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-@click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+@_quiet_opt
 def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, learner_param,
           executor, address, jobs, blas_threads, out_dir, cache_dir, dry_run, as_json, quiet):
     """Run a grid of task x learner x base x seed cells; finished cells are skipped."""
@@ -318,7 +322,7 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
 @click.option("--out", "-o", "out_dir", type=click.Path(file_okay=False), default="results",
               show_default=True, help="Folder for leaderboard.md, leaderboard.csv, figures/.")
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
-@click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+@_quiet_opt
 def leaderboard(runs_dir, out_dir, no_figures, quiet):
     """Aggregate run records into results/leaderboard.md, .csv and figures."""
     from dadbench.leaderboard import write_leaderboard
@@ -392,12 +396,9 @@ def _int_list(values, option: str) -> list[int] | None:
               help="Learner name(s), comma-separated, e.g. single-step,dad.")
 @_seed_opt
 @_traj_opt
-@click.option("--iterations", "-n", type=click.IntRange(min=0), default=None,
-              help="DaD iterations (learners that iterate).")
-@click.option("--base", "-b", default="rff", show_default=True,
-              help="Base regressor: rff, linear, or module:Class.")
-@click.option("--base-param", "base_param", multiple=True, metavar="NAME=VALUE",
-              help="Base regressor keyword argument (repeatable).")
+@_iter_opt
+@_base_opt
+@_base_param_opt
 @click.option("--param", "learner_param", multiple=True, metavar="NAME=VALUE",
               help="Learner keyword argument for every learner (repeatable).")
 @click.option("--trajectory", "-i", "trajectory", multiple=True, metavar="I[,J...]",
@@ -406,7 +407,7 @@ def _int_list(values, option: str) -> list[int] | None:
               metavar="PATH.rrd", help="Recording file to write.")
 @click.option("--spawn", is_flag=True, help="Open the rerun viewer on it (needs a display).")
 @_cache_opt
-@click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+@_quiet_opt
 def record(task, learners, seed, trajectories, iterations, base, base_param, learner_param,
            trajectory, out, spawn, cache_dir, quiet):
     """Record true and predicted test rollouts of one or more learners to a rerun file."""
