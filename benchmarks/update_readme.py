@@ -19,7 +19,7 @@ SECTION = "## Beside the paper's Table 1"
 
 def headline(leaderboard: str) -> str:
     start = leaderboard.index(SECTION)
-    rest = leaderboard[start + len(SECTION):]
+    rest = leaderboard[leaderboard.index("\n", start) + 1:]  # past the heading line
     nxt = re.search(r"^## ", rest, flags=re.M)
     body = rest[: nxt.start()] if nxt else rest
     stamp = re.search(r"^- generated: (.*)$", leaderboard, flags=re.M)
