@@ -87,7 +87,7 @@ def test_dad_never_worse_than_iterate0_on_validation(pend):
     assert best_val == pytest.approx(min(h["val_nrmse_pct"] for h in hist))
     assert hist[dad.best_iteration_]["val_nrmse_pct"] == pytest.approx(best_val)
     # aggregate grows by exactly what each iteration added
-    for a, b in zip(hist, hist[1:]):
+    for a, b in zip(hist[:-1], hist[1:], strict=True):
         assert b["aggregate_size"] == a["aggregate_size"] + b["added"]
 
 

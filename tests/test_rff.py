@@ -5,7 +5,6 @@ import scipy.linalg
 
 from dadbench.regressors import LinearRidge, RFFRidge
 
-
 _MIX = np.random.default_rng(123).normal(size=(3, 3))
 
 
