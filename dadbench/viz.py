@@ -87,17 +87,21 @@ def path_part(name: str) -> str:
     return s or "_"
 
 
-def _unique_parts(names: Sequence[str]) -> list[str]:
+def _dedupe(items: Sequence[str], sep: str) -> list[str]:
+    """Make repeated strings unique by numbering the repeats: a, a{sep}1, a{sep}2."""
     out, seen = [], {}
-    for n in names:
-        p = path_part(n)
-        if p in seen:
-            seen[p] += 1
-            p = f"{p}_{seen[p]}"
+    for it in items:
+        if it in seen:
+            seen[it] += 1
+            it = f"{it}{sep}{seen[it]}"
         else:
-            seen[p] = 0
-        out.append(p)
+            seen[it] = 0
+        out.append(it)
     return out
+
+
+def _unique_parts(names: Sequence[str]) -> list[str]:
+    return _dedupe([path_part(n) for n in names], "_")
 
 
 # -- kinematics ------------------------------------------------------------------------
@@ -711,15 +715,7 @@ def record_models(path, task, dataset, fitted: Sequence[Fitted], *,
 
 
 def _unique_labels(labels: Sequence[str]) -> list[str]:
-    out, seen = [], {}
-    for lab in labels:
-        if lab in seen:
-            seen[lab] += 1
-            lab = f"{lab}-{seen[lab]}"
-        else:
-            seen[lab] = 0
-        out.append(lab)
-    return out
+    return _dedupe(labels, "-")
 
 
 def fitted_from_run(learner_label: str, est, baseline, recorder: IterationRecorder | None,

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli_helper import run_cli as _cli
 
-from dadbench.cli import main
 from dadbench.data import load_dataset
 from dadbench.paths import models_dir
 
@@ -70,15 +70,6 @@ def _files(root: Path) -> set[str]:
     return {str(p.relative_to(root)) for p in root.rglob("*")}
 
 
-def _cli(argv, capsys):
-    """Run ``dadbench.cli.main`` in-process: (exit code, stdout, stderr)."""
-    try:
-        main([str(a) for a in argv])
-        code = 0
-    except SystemExit as exc:
-        code = exc.code or 0
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def _check_error(code, out, err, words, *, exit_code=2):

@@ -6,18 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-
-from dadbench.cli import main
-
-
-def _run(argv, capsys):
-    code = 0
-    try:
-        main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from _cli_helper import run_cli as _run
 
 
 def test_run_prints_table_and_writes_record(tmp_path, capsys):

@@ -6,8 +6,8 @@ import textwrap
 
 import numpy as np
 import pytest
+from _cli_helper import run_cli as _cli
 
-from dadbench.cli import main
 from dadbench.errors import DadbenchError
 from dadbench.learners import (
     ENTRY_POINT_GROUP,
@@ -52,14 +52,6 @@ def plugin_dist(tmp_path, monkeypatch):
     sys.modules.pop("dadbench_tiny_plugin", None)
 
 
-def _cli(argv, capsys):
-    try:
-        main(argv)
-        code = 0
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_entry_point_learner_is_discovered_and_fits(plugin_dist):

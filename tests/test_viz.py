@@ -6,9 +6,9 @@ from collections import defaultdict
 import mujoco
 import numpy as np
 import pytest
+from _cli_helper import run_cli as _run
 
 from dadbench import viz
-from dadbench.cli import main
 from dadbench.data import load_or_generate
 from dadbench.metrics import trajectory_nrmse
 from dadbench.tasks import discover_tasks, get_task, load_task
@@ -19,16 +19,6 @@ from rerun.chunk import RrdReader  # noqa: E402
 FAST = ["--base-param", "n_features=40", "--base-param", "sigma=2.0",
         "--base-param", "alpha=0.001"]  # no tuning: seconds, not minutes
 TASKS = sorted(discover_tasks())
-
-
-def _run(argv, capsys):
-    code = 0
-    try:
-        main(argv)
-    except SystemExit as exc:
-        code = exc.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def read_rrd(path):
