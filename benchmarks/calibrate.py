@@ -5,6 +5,10 @@ writes a temporary variant of the task file, generates the dataset, fits the tun
 single-step RFF baseline and prints its test normalized error. DaD is never looked at.
 
     python benchmarks/calibrate.py pendulum --dt 0.1 0.2 --vel 1 2 --sensor 0 0.02
+    python benchmarks/calibrate.py dmc-cartpole --dt 0.05 0.1 --amplitude 0.3 0.5 --cutoff 1
+
+For a controlled task ``--amplitude`` / ``--cutoff`` override its ``[policy]`` and the
+learner is fit and scored with the recorded inputs.
 
 The chosen values and the measured error go into the task file's comments.
 """
@@ -57,36 +61,50 @@ def main(argv=None):
     ap.add_argument("--vel", type=float, nargs="+", help="scale of the qvel ranges")
     ap.add_argument("--sensor", type=float, nargs="+")
     ap.add_argument("--process", type=float, nargs="+")
+    ap.add_argument("--amplitude", type=float, nargs="+", help="policy amplitude")
+    ap.add_argument("--cutoff", type=float, nargs="+", help="policy cutoff [Hz]")
+    ap.add_argument("--steps", type=int, nargs="+", help="states per trajectory")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--trajectories", type=int)
     a = ap.parse_args(argv)
     path = resolve_task_id(a.task)
     raw = tomllib.loads(path.read_text())
+    pol = raw.get("policy", {})
     grid = itertools.product(a.dt or [raw["simulation"]["dt"]], a.vel or [1.0],
                              a.sensor or [raw.get("noise", {}).get("sensor", 0.0)],
-                             a.process or [raw.get("noise", {}).get("process", 0.0)])
-    print("dt\tvel\tsensor\tprocess\tSS_test_nrmse_pct\tsigma\talpha")
-    for dt, vel, sensor, process in grid:
+                             a.process or [raw.get("noise", {}).get("process", 0.0)],
+                             a.amplitude or [pol.get("amplitude")],
+                             a.cutoff or [pol.get("cutoff")],
+                             a.steps or [raw["simulation"]["steps"]])
+    print("dt\tvel\tsensor\tprocess\tamplitude\tcutoff\tsteps\tSS_test_nrmse_pct\tsigma"
+          "\talpha")
+    for dt, vel, sensor, process, amp, cutoff, steps in grid:
         r = json.loads(json.dumps(raw))
         r["simulation"]["dt"] = dt
-        r.setdefault("initial_state", {}).setdefault("qvel", {})
-        r["initial_state"]["qvel"] = {j: [lo * vel, hi * vel]
-                                      for j, (lo, hi) in r["initial_state"]["qvel"].items()}
+        r["simulation"]["steps"] = steps
+        if "qvel" in r.get("initial_state", {}):
+            r["initial_state"]["qvel"] = {j: [lo * vel, hi * vel] for j, (lo, hi)
+                                          in r["initial_state"]["qvel"].items()}
+        for key, val in (("amplitude", amp), ("cutoff", cutoff)):
+            if val is not None:
+                r["policy"][key] = val
         r.setdefault("noise", {})
         r["noise"]["sensor"] = sensor
         r["noise"]["process"] = process
-        r["model"] = str((path.parent.parent / "models" / r["model"]).resolve())
+        if "model" in r:
+            r["model"] = str((path.parent.parent / "models" / r["model"]).resolve())
         with tempfile.TemporaryDirectory() as tmp:
             p = Path(tmp) / "variant.toml"
             p.write_text(_dump_toml(r))
             task = get_task(str(p))
             ds = generate(task, seed=a.seed, trajectories=a.trajectories)
-        ss = make_learner("single-step", random_state=a.seed).fit(ds.part("train"),
-                                                                  ds.part("val"))
-        ev = evaluate(ss, ds.part("test", clean=True))
+        ss = make_learner("single-step", random_state=a.seed).fit(
+            ds.part("train"), ds.part("val"), train_inputs=ds.part_inputs("train"),
+            val_inputs=ds.part_inputs("val"))
+        ev = evaluate(ss, ds.part("test", clean=True), inputs=ds.part_inputs("test"))
         b = ss.tuning_["best"]
-        print(f"{dt}\t{vel}\t{sensor}\t{process}\t{ev['nrmse_pct']:.3f}\t{b['sigma']:.3g}\t"
-              f"{b['alpha']:.0e}", flush=True)
+        print(f"{dt}\t{vel}\t{sensor}\t{process}\t{amp}\t{cutoff}\t{steps}\t"
+              f"{ev['nrmse_pct']:.3f}\t{b['sigma']:.3g}\t{b['alpha']:.0e}", flush=True)
 
 
 if __name__ == "__main__":

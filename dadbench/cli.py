@@ -62,10 +62,13 @@ def list_cmd(as_json):
         try:
             t = load_task(path).validate()
             tasks[tid] = {"description": t.spec.description, "state_dim": t.state_dim,
-                          "channels": t.channel_names}
+                          "channels": t.channel_names, "n_inputs": t.n_inputs,
+                          "inputs": t.input_names, "source": t.source_text,
+                          "policy": t.policy.type}
         except DadbenchError as exc:
             tasks[tid] = {"description": f"(invalid: {exc})", "state_dim": None,
-                          "channels": []}
+                          "channels": [], "n_inputs": None, "inputs": [], "source": None,
+                          "policy": None}
     learners = {n: c.description for n, c in available_learners().items()}
     bases = {n: d for n, (_, d) in BUILTIN_REGRESSORS.items()}
     bases["module:Class"] = "any scikit-learn regressor by import path"
@@ -77,6 +80,9 @@ def list_cmd(as_json):
         click.echo(f"  {tid:<28} d={t['state_dim']!s:<3} {t['description']}")
         if t["channels"]:
             click.echo(f"  {'':<28}       channels: {', '.join(t['channels'])}")
+        if t["n_inputs"]:
+            click.echo(f"  {'':<28}       inputs (n_u={t['n_inputs']}, policy "
+                       f"{t['policy']}): {', '.join(t['inputs'])}; source {t['source']}")
     click.echo("Learners:")
     for n, d in learners.items():
         click.echo(f"  {n:<28} {d}")

@@ -2,7 +2,9 @@
 
 A :class:`Dataset` holds clean simulator states and the observations the learner sees
 (noisy where the task adds sensor noise), both of shape (K, T, d), plus the split by
-trajectory and provenance metadata.
+trajectory and provenance metadata. A controlled dataset also carries its exogenous
+inputs ``U`` (K, T-1, n_u): ``U[:, t]`` is the action applied, noise-free, over the
+interval from ``x_t`` to ``x_{t+1}``. An autonomous dataset has ``inputs = None``.
 
 Files are open formats that load without dadbench: an uncompressed ``.npz`` (read with
 ``allow_pickle=False``) and a JSON sidecar with the metadata and the npz's SHA-256. The
@@ -43,18 +45,37 @@ class Dataset:
     splits : dict
         ``"train"``, ``"val"``, ``"test"`` -> sorted trajectory indices.
     meta : dict
-        Provenance: task id and spec hash, seed, generator version, channels, ...
+        Provenance: task id and spec hash, seed, generator version, channels, ...; for a
+        controlled dataset also ``"inputs"`` (input names) and ``"policy"`` (type and
+        parameters of the data-collection policy).
+    inputs : (K, T-1, n_u) float64 or None
+        The exact actions applied over each recorded interval (known to the learner
+        without noise). ``None`` for an autonomous dataset; a (K, T-1, 0) array is
+        stored as ``None``.
     """
 
     states: np.ndarray
     obs: np.ndarray
     splits: dict[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
+    inputs: np.ndarray | None = None
+
+    def __post_init__(self):
+        self.inputs = as_inputs(self.inputs)
 
     def part(self, name: str, *, clean: bool = False) -> np.ndarray:
         """The trajectories of split ``name`` (observations, or clean states)."""
         src = self.states if clean else self.obs
         return src[self.splits[name]]
+
+    def part_inputs(self, name: str) -> np.ndarray | None:
+        """The inputs (n, T-1, n_u) of split ``name``, or ``None`` when autonomous."""
+        return None if self.inputs is None else self.inputs[self.splits[name]]
+
+    @property
+    def n_inputs(self) -> int:
+        """Input dimension ``n_u`` (0 when autonomous)."""
+        return 0 if self.inputs is None else int(self.inputs.shape[2])
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -62,9 +83,14 @@ class Dataset:
 
     @property
     def hash(self) -> str:
-        """Content hash of the arrays and split (16 hex digits)."""
+        """Content hash of the arrays and split (16 hex digits).
+
+        The inputs are folded in only when present, so an autonomous dataset hashes as it
+        did before datasets could carry inputs.
+        """
         h = hashlib.sha256()
-        for a in (self.states, self.obs, *(self.splits[s] for s in SPLITS)):
+        extra = () if self.inputs is None else (self.inputs,)
+        for a in (self.states, self.obs, *(self.splits[s] for s in SPLITS), *extra):
             a = np.ascontiguousarray(a)
             h.update(str(a.dtype).encode() + str(a.shape).encode())
             h.update(a.tobytes())
@@ -73,7 +99,19 @@ class Dataset:
     def arrays(self) -> dict[str, np.ndarray]:
         out = {"states": self.states, "obs": self.obs}
         out.update({f"split_{s}": self.splits[s] for s in SPLITS})
+        if self.inputs is not None:
+            out["inputs"] = self.inputs
         return out
+
+
+def as_inputs(inputs) -> np.ndarray | None:
+    """Normalize an inputs array: ``None`` or a (..., 0) array -> ``None``, else float64."""
+    if inputs is None:
+        return None
+    a = np.asarray(inputs, dtype=np.float64)
+    if a.ndim >= 1 and a.shape[-1] == 0:
+        return None
+    return a
 
 
 def make_splits(K: int, split, rng: np.random.Generator) -> dict[str, np.ndarray]:
@@ -195,13 +233,18 @@ def load_dataset(path: str | Path, *, verify: bool = True,
         obs=arrays["obs"].astype(np.float64, copy=False),
         splits={s: arrays[f"split_{s}"].astype(np.int64).ravel() for s in SPLITS},
         meta=meta,
+        inputs=arrays.get("inputs"),
     )
     validate_dataset(ds, source=str(path))
     return ds
 
 
-def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None) -> None:
-    """Reject a dataset with a bad shape or non-finite values, with a one-line error."""
+def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None,
+                     n_inputs: int | None = None) -> None:
+    """Reject a dataset with a bad shape or non-finite values, with a one-line error.
+
+    ``state_dim`` and ``n_inputs`` (when given) must match the task's.
+    """
     for name in ("states", "obs"):
         a = getattr(ds, name)
         if a.ndim != 3:
@@ -217,10 +260,26 @@ def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None) 
         raise DadbenchError(
             f"{source}: states {ds.states.shape} and obs {ds.obs.shape} differ in shape"
         )
+    if ds.inputs is not None:
+        K, T = ds.states.shape[:2]
+        if ds.inputs.ndim != 3 or ds.inputs.shape[:2] != (K, T - 1):
+            raise DadbenchError(
+                f"{source}: array 'inputs' has shape {ds.inputs.shape}, expected "
+                f"(K, T-1, n_u) = ({K}, {T - 1}, n_u) for states {ds.states.shape}: fix the "
+                "file"
+            )
+        if not np.all(np.isfinite(ds.inputs)):
+            raise DadbenchError(f"{source}: array 'inputs' contains NaN or inf: remove or "
+                                "repair those trajectories")
     if state_dim is not None and ds.states.shape[2] != state_dim:
         raise DadbenchError(
             f"{source}: state dimension {ds.states.shape[2]} does not match the task's "
             f"{state_dim}: use the dataset with its own task"
+        )
+    if n_inputs is not None and ds.n_inputs != n_inputs:
+        raise DadbenchError(
+            f"{source}: the dataset has {ds.n_inputs} inputs but the task has {n_inputs}: "
+            "use the dataset with its own task"
         )
     K, T = ds.states.shape[:2]
     if T < 3:
@@ -277,7 +336,8 @@ def load_or_generate(task, *, seed: int, trajectories: int | None = None,
     if use_cache and path.is_file():
         try:
             ds = load_dataset(path, require_sidecar=True)
-            validate_dataset(ds, source=str(path), state_dim=task.state_dim)
+            validate_dataset(ds, source=str(path), state_dim=task.state_dim,
+                             n_inputs=task.n_inputs)
             info["cache_hit"] = True
             return ds, info
         except DadbenchError as exc:  # the cache is disposable: any bad file is rebuilt

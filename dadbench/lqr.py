@@ -104,27 +104,29 @@ class LQRController:
     type = "lqr"
     closed_loop = True
 
-    def __init__(self, task, params: dict[str, Any]):
+    def __init__(self, task, params: dict[str, Any], *, key: str = "controller"):
+        kind = "policy" if key == "policy" else "controller"
         try:
             self.spec = LQRSpec.model_validate(params)
         except ValidationError as exc:
             err = exc.errors()[0]
             loc = ".".join(str(p) for p in err["loc"])
             if err["type"] == "extra_forbidden":
-                raise DadbenchError(f"{task.path}: unknown key 'controller.{loc}' for "
-                                    "controller type 'lqr': remove it") from None
+                raise DadbenchError(f"{task.path}: unknown key '{key}.{loc}' for "
+                                    f"{kind} type 'lqr': remove it") from None
             if err["type"] == "missing":
-                raise DadbenchError(f"{task.path}: missing required key 'controller.{loc}' "
-                                    "for controller type 'lqr': add it") from None
-            raise DadbenchError(f"{task.path}: key 'controller.{loc}': {err['msg']}: fix "
+                raise DadbenchError(f"{task.path}: missing required key '{key}.{loc}' "
+                                    f"for {kind} type 'lqr': add it") from None
+            raise DadbenchError(f"{task.path}: key '{key}.{loc}': {err['msg']}: fix "
                                 "the value") from None
         self.task = task
+        self.key = key
         self.state_dim = len(self.spec.integrate)
         self._check_sizes()
 
     # ---- validation ----------------------------------------------------------------
     def _err(self, key, text):
-        return DadbenchError(f"{self.task.path}: key 'controller.{key}': {text}")
+        return DadbenchError(f"{self.task.path}: key '{self.key}.{key}': {text}")
 
     def _check_sizes(self):
         m, sp = self.task.model, self.spec
@@ -153,7 +155,7 @@ class LQRController:
         if not (np.all(np.isfinite(sp.R)) and min(sp.R) > 0):
             raise self._err("R", "weights must be finite and > 0: fix them")
         if m.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
-            raise DadbenchError(f"{self.task.model_path}: mjd_transitionFD does not support "
+            raise DadbenchError(f"{self.task.model_path or self.task.path}: mjd_transitionFD does not support "
                                 "the RK4 integrator: use Euler or implicitfast")
         n = sp.period / m.opt.timestep
         if abs(n - round(n)) > 1e-6 or round(n) < 1:
@@ -289,13 +291,17 @@ class LQRController:
                 dq[:, va] = qpos[:, qa] - t["qpos"][qa]
         return np.concatenate([dq, qvel, act - t["act"]], axis=1)
 
-    def command(self, e: np.ndarray, z: np.ndarray) -> np.ndarray:
-        """Saturated commands ``clip(u_trim - K [e; z])`` (N, nu), a fixed-order sum."""
+    def command(self, e: np.ndarray, z: np.ndarray,
+                offset: np.ndarray | None = None) -> np.ndarray:
+        """Saturated commands ``clip(u_trim - K [e; z] + offset)`` (N, nu), a fixed-order
+        sum; ``offset`` (N, nu) is an excitation or an env's action, or None."""
         K = self.design["K"]
         s = np.concatenate([e, z], axis=1)
         u = np.broadcast_to(self.trim["ctrl"], (s.shape[0], K.shape[0])).copy()
         for j in range(K.shape[1]):
             u -= s[:, j : j + 1] * K[:, j]
+        if offset is not None:
+            u += offset
         return np.clip(u, self.u_lo, self.u_hi)
 
     def integrate(self, z: np.ndarray, e: np.ndarray) -> np.ndarray:
@@ -333,7 +339,8 @@ class LQRController:
         return rng.normal(0.0, std, size=(n, nctrl, self.task.model.nv))
 
     def simulate(self, initial_state: np.ndarray, rng: np.random.Generator, *,
-                 resample=None, threads: int | None = None, progress=None):
+                 resample=None, threads: int | None = None, progress=None,
+                 offsets: np.ndarray | None = None):
         """Closed-loop trajectories from ``initial_state``, redrawing starts that diverge.
 
         Parameters
@@ -342,10 +349,14 @@ class LQRController:
         rng : process-noise stream.
         resample : callable ``n -> (n, nstate)`` drawing fresh starts, or None (then a
             non-converging start is an error).
+        offsets : (K, (T-1) * periods_per_record, nu), optional
+            Added to every command (an lqr policy's excitation); the convergence check of
+            the starts is run without them, as without process noise.
 
         Returns
         -------
-        SimBatch flattened over (K*T) in (k, t) order, and the metadata dict.
+        SimBatch flattened over (K*T) in (k, t) order, the metadata dict, and the applied
+        commands (K, (T-1) * periods_per_record, nu).
         """
         T = self.task.spec.simulation.steps
         K = initial_state.shape[0]
@@ -384,17 +395,19 @@ class LQRController:
                 f"{self.spec.max_rounds} redraws: shrink the initial-state ranges")
         if bar:
             bar.close()
-        if noisy:  # record with process noise from the accepted starts
-            forces = self.process_forces(rng, K, nrec)
-            out, _ = closed_loop(self, states, nrec, forces=forces, threads=threads)
+        if noisy or offsets is not None:  # record with the noise from the accepted starts
+            forces = self.process_forces(rng, K, nrec) if noisy else None
+            out, _ = closed_loop(self, states, nrec, forces=forces, threads=threads,
+                                 offsets=offsets)
         meta = self.metadata()
         meta["starts"] = {"drawn": int(drawn), "rejected": int(rejected),
                           "rejection_rate": rejected / drawn,
                           "criterion": f"noise-free tangent error norm < {self.spec.check_tol}"
                                        f" after {ncheck * self.spec.period:g} s"}
+        commands = out.pop("u")
         flat = {k: v.reshape(K * T, -1) for k, v in out.items()}
         return SimBatch(qpos=flat["qpos"], qvel=flat["qvel"], act=flat["act"],
-                        controller=flat["z"]), meta
+                        controller=flat["z"]), meta, commands
 
     def converged(self, final: dict[str, np.ndarray]) -> np.ndarray:
         e = self.error(final["qpos"], final["qvel"], final["act"])
@@ -415,7 +428,7 @@ def _split_init(model, init):
 
 def closed_loop(ctrl: LQRController, initial_state: np.ndarray, nctrl: int, *,
                 forces: np.ndarray | None = None, threads: int | None = None,
-                record_until: int | None = None):
+                record_until: int | None = None, offsets: np.ndarray | None = None):
     """Fast path: ``nctrl`` control periods of every start in ``mujoco.batch``.
 
     Parameters
@@ -425,10 +438,12 @@ def closed_loop(ctrl: LQRController, initial_state: np.ndarray, nctrl: int, *,
     forces : (n, nctrl, nv) generalized forces held over each period, or None.
     record_until : record the states at control steps 0, r, 2r, ... up to this one
         (default ``nctrl``), r = periods per recorded interval.
+    offsets : (n, nctrl, nu) added to the commands before saturation, or None.
 
     Returns
     -------
-    rec : dict of (n, T, ...) arrays ``qpos``, ``qvel``, ``act``, ``z`` (integrators)
+    rec : dict of (n, T, ...) arrays ``qpos``, ``qvel``, ``act``, ``z`` (integrators), and
+        ``u`` (n, record_until, nu): the applied command of each control period.
     final : dict of (n, ...) arrays, the state after ``nctrl`` periods.
     """
     from mujoco import batch as mj_batch
@@ -450,6 +465,7 @@ def closed_loop(ctrl: LQRController, initial_state: np.ndarray, nctrl: int, *,
     T = record_until // r + 1
     rec = {"qpos": np.empty((n, T, m.nq)), "qvel": np.empty((n, T, m.nv)),
            "act": np.empty((n, T, m.na)), "z": np.empty((n, T, ctrl.state_dim))}
+    U = np.empty((n, record_until, len(ctrl.ctrl_ids)))
     with np.errstate(all="ignore"):
         for k in range(nctrl + 1):
             if k <= record_until and k % r == 0:
@@ -459,17 +475,22 @@ def closed_loop(ctrl: LQRController, initial_state: np.ndarray, nctrl: int, *,
             if k == nctrl:
                 break
             e = ctrl.error(qpos, qvel, act)
-            cbuf[:, ctrl.ctrl_ids] = ctrl.command(e, z)
+            u = ctrl.command(e, z, None if offsets is None else offsets[:, k])
+            if k < record_until:
+                U[:, k] = u
+            cbuf[:, ctrl.ctrl_ids] = u
             if qfrc is not None:
                 qfrc[:] = forces[:, k]
             b.step(nstep=ctrl.nsub)
             z = ctrl.integrate(z, e)
     final = {"qpos": np.array(qpos), "qvel": np.array(qvel), "act": np.array(act), "z": z}
+    rec["u"] = U
     return rec, final
 
 
 def closed_loop_plain(ctrl: LQRController, initial_state: np.ndarray, nctrl: int, *,
-                      forces: np.ndarray | None = None, record_until: int | None = None):
+                      forces: np.ndarray | None = None, record_until: int | None = None,
+                      offsets: np.ndarray | None = None):
     """Reference for :func:`closed_loop`: one trajectory and one ``mj_step`` at a time."""
     m = ctrl.task.model
     d = mujoco.MjData(m)
@@ -481,6 +502,7 @@ def closed_loop_plain(ctrl: LQRController, initial_state: np.ndarray, nctrl: int
            "act": np.empty((n, T, m.na)), "z": np.empty((n, T, ctrl.state_dim))}
     final = {"qpos": np.empty((n, m.nq)), "qvel": np.empty((n, m.nv)),
              "act": np.empty((n, m.na)), "z": np.empty((n, ctrl.state_dim))}
+    rec["u"] = np.empty((n, record_until, len(ctrl.ctrl_ids)))
     with np.errstate(all="ignore"):
         for j in range(n):
             mujoco.mj_resetData(m, d)
@@ -494,7 +516,10 @@ def closed_loop_plain(ctrl: LQRController, initial_state: np.ndarray, nctrl: int
                 if k == nctrl:
                     break
                 e = ctrl.error(*x)
-                d.ctrl[ctrl.ctrl_ids] = ctrl.command(e, z)[0]
+                u = ctrl.command(e, z, None if offsets is None else offsets[j : j + 1, k])[0]
+                if k < record_until:
+                    rec["u"][j, k] = u
+                d.ctrl[ctrl.ctrl_ids] = u
                 if forces is not None:
                     d.qfrc_applied[:] = forces[j, k]
                 for _ in range(ctrl.nsub):

@@ -58,20 +58,25 @@ def horizon_rmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean(np.sum((pred - truth) ** 2, axis=2), axis=0))
 
 
-def evaluate(model, truth: np.ndarray, *, channel_names: list[str] | None = None) -> dict:
+def evaluate(model, truth: np.ndarray, *, inputs: np.ndarray | None = None,
+             channel_names: list[str] | None = None) -> dict:
     """Score ``model`` on trajectories ``truth`` (K, T, d), rolled out from ``truth[:, 0]``.
+
+    ``inputs`` (K, T-1, n_u) are a controlled task's recorded inputs, replayed along the
+    rollout (``None`` for an autonomous task).
 
     Returns a JSON-friendly dict: ``nrmse_pct`` (the headline), its per-trajectory values,
     per-channel NRMSE and fit %, error against horizon, one-step RMSE and divergence.
     """
-    ro = model.simulate(truth)
+    ro = model.simulate(truth, inputs)
     pred = ro.states
     per_traj = 100.0 * trajectory_nrmse(pred, truth)
     ch = channel_nrmse(pred, truth)
     d = truth.shape[-1]
     X = truth[:, :-1].reshape(-1, d)
+    U = None if inputs is None else np.asarray(inputs).reshape(X.shape[0], -1)
     with np.errstate(over="ignore", invalid="ignore"):
-        one = model.predict(X).reshape(truth[:, 1:].shape)
+        one = model.predict(X, U).reshape(truth[:, 1:].shape)
         one_rmse = float(np.sqrt(np.mean(np.sum((one - truth[:, 1:]) ** 2, axis=2))))
     names = channel_names or [f"x{i}" for i in range(d)]
     div = ro.diverged_at

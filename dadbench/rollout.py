@@ -2,7 +2,13 @@
 
 Multi-step prediction feeds the model's output back as its input::
 
-    x_hat[0] = x0;   x_hat[t+1] = model(x_hat[t])
+    x_hat[0] = x0;   x_hat[t+1] = model(x_hat[t])            (autonomous, n_u = 0)
+    x_hat[0] = x0;   x_hat[t+1] = model(x_hat[t], u[t])      (controlled: recorded inputs)
+
+A controlled task's exogenous inputs ``U`` (K, T-1, n_u), ``U[:, t]`` applied from ``x_t``
+to ``x_{t+1}``, are *replayed*: the model predicts the states, never the inputs. The base
+regressor sees ``[x, u]`` (:func:`model_input`). Autonomous data has ``inputs=None``
+everywhere (an (K, T-1, 0) array is accepted and treated the same).
 
 :func:`rollout` does this for a whole batch at once, into a preallocated buffer, and
 stops a row the moment it *diverges*: leaves the model's bound box (non-finite, or beyond
@@ -18,6 +24,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+
+from dadbench.errors import DadbenchError
 
 #: A rollout diverges once a state leaves centre +/- DIVERGENCE_FACTOR * (max - min) of the
 #: training data, per channel (or becomes non-finite).
@@ -51,7 +59,31 @@ def data_bounds(trajs: np.ndarray, factor: float = DIVERGENCE_FACTOR) -> tuple[n
     return centre - factor * width, centre + factor * width
 
 
-def rollout(predict: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, steps: int, *,
+def as_inputs(inputs, lead: tuple[int, ...] | None = None, *,
+              name: str = "inputs") -> np.ndarray | None:
+    """Normalize exogenous inputs: ``None`` for none (or zero width), else float64.
+
+    ``lead``, if given, is the required leading shape (e.g. ``(N, steps)``).
+    """
+    if inputs is None:
+        return None
+    u = np.asarray(inputs, dtype=np.float64)
+    if u.ndim < 1 or u.shape[-1] == 0:
+        return None
+    if lead is not None and u.shape[:-1] != tuple(lead):
+        raise ValueError(f"{name} must have shape {(*lead, 'n_u')}, got {u.shape}")
+    return u
+
+
+def model_input(X: np.ndarray, U: np.ndarray | None) -> np.ndarray:
+    """What the base regressor sees: ``X`` (n, d), or ``[X, U]`` (n, d + n_u)."""
+    if U is None or U.shape[-1] == 0:
+        return X
+    return np.concatenate([X, U], axis=-1)
+
+
+def rollout(predict: Callable[..., np.ndarray], x0: np.ndarray, steps: int, *,
+            inputs: np.ndarray | None = None,
             bounds: tuple[np.ndarray, np.ndarray] | None = None,
             out: np.ndarray | None = None) -> Rollout:
     """Roll ``predict`` forward ``steps`` times from every row of ``x0``.
@@ -59,11 +91,14 @@ def rollout(predict: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, steps: 
     Parameters
     ----------
     predict : callable
-        One-step model, (n, d) -> (n, d), applied to the still-active rows only.
+        One-step model applied to the still-active rows only: ``predict(x)`` (n, d) ->
+        (n, d), or ``predict(x, u)`` with u (n, n_u) when ``inputs`` are given.
     x0 : (N, d)
         Start states.
     steps : int
         Number of predicted steps.
+    inputs : (N, steps, n_u), optional
+        Exogenous inputs replayed along the rollout: ``inputs[:, t]`` drives step t -> t+1.
     bounds : (lo, hi), optional
         Per-channel bound box; leaving it (or a non-finite value) stops the row.
     out : (N, steps + 1, d), optional
@@ -75,6 +110,7 @@ def rollout(predict: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, steps: 
     """
     x0 = np.asarray(x0, dtype=np.float64)
     N, d = x0.shape
+    inputs = as_inputs(inputs, (N, steps))
     if out is None:
         out = np.empty((N, steps + 1, d))
     out[:, 0] = x0
@@ -86,7 +122,8 @@ def rollout(predict: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, steps: 
             out[:, t] = out[:, t - 1]
             continue
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is data, not noise
-            nxt = np.asarray(predict(cur), dtype=np.float64).reshape(len(active), d)
+            raw = predict(cur) if inputs is None else predict(cur, inputs[active, t - 1])
+            nxt = np.asarray(raw, dtype=np.float64).reshape(len(active), d)
         ok = np.all(np.isfinite(nxt), axis=1)
         if bounds is not None:
             ok &= np.all((nxt >= bounds[0]) & (nxt <= bounds[1]), axis=1)
@@ -101,10 +138,11 @@ def rollout(predict: Callable[[np.ndarray], np.ndarray], x0: np.ndarray, steps: 
     return Rollout(states=out, diverged_at=diverged_at)
 
 
-def rollout_plain(predict, x0, steps, *, bounds=None) -> Rollout:
+def rollout_plain(predict, x0, steps, *, inputs=None, bounds=None) -> Rollout:
     """Reference implementation: one trajectory and one step at a time."""
     x0 = np.asarray(x0, dtype=np.float64)
     N, d = x0.shape
+    inputs = as_inputs(inputs, (N, steps))
     states = np.empty((N, steps + 1, d))
     div = np.full(N, -1, dtype=np.int64)
     for k in range(N):
@@ -114,7 +152,9 @@ def rollout_plain(predict, x0, steps, *, bounds=None) -> Rollout:
         for t in range(1, steps + 1):
             if not stopped:
                 with np.errstate(over="ignore", invalid="ignore"):
-                    y = np.asarray(predict(x[None, :]), dtype=np.float64).reshape(d)
+                    args = (x[None, :],) if inputs is None else (x[None, :],
+                                                                 inputs[k, t - 1][None, :])
+                    y = np.asarray(predict(*args), dtype=np.float64).reshape(d)
                 bad = not np.all(np.isfinite(y))
                 if bounds is not None and not bad:
                     bad = bool(np.any(y < bounds[0]) or np.any(y > bounds[1]))
@@ -130,47 +170,82 @@ def rollout_plain(predict, x0, steps, *, bounds=None) -> Rollout:
 class DynamicsModel:
     """A fitted one-step model: a base regressor plus its target convention.
 
-    ``target="next"`` predicts ``x_{t+1} = f(x_t)`` (paper eq. 8); ``target="delta"``
-    predicts the residual, ``x_{t+1} = x_t + f(x_t)``.
+    ``target="next"`` predicts ``x_{t+1} = f(x_t, u_t)`` (paper eq. 8); ``target="delta"``
+    predicts the residual, ``x_{t+1} = x_t + f(x_t, u_t)``. Autonomous models have
+    ``n_inputs = 0`` and no ``u``.
 
     Parameters
     ----------
-    regressor : fitted object with ``predict``
+    regressor : fitted object with ``predict``, on inputs ``[x, u]`` (n, d + n_u)
     target : {"next", "delta"}
     bounds : (lo, hi)
-        Divergence bound box (from the training data).
+        Divergence bound box of the states (from the training data).
+    n_inputs : int
+        Width n_u of the exogenous input the model was fitted with.
     """
 
     def __init__(self, regressor, *, target: str = "next",
-                 bounds: tuple[np.ndarray, np.ndarray] | None = None):
+                 bounds: tuple[np.ndarray, np.ndarray] | None = None, n_inputs: int = 0):
         self.regressor = regressor
         self.target = target
         self.bounds = bounds
+        self.n_inputs = int(n_inputs)
 
-    def predict(self, X: np.ndarray) -> np.ndarray:
-        """One-step prediction, (n, d) -> (n, d)."""
+    def _check_u(self, U, lead) -> np.ndarray | None:
+        U = as_inputs(U, lead)
+        width = 0 if U is None else U.shape[-1]
+        if width != self.n_inputs:
+            need = ("no inputs (an autonomous model)" if self.n_inputs == 0 else
+                    f"inputs of width {self.n_inputs} (the actions it was fitted with)")
+            raise DadbenchError(f"this model takes {need}, got width {width}: pass the "
+                                "task's recorded inputs")
+        return U
+
+    def predict(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
+        """One-step prediction: X (n, d) and U (n, n_u) -> (n, d)."""
         X = np.asarray(X, dtype=np.float64)
-        Y = np.asarray(self.regressor.predict(X), dtype=np.float64).reshape(X.shape)
+        U = self._check_u(U, X.shape[:-1])
+        Y = np.asarray(self.regressor.predict(model_input(X, U)),
+                       dtype=np.float64).reshape(X.shape)
         return X + Y if self.target == "delta" else Y
 
-    def rollout(self, x0: np.ndarray, steps: int, *, out=None) -> Rollout:
-        return rollout(self.predict, x0, steps, bounds=self.bounds, out=out)
+    def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> Rollout:
+        """Batched rollout from ``x0`` (N, d), replaying ``inputs`` (N, steps, n_u)."""
+        inputs = self._check_u(inputs, (np.shape(x0)[0], steps))
+        return rollout(self.predict, x0, steps, inputs=inputs, bounds=self.bounds, out=out)
 
-    def simulate(self, trajs: np.ndarray) -> Rollout:
-        """Roll out from each trajectory's first state over its length: (K, T, d)."""
-        return self.rollout(trajs[:, 0], trajs.shape[1] - 1)
+    def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> Rollout:
+        """Roll out from each trajectory's first state over its length.
+
+        trajs : (K, T, d);  inputs : (K, T-1, n_u) the recorded inputs, for a controlled
+        model.
+        """
+        return self.rollout(trajs[:, 0], trajs.shape[1] - 1, inputs=inputs)
 
 
 def make_targets(X: np.ndarray, Xnext: np.ndarray, target: str) -> np.ndarray:
+    """Regression targets of pairs (X, Xnext); X may carry inputs after its d state
+    columns (``[x, u]``), which a residual target ignores."""
     if target == "next":
         return Xnext
     if target == "delta":
-        return Xnext - X
+        return Xnext - X[:, : Xnext.shape[1]]
     raise ValueError(f"target must be 'next' or 'delta', got {target!r}")
 
 
-def one_step_pairs(trajs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """All (x_t, x_{t+1}) pairs of (K, T, d) trajectories, as (K*(T-1), d) arrays."""
-    X = trajs[:, :-1].reshape(-1, trajs.shape[-1])
-    Y = trajs[:, 1:].reshape(-1, trajs.shape[-1])
+def one_step_pairs(trajs: np.ndarray, inputs: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """All one-step pairs of trajectories (K, T, d) with inputs (K, T-1, n_u) or None.
+
+    Returns
+    -------
+    X : (K*(T-1), d + n_u)  regressor inputs ``[x_t, u_t]``
+    Y : (K*(T-1), d)        next states ``x_{t+1}``
+    """
+    d = trajs.shape[-1]
+    X = trajs[:, :-1].reshape(-1, d)
+    Y = trajs[:, 1:].reshape(-1, d)
+    U = as_inputs(inputs)
+    if U is not None:
+        X = model_input(X, U.reshape(-1, U.shape[-1]))
     return X, Y

@@ -74,7 +74,8 @@ def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = 
 TRIAL_ROWS = 256
 
 
-def check_base(base: Any, params: dict | None, *, state_dim: int, seed: int = 0) -> None:
+def check_base(base: Any, params: dict | None, *, state_dim: int, n_inputs: int = 0,
+               seed: int = 0) -> None:
     """Build the base regressor and fit it on a small synthetic problem, in well under a
     second, so that a bad ``--base`` / ``--base-param`` fails *before* the long work.
 
@@ -86,8 +87,8 @@ def check_base(base: Any, params: dict | None, *, state_dim: int, seed: int = 0)
     name = base_name(base)
     reg = make_regressor(base, params, random_state=int(seed))
     rng = np.random.default_rng(0)
-    X = rng.standard_normal((TRIAL_ROWS, state_dim))
-    Y = 0.9 * X + 0.1 * rng.standard_normal(X.shape)
+    X = rng.standard_normal((TRIAL_ROWS, state_dim + n_inputs))  # [x, u]
+    Y = 0.9 * X[:, :state_dim] + 0.1 * rng.standard_normal((TRIAL_ROWS, state_dim))
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
@@ -105,7 +106,8 @@ def check_base(base: Any, params: dict | None, *, state_dim: int, seed: int = 0)
     if P.size != 4 * state_dim:
         raise DadbenchError(
             f"base regressor {name!r}: predict returned shape {P.shape} for 4 inputs of "
-            f"dimension {state_dim}, expected (4, {state_dim}): use a multi-output regressor"
+            f"dimension {state_dim + n_inputs}, expected (4, {state_dim}): use a "
+            "multi-output regressor"
         )
 
 
@@ -141,8 +143,15 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
             except (DadbenchError, ValueError, TypeError) as exc:
                 raise DadbenchError(f"learner {learner!r}: {exc}: check the --param and "
                                     "--iterations values") from None
-    check_base(base, config["base_params"], state_dim=task.state_dim, seed=int(seed))
-    check_learner(est, learner, steps=task.spec.simulation.steps, state_dim=task.state_dim)
+    if task.n_inputs and "train_inputs" not in inspect.signature(est.fit).parameters:
+        raise DadbenchError(f"learner {learner!r} takes no exogenous inputs "
+                            f"(fit(train, val, *, train_inputs=, val_inputs=)), and task "
+                            f"{task.id} is controlled (n_u = {task.n_inputs}): choose an "
+                            "autonomous task or a learner that takes inputs")
+    check_base(base, config["base_params"], state_dim=task.state_dim, n_inputs=task.n_inputs,
+               seed=int(seed))
+    check_learner(est, learner, steps=task.spec.simulation.steps, state_dim=task.state_dim,
+                  n_inputs=task.n_inputs)
     return est
 
 
@@ -161,7 +170,14 @@ def trial_trajectories(K: int, T: int, d: int, *, seed: int = 0) -> np.ndarray:
     return X
 
 
-def check_learner(est, name: str, *, steps: int, state_dim: int) -> None:
+def trial_inputs(K: int, T: int, n_u: int, *, seed: int = 0) -> np.ndarray | None:
+    """Random synthetic inputs (K, T-1, n_u) for trial fits, or None when n_u = 0."""
+    if n_u == 0:
+        return None
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, size=(K, T - 1, n_u))
+
+
+def check_learner(est, name: str, *, steps: int, state_dim: int, n_inputs: int = 0) -> None:
     """Fit a copy of the learner, with at most one iteration, on small synthetic
     trajectories (:func:`trial_trajectories`), so that a parameter only the fit reads
     (``starts``, say) fails before the long work. Well under a second for the built-in
@@ -182,10 +198,14 @@ def check_learner(est, name: str, *, steps: int, state_dim: int) -> None:
     T = max(3, min(int(steps), 30))
     train = trial_trajectories(8, T, state_dim, seed=1)
     val = trial_trajectories(4, T, state_dim, seed=2)
+    inputs = {}
+    if n_inputs:
+        inputs = {"train_inputs": trial_inputs(8, T, n_inputs, seed=3),
+                  "val_inputs": trial_inputs(4, T, n_inputs, seed=4)}
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
-            trial.fit(train, val)
+            trial.fit(train, val, **inputs)
     except DadbenchError as exc:
         raise DadbenchError(f"learner {name!r}: {exc}: check the --param values") from None
     except Exception as exc:
@@ -197,8 +217,10 @@ def check_learner(est, name: str, *, steps: int, state_dim: int) -> None:
 
 
 def check_supplied_dataset(task, dataset, *, source: str = "dataset") -> None:
-    """Validate a user-supplied dataset against ``task`` (shape, channels, finiteness)."""
-    validate_dataset(dataset, source=source, state_dim=task.state_dim)
+    """Validate a user-supplied dataset against ``task`` (shape, channels, inputs,
+    finiteness)."""
+    validate_dataset(dataset, source=source, state_dim=task.state_dim,
+                     n_inputs=task.n_inputs)
     names = dataset.meta.get("channels")
     if names is not None and list(names) != list(task.channel_names):
         raise DadbenchError(
@@ -268,6 +290,8 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     t_data = time.perf_counter() - t0
     train, val = ds.part("train"), ds.part("val")
     test_clean = ds.part("test", clean=True)
+    U_train, U_val, U_test = (ds.part_inputs(s) for s in ("train", "val", "test"))
+    fit_inputs = {} if ds.inputs is None else {"train_inputs": U_train, "val_inputs": U_val}
 
     if progress:
         progress.message(f"fitting {learner} (base {config['base']})")
@@ -275,7 +299,7 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     hooks = {}
     if on_iteration is not None and "on_iteration" in inspect.signature(est.fit).parameters:
         hooks["on_iteration"] = on_iteration
-    est.fit(train, val, progress=progress, **hooks)
+    est.fit(train, val, progress=progress, **fit_inputs, **hooks)
     t_fit = time.perf_counter() - t0
 
     # single-step baseline on the same data, with the same base and tuning
@@ -287,15 +311,15 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     else:
         ss = SingleStep(base=base, base_params=config["base_params"],
                         tune=getattr(est, "tune", "one-step-cv"), random_state=int(seed))
-        baseline_model, baseline_src = ss.fit(train, val).model_, "separate fit"
+        baseline_model, baseline_src = ss.fit(train, val, **fit_inputs).model_, "separate fit"
     t_base = time.perf_counter() - t0
     if on_fitted is not None:
         on_fitted(task=task, dataset=ds, learner=est, baseline=baseline_model)
 
     names = ds.meta.get("channels") or task.channel_names
-    m_test = evaluate(est, test_clean, channel_names=names)
-    m_base = evaluate(baseline_model, test_clean, channel_names=names)
-    m_val = evaluate(est, val, channel_names=names)
+    m_test = evaluate(est, test_clean, inputs=U_test, channel_names=names)
+    m_base = evaluate(baseline_model, test_clean, inputs=U_test, channel_names=names)
+    m_val = evaluate(est, val, inputs=U_val, channel_names=names)
     rel = ((m_test["nrmse_pct"] - m_base["nrmse_pct"]) / m_base["nrmse_pct"]
            if m_base["nrmse_pct"] > 0 else 0.0)
     record = {
@@ -328,7 +352,7 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
             "relative_change": rel,
         },
         "history": getattr(est, "history_", []),
-        "example_rollout": example_rollout(est, baseline_model, test_clean),
+        "example_rollout": example_rollout(est, baseline_model, test_clean, U_test),
         "timings": {"dataset_seconds": t_data, "fit_seconds": t_fit,
                     "baseline_seconds": t_base, "wall_seconds": time.perf_counter() - t_start},
         "versions": package_versions(),
@@ -340,17 +364,22 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     return record
 
 
-def example_rollout(model, baseline, test_clean, *, index: int = 0) -> dict:
+def example_rollout(model, baseline, test_clean, test_inputs=None, *, index: int = 0) -> dict:
     """Test trajectory ``index``: truth, the model's and the baseline's rollouts (T, d),
-    rounded to 6 significant digits (for the leaderboard's example-rollout figure)."""
+    and the replayed inputs (T-1, n_u) of a controlled task, rounded to 6 significant
+    digits (for the leaderboard's example-rollout figure)."""
     truth = test_clean[index : index + 1]
+    U = None if test_inputs is None else test_inputs[index : index + 1]
 
     def r(a):
         return [[float(f"{v:.6g}") for v in row] for row in a]
 
-    return {"test_index": int(index), "truth": r(truth[0]),
-            "pred": r(model.simulate(truth).states[0]),
-            "baseline_pred": r(baseline.simulate(truth).states[0])}
+    out = {"test_index": int(index), "truth": r(truth[0]),
+           "pred": r(model.simulate(truth, U).states[0]),
+           "baseline_pred": r(baseline.simulate(truth, U).states[0])}
+    if U is not None:
+        out["inputs"] = r(U[0])
+    return out
 
 
 def summary_row(record: dict) -> dict:

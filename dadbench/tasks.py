@@ -28,6 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from dadbench.channels import CHANNEL_KINDS, Channel
 from dadbench.errors import DadbenchError, unknown_name
 from dadbench.paths import models_dir, tasks_dir
+from dadbench.sources import Source, build_model, make_gym_env, parse_source, source_fingerprint
 
 _ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]*-v\d+$")
 
@@ -108,7 +109,8 @@ class NoiseSpec(_Strict):
 
 class TaskSpec(_Strict):
     id: str
-    model: str
+    model: str | None = None
+    source: str | None = None
     description: str = ""
     simulation: SimulationSpec
     split: SplitSpec = SplitSpec()
@@ -116,6 +118,7 @@ class TaskSpec(_Strict):
     observation: list[ChannelSpec] = Field(min_length=1)
     noise: NoiseSpec = NoiseSpec()
     controller: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
+    policy: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
 
     @model_validator(mode="after")
     def _check_id(self):
@@ -123,6 +126,9 @@ class TaskSpec(_Strict):
             raise ValueError(
                 f"id {self.id!r} must look like 'name-v0' (lowercase, with a version suffix)"
             )
+        if (self.model is None) == (self.source is None):
+            raise ValueError("give exactly one of 'model' (an MJCF file) and 'source' "
+                             "('dm_control:<domain>' or 'gymnasium:<EnvId>')")
         return self
 
 
@@ -151,8 +157,9 @@ class Task:
 
     spec: TaskSpec
     path: Path
-    model_path: Path
+    model_path: Path | None
     xml: bytes = field(repr=False)
+    source: Source = Source("mjcf", "")
 
     @property
     def id(self) -> str:
@@ -171,17 +178,45 @@ class Task:
         the reset the bad values stay, and generation stops with a
         :class:`~dadbench.errors.DivergenceError` instead.
         """
-        try:
-            m = mujoco.MjModel.from_xml_path(str(self.model_path))
-        except Exception as exc:  # mujoco raises ValueError with a multi-line text
-            lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
-            first = " ".join(lines) or type(exc).__name__
-            raise DadbenchError(
-                f"{self.path}: model {str(self.model_path)!r} is not valid MJCF ({first}): "
-                "fix the XML file"
-            ) from None
+        if self.source.kind == "gymnasium":  # the env's own model, shared with the env
+            m = self.gym_env.unwrapped.model
+        elif self.source.kind == "dm_control":
+            m = build_model(self.source, where=str(self.path))
+        else:
+            try:
+                m = mujoco.MjModel.from_xml_path(str(self.model_path))
+            except Exception as exc:  # mujoco raises ValueError with a multi-line text
+                lines = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()]
+                first = " ".join(lines) or type(exc).__name__
+                raise DadbenchError(
+                    f"{self.path}: model {str(self.model_path)!r} is not valid MJCF "
+                    f"({first}): fix the XML file"
+                ) from None
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         return m
+
+    @cached_property
+    def gym_env(self):
+        """The ``gymnasium.make`` env of a ``gymnasium:`` source (data collection)."""
+        if self.source.kind != "gymnasium":
+            raise AttributeError(f"task {self.id} has no Gymnasium source")
+        return make_gym_env(self.source.name, where=str(self.path))
+
+    @cached_property
+    def policy(self):
+        """The data-collection policy (``[policy]``; ``none``: an autonomous task)."""
+        from dadbench.policies import build_policy
+
+        return build_policy(self)
+
+    @property
+    def n_inputs(self) -> int:
+        """Width n_u of the exogenous input the policy records (0: autonomous)."""
+        return self.policy.n_inputs
+
+    @property
+    def input_names(self) -> list[str]:
+        return list(self.policy.input_names)
 
     @cached_property
     def controller(self):
@@ -226,10 +261,23 @@ class Task:
     def spec_hash(self) -> str:
         """Content hash of the spec and the model XML (16 hex digits)."""
         h = hashlib.sha256()
-        h.update(json.dumps(self.spec.model_dump(mode="json"), sort_keys=True).encode())
+        spec = self.spec.model_dump(mode="json")
+        # keys added with exogenous inputs hash only when used, so that the spec hash of
+        # every earlier task (and so its records and cached datasets) is unchanged
+        for key, default in (("source", None), ("policy", {"type": "none"})):
+            if spec.get(key) == default:
+                spec.pop(key, None)
+        if spec.get("model") is None:
+            spec.pop("model", None)
+        h.update(json.dumps(spec, sort_keys=True).encode())
         h.update(b"\0")
         h.update(self.xml)
         return h.hexdigest()[:16]
+
+    @property
+    def source_text(self) -> str:
+        return (f"mjcf:{self.model_path.name}" if self.source.kind == "mjcf"
+                else f"{self.source.kind}:{self.source.name}")
 
     def observe(self, batch) -> np.ndarray:
         """Map a :class:`~dadbench.channels.SimBatch` to state vectors (N, state_dim)."""
@@ -237,8 +285,23 @@ class Task:
 
     def validate(self) -> Task:
         """Build everything that can fail (model, channels, substeps) now."""
-        _ = self.model, self.channels, self.substeps
+        _ = self.model, self.channels, self.substeps, self.policy
         m = self.model
+        if self.source.kind == "gymnasium":
+            env_dt = float(self.gym_env.unwrapped.dt)
+            if abs(env_dt - self.spec.simulation.dt) > 1e-9:
+                raise DadbenchError(
+                    f"{self.path}: key 'simulation.dt' = {self.spec.simulation.dt} differs from "
+                    f"the env's step time {env_dt:g} s (frame_skip x timestep): set dt = "
+                    f"{env_dt:g}")
+            init = self.spec.initial_state
+            if any((init.qpos, init.qvel, init.attitude, init.act)):
+                raise DadbenchError(
+                    f"{self.path}: key 'initial_state': a gymnasium source starts from the "
+                    "env's own seeded reset: remove the [initial_state] table")
+            if self.controller.closed_loop:
+                raise DadbenchError(f"{self.path}: key 'controller': a gymnasium source takes "
+                                    "no controller: name a [policy] instead")
         init = self.spec.initial_state
         for part, names in (("qpos", init.qpos), ("qvel", init.qvel),
                             ("attitude", init.attitude)):
@@ -283,6 +346,10 @@ class Task:
             "description": self.spec.description,
             "state_dim": self.state_dim,
             "channels": self.channel_names,
+            "source": self.source_text,
+            "n_inputs": self.n_inputs,
+            "inputs": self.input_names,
+            "policy": self.policy.type,
             "dt": self.spec.simulation.dt,
             "trajectories": self.spec.simulation.trajectories,
             "steps": self.spec.simulation.steps,
@@ -314,6 +381,10 @@ def load_task(path: str | Path) -> Task:
         spec = TaskSpec.model_validate(raw)
     except ValidationError as exc:
         raise _format_validation_error(path, exc) from None
+    if spec.source is not None:
+        src = parse_source(spec.source, where=str(path))
+        return Task(spec=spec, path=path, model_path=None, source=src,
+                    xml=source_fingerprint(src, where=str(path)))
     model_path = Path(spec.model)
     if not model_path.is_absolute():
         candidates = [path.parent / model_path, path.parent.parent / "models" / model_path,

@@ -36,12 +36,15 @@ def trajectory_folds(K: int, n_folds: int, rng: np.random.Generator) -> list[np.
 
 def tune_rff(train: np.ndarray, *, target: str = "next", criterion: str = "one-step-cv",
              val: np.ndarray | None = None, fixed: dict | None = None, n_folds: int = 3,
-             random_state: int = 0, bounds=None, sigmas=None, alphas=None):
+             random_state: int = 0, bounds=None, sigmas=None, alphas=None,
+             train_inputs=None, val_inputs=None):
     """Grid-search sigma and alpha of :class:`RFFRidge`.
 
     Parameters
     ----------
     train : (K, T, d) training trajectories (observations).
+    train_inputs, val_inputs : (K, T-1, n_u), optional
+        Exogenous inputs of a controlled task (the regressor input is then ``[x, u]``).
     fixed : dict
         RFFRidge parameters given by the user; ``sigma`` / ``alpha`` found there are not
         searched.
@@ -52,13 +55,14 @@ def tune_rff(train: np.ndarray, *, target: str = "next", criterion: str = "one-s
     table : list of dicts, one per grid point, with its score
     """
     fixed = dict(fixed or {})
-    K, T, d = train.shape
+    K, T = train.shape[:2]
+    X, Xn = one_step_pairs(train, train_inputs)
+    d = X.shape[1]  # the regressor's input width, d + n_u
     sig_grid = [fixed["sigma"]] if "sigma" in fixed else [
         s * np.sqrt(d) for s in (sigmas or SIGMA_GRID)]
     alp_grid = [fixed["alpha"]] if "alpha" in fixed else list(alphas or ALPHA_GRID)
     ctor = {k: v for k, v in fixed.items() if k not in ("sigma", "alpha")}
     ctor.setdefault("random_state", random_state)
-    X, Xn = one_step_pairs(train)
     Y = make_targets(X, Xn, target)
     table = []
     if criterion == "one-step-cv":
@@ -87,8 +91,9 @@ def tune_rff(train: np.ndarray, *, target: str = "next", criterion: str = "one-s
             reg._single_output_ = False
             for alpha in alp_grid:
                 reg.coef_ = reg.solve(G, B, len(X), alpha)
-                model = DynamicsModel(reg, target=target, bounds=bounds)
-                score = normalized_error_pct(model.simulate(val).states, val)
+                model = DynamicsModel(reg, target=target, bounds=bounds,
+                                      n_inputs=X.shape[1] - Xn.shape[1])
+                score = normalized_error_pct(model.simulate(val, val_inputs).states, val)
                 table.append({"sigma": float(sigma), "alpha": float(alpha),
                               "score": float(score), "criterion": criterion})
         else:

@@ -35,6 +35,8 @@ Entity layout (``<k>`` is the trajectory's index in the test split, ``<who>`` is
                                               source: truth, then each learner
     /traj_<k>/error/<ch>                      prediction - truth, one series per learner
     /traj_<k>/nrmse/<learner>                 running normalized error in % (Scalars)
+    /traj_<k>/inputs/<u>                      a controlled task's replayed input u_t
+                                              (Scalars, steps 0..T-2; absent when n_u = 0)
     /traj_<k>/dad/<learner>/path              predicted path per dad_iteration
     /traj_<k>/dad/<learner>/all_paths         every iterate's path (static, faint)
     /traj_<k>/dad/<learner>/nrmse             trajectory error per dad_iteration
@@ -291,12 +293,13 @@ class IterationRecorder:
 
         self.models.append((int(iteration), copy.deepcopy(model)))
 
-    def rollouts(self, truth: np.ndarray, *, best: int | None = None,
-                 history=None) -> DadIterations | None:
-        """Roll every kept iterate out on ``truth`` (N, T, d) from its true start."""
+    def rollouts(self, truth: np.ndarray, *, inputs: np.ndarray | None = None,
+                 best: int | None = None, history=None) -> DadIterations | None:
+        """Roll every kept iterate out on ``truth`` (N, T, d) from its true start,
+        replaying ``inputs`` (N, T-1, n_u) for a controlled task."""
         if not self.models:
             return None
-        states = np.stack([m.simulate(truth).states for _, m in self.models])
+        states = np.stack([m.simulate(truth, inputs).states for _, m in self.models])
         return DadIterations(iterations=np.array([i for i, _ in self.models]), states=states,
                              best=best, history=list(history or []))
 
@@ -367,7 +370,8 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
                     dad: Mapping[str, DadIterations] | None = None,
                     dt: float | None = None, spawn: bool = False,
                     application_id: str = "dadbench",
-                    recording_name: str | None = None) -> RecordingInfo:
+                    recording_name: str | None = None,
+                    inputs: np.ndarray | None = None) -> RecordingInfo:
     """Write a rerun recording of true and predicted rollouts to ``path`` (.rrd).
 
     Parameters
@@ -381,6 +385,8 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
     dt : seconds between states (default: the task's ``simulation.dt``)
     spawn : open the viewer on the file afterwards; without a display, the file is
         written and a :class:`DadbenchError` says so.
+    inputs : (N, T-1, n_u) the replayed inputs of a controlled task, logged beside the
+        channels (``None`` for an autonomous task)
 
     Returns
     -------
@@ -403,6 +409,15 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
     dt = float(task.spec.simulation.dt if dt is None else dt)
     m = task.model
     N, T, _ = truth.shape
+    if inputs is not None:
+        inputs = np.asarray(inputs, dtype=np.float64)
+        if inputs.shape[:2] != (N, T - 1) or inputs.shape[-1] != task.n_inputs:
+            raise DadbenchError(f"inputs must have shape ({N}, {T - 1}, {task.n_inputs}), got "
+                                f"{inputs.shape}: pass the recorded inputs of the trajectories")
+        if inputs.shape[-1] == 0:
+            inputs = None
+    in_names = list(task.input_names) if inputs is not None else []
+    in_parts = _unique_parts(in_names)
     labels = list(preds)
     who_parts = {TRUTH: TRUTH, **dict(zip(labels, _unique_parts(labels), strict=True))}
     colors = {TRUTH: TRUTH_COLOR, **{n: _color(i) for i, n in enumerate(labels)}}
@@ -487,6 +502,14 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
                 static(ent, rr.SeriesLines(colors=[colors[n] for n in labels],
                                            names=[f"{n} - truth" for n in labels]))
                 columns(ent, step_idx, _multi(rr, vals[:, c, 1:] - vals[:, c, :1]))
+            if inputs is not None:
+                in_idx = [rr.TimeColumn("step", sequence=steps[:-1]),
+                          rr.TimeColumn("time", duration=steps[:-1] * dt)]
+                for j, ip in enumerate(in_parts):
+                    ent = f"{root}/inputs/{ip}"
+                    static(ent, rr.SeriesLines(colors=[TRUTH_COLOR],
+                                               names=[f"{in_names[j]} (replayed)"]))
+                    columns(ent, in_idx, rr.Scalars.columns(scalars=inputs[k, :, j]))
             for n in labels:
                 ent = f"{root}/nrmse/{who_parts[n]}"
                 static(ent, rr.SeriesLines(colors=[colors[n]], names=[f"{n} (%)"]))
@@ -506,7 +529,7 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
         eyes = {tid: _eye(rrb, poses[TRUTH], slice(k * T, (k + 1) * T), radius)
                 for k, tid in enumerate(ids)}
         rec.send_blueprint(_blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts,
-                                      dad, eyes))
+                                      dad, eyes, in_names, in_parts))
         rec.flush()
     except BaseException:
         rec.disconnect()
@@ -607,7 +630,8 @@ def _multi(rr, values: np.ndarray):
 LEGEND_MAX_CHANNELS = 6
 
 
-def _blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts, dad, eyes):
+def _blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts, dad, eyes, in_names=(),
+               in_parts=()):
     tabs = []
     legend = rrb.PlotLegend(visible=len(ch_names) <= LEGEND_MAX_CHANNELS)
     for tid in ids:
@@ -624,7 +648,12 @@ def _blueprint(rrb, ids, labels, who_parts, ch_names, ch_parts, dad, eyes):
                                                plot_legend=legend)
                             for cn, cp in zip(ch_names, ch_parts, strict=True)],
                           name="per-step error")
-        left = rrb.Vertical(scene, nrmse, row_shares=[3, 1])
+        if in_views := [rrb.TimeSeriesView(name=f"input {n} (replayed)",
+                                           origin=f"{root}/inputs/{p}")
+                        for n, p in zip(in_names, in_parts, strict=True)]:
+            left = rrb.Vertical(scene, nrmse, *in_views, row_shares=[3, 1, *[1] * len(in_views)])
+        else:
+            left = rrb.Vertical(scene, nrmse, row_shares=[3, 1])
         tabs.append(rrb.Horizontal(left, rrb.Tabs(values, errors), column_shares=[1, 1],
                                    name=f"trajectory {tid}"))
     for n in dad:
@@ -703,15 +732,17 @@ def record_models(path, task, dataset, fitted: Sequence[Fitted], *,
     test = dataset.part("test", clean=True)
     ids = pick_trajectories(len(test), trajectories)
     truth = test[ids]
+    U = dataset.part_inputs("test")
+    U = None if U is None else U[ids]
     preds, dad = {}, {}
     labels = _unique_labels([f.label for f in fitted])
     for lab, f in zip(labels, fitted, strict=True):
-        preds[lab] = f.model.simulate(truth).states
+        preds[lab] = f.model.simulate(truth, U).states
         if f.iterations is not None and len(f.iterations.models) > 1:
-            dad[lab] = f.iterations.rollouts(truth, best=f.best, history=f.history)
+            dad[lab] = f.iterations.rollouts(truth, inputs=U, best=f.best, history=f.history)
     dt = float(dataset.meta.get("dt", task.spec.simulation.dt))
     return write_recording(path, task, truth, preds, trajectory_ids=ids, dad=dad, dt=dt,
-                           spawn=spawn, recording_name=recording_name)
+                           spawn=spawn, recording_name=recording_name, inputs=U)
 
 
 def _unique_labels(labels: Sequence[str]) -> list[str]:

@@ -110,13 +110,19 @@ def test_quat_error_is_the_rotation_vector_to_first_order(task):
 def test_batched_closed_loop_equals_plain_loop_bit_for_bit(task, starts):
     c = task.controller
     forces = np.random.default_rng(1).normal(0, 0.3, size=(len(starts), 25, task.model.nv))
-    for f in (None, forces):
+    offsets = np.random.default_rng(2).normal(0, 0.05, size=(len(starts), 25, 4))
+    for f, off in ((None, None), (forces, None), (forces, offsets)):
         for threads in (1, 2):
-            rec, fin = closed_loop(c, starts, 25, forces=f, threads=threads)
-            ref, rfin = closed_loop_plain(c, starts, 25, forces=f)
+            rec, fin = closed_loop(c, starts, 25, forces=f, threads=threads, offsets=off)
+            ref, rfin = closed_loop_plain(c, starts, 25, forces=f, offsets=off)
+            assert set(rec) == set(ref) == {"qpos", "qvel", "act", "z", "u"}
             for k in rec:
                 np.testing.assert_array_equal(rec[k], ref[k])
+            for k in fin:
                 np.testing.assert_array_equal(fin[k], rfin[k])
+    # the offsets reach the commands (before saturation)
+    plain, _ = closed_loop(c, starts, 25, forces=forces)
+    assert not np.array_equal(plain["u"], rec["u"])
 
 
 def test_sampled_starts_converge_to_trim(task, starts):

@@ -1,11 +1,13 @@
 """The common conformance suite: every registered learner honours the same contract.
 
 Parametrized over :func:`dadbench.learners.available_learners`, so a new built-in (or an
-installed plugin) is checked without writing a test for it (cf. sklearn's test_common).
+installed plugin) is checked without writing a test for it (cf. sklearn's test_common),
+and over two datasets: an autonomous task (pendulum, n_u = 0) and a controlled one
+(dmc-cartpole, n_u = 1, whose recorded inputs go to fit, predict, rollout and simulate).
 """
-
 import inspect
 import pickle
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -27,28 +29,36 @@ def _fast(cls, **extra):
     return {k: v for k, v in {**_FAST, **extra}.items() if k in names}
 
 
-@pytest.fixture(scope="module")
-def tiny():
-    ds = generate(get_task("pendulum"), seed=1, trajectories=16)
+@pytest.fixture(scope="module", params=["pendulum", "dmc-cartpole"])
+def tiny(request):
+    ds = generate(get_task(request.param), seed=1, trajectories=16)
     train, val = ds.part("train"), ds.part("val")
-    train.setflags(write=False)  # an in-place write in fit raises
-    val.setflags(write=False)
-    return train, val, ds.part("test", clean=True)
+    U = {s: ds.part_inputs(s) for s in ("train", "val", "test")}
+    for a in (train, val, *(u for u in U.values() if u is not None)):
+        a.setflags(write=False)  # an in-place write in fit raises
+    fit_kw = {} if ds.inputs is None else {"train_inputs": U["train"], "val_inputs": U["val"]}
+    return SimpleNamespace(train=train, val=val, test=ds.part("test", clean=True),
+                           U_test=U["test"], fit_kw=fit_kw, n_u=ds.n_inputs,
+                           task=request.param)
 
 
 @pytest.fixture(scope="module")
 def fitted(tiny):
     """One fitted instance per learner, shared by the checks that only read it."""
-    train, val, _ = tiny
     cache = {}
 
     def get(name):
         if name not in cache:
             cls = available_learners()[name]
-            cache[name] = cls(**_fast(cls, random_state=0)).fit(train, val)
+            cache[name] = cls(**_fast(cls, random_state=0)).fit(tiny.train, tiny.val,
+                                                               **tiny.fit_kw)
         return cache[name]
 
     return get
+
+
+def _u0(tiny):
+    return None if tiny.U_test is None else tiny.U_test[:, 0]
 
 
 def test_registry_has_the_issue_learners():
@@ -90,12 +100,11 @@ def test_get_set_params_and_clone(name):
 
 @pytest.mark.parametrize("name", LEARNERS)
 def test_fit_returns_self_with_fitted_attributes_ending_in_underscore(name, tiny):
-    train, val, _ = tiny
     cls = available_learners()[name]
     est = cls(**_fast(cls, random_state=0))
     before = set(vars(est))
     assert not hasattr(est, "model_")
-    out = est.fit(train, val)
+    out = est.fit(tiny.train, tiny.val, **tiny.fit_kw)
     assert out is est
     new = set(vars(est)) - before
     assert new and all(a.endswith("_") for a in new), sorted(new)
@@ -107,42 +116,62 @@ def test_fit_returns_self_with_fitted_attributes_ending_in_underscore(name, tiny
 
 @pytest.mark.parametrize("name", LEARNERS)
 def test_shapes_and_finite_output(name, tiny, fitted):
-    _, _, test = tiny
+    test, U = tiny.test, tiny.U_test
     est = fitted(name)
     K, T, d = test.shape
-    one = est.predict(test[:, 0])
+    assert est.n_inputs == tiny.n_u
+    one = est.predict(test[:, 0], _u0(tiny))
     assert one.shape == (K, d) and np.all(np.isfinite(one))
-    ro = est.rollout(test[:, 0], 7)
+    ro = est.rollout(test[:, 0], 7, inputs=None if U is None else U[:, :7])
     assert ro.states.shape == (K, 8, d) and ro.diverged_at.shape == (K,)
     np.testing.assert_array_equal(ro.states[:, 0], test[:, 0])
-    sim = est.simulate(test)
+    sim = est.simulate(test, U)
     assert sim.states.shape == (K, T, d) and np.all(np.isfinite(sim.states))
 
 
 @pytest.mark.parametrize("name", LEARNERS)
+def test_inputs_are_required_exactly_when_fitted_with_them(name, tiny, fitted):
+    """A controlled model refuses to run without its inputs (and an autonomous one with
+    inputs), with a one-line error, instead of silently predicting something else."""
+    from dadbench.errors import DadbenchError
+
+    est = fitted(name)
+    x0 = tiny.test[:, 0]
+    wrong = (np.zeros((len(x0), tiny.n_u + 1)) if tiny.n_u == 0 else None)
+    with pytest.raises(DadbenchError, match="inputs"):
+        est.predict(x0, wrong)
+    if tiny.n_u:  # the inputs are used: other inputs give other predictions
+        U = tiny.U_test[:, 0]
+        assert not np.allclose(est.predict(x0, U), est.predict(x0, -U))
+
+
+@pytest.mark.parametrize("name", LEARNERS)
 def test_deterministic_under_a_seed(name, tiny, fitted):
-    train, val, test = tiny
     cls = available_learners()[name]
     a = fitted(name)
-    b = cls(**_fast(cls, random_state=0)).fit(train, val)
-    np.testing.assert_array_equal(a.simulate(test).states, b.simulate(test).states)
+    b = cls(**_fast(cls, random_state=0)).fit(tiny.train, tiny.val, **tiny.fit_kw)
+    np.testing.assert_array_equal(a.simulate(tiny.test, tiny.U_test).states,
+                                  b.simulate(tiny.test, tiny.U_test).states)
 
 
 @pytest.mark.parametrize("name", LEARNERS)
 def test_does_not_mutate_inputs(name, tiny):
-    train, val, _ = tiny
-    tr, va = np.array(train), np.array(val)  # writeable copies
+    tr, va = np.array(tiny.train), np.array(tiny.val)  # writeable copies
     tr0, va0 = tr.copy(), va.copy()
+    kw = {k: np.array(v) for k, v in tiny.fit_kw.items()}
+    kw0 = {k: v.copy() for k, v in kw.items()}
     cls = available_learners()[name]
-    cls(**_fast(cls, random_state=0)).fit(tr, va)
+    cls(**_fast(cls, random_state=0)).fit(tr, va, **kw)
     np.testing.assert_array_equal(tr, tr0)
     np.testing.assert_array_equal(va, va0)
+    for k in kw:
+        np.testing.assert_array_equal(kw[k], kw0[k])
 
 
 @pytest.mark.parametrize("name", LEARNERS)
 def test_fitted_learner_pickles_and_clone_is_unfitted(name, tiny, fitted):
-    _, _, test = tiny
     est = fitted(name)
     back = pickle.loads(pickle.dumps(est))
-    np.testing.assert_array_equal(back.predict(test[:, 0]), est.predict(test[:, 0]))
+    x0, u0 = tiny.test[:, 0], _u0(tiny)
+    np.testing.assert_array_equal(back.predict(x0, u0), est.predict(x0, u0))
     assert not hasattr(clone(est), "model_")

@@ -12,18 +12,23 @@ from dadbench.simulate import (
 )
 from dadbench.tasks import discover_tasks, get_task
 
-OPEN_LOOP = [t for t in sorted(discover_tasks()) if not get_task(t).controller.closed_loop]
+OPEN_LOOP = [t for t in sorted(discover_tasks())
+             if not get_task(t).controller.closed_loop and not get_task(t).policy.closed_loop
+             and get_task(t).source.kind != "gymnasium"]
 
 
 @pytest.mark.parametrize("tid", OPEN_LOOP)
 @pytest.mark.parametrize("threads", [1, 2])
 def test_rollout_fast_path_equals_plain_loop(tid, threads):
+    """Every open-loop task, with its policy's inputs where it has a policy."""
     task = get_task(tid)
-    rng_init, rng_proc, _, _ = _streams(5)
+    rng_init, rng_proc, _, _, rng_pol = _streams(5)
     init = sample_initial_state(task, rng_init, 6)
     forces = process_forces(task, rng_proc, 6)
-    fast = simulate_open_loop(task, init, forces, threads=threads)
-    plain = simulate_plain(task, init, forces)
+    U = (task.policy.sample(rng_pol, 6, task.spec.simulation.steps - 1)
+         if task.n_inputs else None)
+    fast = simulate_open_loop(task, init, forces, inputs=U, threads=threads)
+    plain = simulate_plain(task, init, forces, inputs=U)
     np.testing.assert_array_equal(fast, plain)
 
 

@@ -35,3 +35,20 @@ def windows(trajs: np.ndarray, *, starts: str = "every", stride: int = 1,
     X0 = trajs[:, s_idx].reshape(-1, d)
     Y = trajs[:, np.minimum(tgt, T - 1)].reshape(-1, H, d)
     return X0, Y, np.ascontiguousarray(mask), H
+
+
+def window_inputs(inputs: np.ndarray | None, *, starts: str = "every", stride: int = 1,
+                  horizon: int | None = None) -> np.ndarray | None:
+    """The recorded inputs of the :func:`windows` of the same arguments.
+
+    inputs : (K, T-1, n_u) or None.  Returns (N, H, n_u): ``u_s .. u_{s+H-1}``, which drive
+    the window's steps (padded with the last input past T-2), or ``None``.
+    """
+    if inputs is None:
+        return None
+    K, T1, n_u = inputs.shape
+    T = T1 + 1
+    s_idx = start_indices(T, starts=starts, stride=stride)
+    H = T - 1 if horizon is None else max(1, min(int(horizon), T - 1))
+    idx = np.minimum(s_idx[:, None] + np.arange(H)[None, :], T - 2)  # (S, H)
+    return inputs[:, idx].reshape(-1, H, n_u)

@@ -38,8 +38,8 @@ import numpy as np
 import scipy.optimize
 
 from dadbench.errors import DadbenchError
-from dadbench.learners._windows import windows
-from dadbench.learners.base import Learner, check_trajectories
+from dadbench.learners._windows import window_inputs, windows
+from dadbench.learners.base import Learner
 from dadbench.metrics import normalized_error_pct
 from dadbench.regressors import RFFRidge
 
@@ -68,7 +68,9 @@ class RFFRollout:
         self.bounds = bounds
         self.trig_dtype = trig_dtype
 
-    def _phi(self, x):
+    def _phi(self, x, u_in=None):
+        if u_in is not None:  # a controlled model's features are taken at [x, u]
+            x = np.concatenate([x, u_in], axis=1)
         u = (((x - self.mu) / self.s) @ self.Om).astype(self.trig_dtype)
         c = np.cos(u).astype(np.float64)
         sn = np.sin(u).astype(np.float64)
@@ -79,13 +81,15 @@ class RFFRollout:
         phi[:, -1] = 1.0
         return phi, c, sn
 
-    def loss_grad(self, W, X0, Y, mask, *, weight: float, diagnostics: bool = False):
+    def loss_grad(self, W, X0, Y, mask, *, weight: float, diagnostics: bool = False,
+                  U=None):
         """Sum of ``weight * mask * ||x_hat_h - y_h||^2`` and its gradient in ``W``.
 
         Parameters
         ----------
         W : (p, d)
         X0 : (N, d) starts;  Y : (N, H, d) truths;  mask : (N, H) bool
+        U : (N, H, n_u), optional: the windows' recorded inputs (not differentiated)
         weight : float, the factor of each squared error (1/n for a mean)
         diagnostics : also return per-step gradient norms (see module doc)
 
@@ -96,6 +100,7 @@ class RFFRollout:
         N, H, d = Y.shape
         m = self.m
         inv = 1.0 / np.sqrt(m)
+        Om_x, s_x = self.Om[:d], self.s[:d]  # the state part of the input
         loss = 0.0
         grad = np.zeros_like(W)
         dW_steps = np.zeros((H, *W.shape)) if diagnostics else None
@@ -106,7 +111,7 @@ class RFFRollout:
             xs = [X0[a0:b0]]
             phis, cs, sns, inside = [], [], [], []
             for _h in range(H):
-                phi, c, sn = self._phi(xs[-1])
+                phi, c, sn = self._phi(xs[-1], None if U is None else U[a0:b0, _h])
                 nxt = phi @ W
                 if self.target == "delta":
                     nxt = nxt + xs[-1]
@@ -141,7 +146,7 @@ class RFFRollout:
                             dW_steps[h] += gw
                     gphi = ad @ W.T
                     gu = (-gphi[:, :m] * sns[h] + gphi[:, m : 2 * m] * cs[h]) * inv
-                    gx = (gu @ self.Om.T) / self.s
+                    gx = (gu @ Om_x.T) / s_x
                     if self.target == "delta":
                         gx = gx + ad
                     adjs[i] = gx
@@ -202,26 +207,25 @@ class BPTT(Learner):
         self.float32_trig = float32_trig
         self.random_state = random_state
 
-    def objective(self, W, X0, Y, mask, *, diagnostics=False):
+    def objective(self, W, X0, Y, mask, *, diagnostics=False, U=None):
         """Mean multi-step squared error + lam ||W'||^2, and its gradient (p, d)."""
         n = max(int(mask.sum()), 1)
         loss, grad, diag = self.forward_.loss_grad(W, X0, Y, mask, weight=1.0 / n,
-                                                   diagnostics=diagnostics)
+                                                   diagnostics=diagnostics, U=U)
         lam = self.alpha_
         loss += lam * float(np.sum(W[:-1] ** 2))
         grad = grad.copy()
         grad[:-1] += 2.0 * lam * W[:-1]
         return loss, grad, diag
 
-    def fit(self, train, val=None, *, progress=None):
+    def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
         if int(self.horizon) < 1:
             raise DadbenchError(f"horizon must be a positive integer, got {self.horizon}")
         if int(self.max_iter) < 0:
             raise DadbenchError(f"max_iter must be >= 0, got {self.max_iter}")
-        train = check_trajectories(train, "train")
-        val = None if val is None else check_trajectories(val, "val")
+        train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
-        reg, _, _ = self._fit_single_step(train, val)
+        reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)
         if not isinstance(reg, RFFRidge):
             raise DadbenchError(
                 f"bptt needs the RFF base (analytic gradients through cos/sin), got "
@@ -229,23 +233,24 @@ class BPTT(Learner):
         self.alpha_ = float(reg.alpha)
         self.forward_ = RFFRollout(reg, target=self.target, bounds=self.bounds_,
                                    trig_dtype=np.float32 if self.float32_trig else np.float64)
-        X0, Y, mask, H = windows(train, starts=self.starts, stride=self.stride,
-                                 horizon=self.horizon)
+        win = dict(starts=self.starts, stride=self.stride, horizon=self.horizon)
+        X0, Y, mask, H = windows(train, **win)
+        Uw = window_inputs(U_tr, **win)
         W0 = reg.coef_.copy()
         shape = W0.shape
-        J0, g0, diag0 = self.objective(W0, X0, Y, mask, diagnostics=True)
+        J0, g0, diag0 = self.objective(W0, X0, Y, mask, diagnostics=True, U=Uw)
         scale = 1.0 / max(J0, 1e-300)  # L-BFGS tolerances are absolute: start at J = 1
         self.history_ = []
 
         last = {}
 
         def f(w):
-            J, g, _ = self.objective(w.reshape(shape), X0, Y, mask)
+            J, g, _ = self.objective(w.reshape(shape), X0, Y, mask, U=Uw)
             last.update(x=w.copy(), J=J, g=g)
             return J * scale, (g * scale).ravel()
 
-        def score(m, data):
-            return None if data is None else normalized_error_pct(m.simulate(data).states,
+        def score(m, data, U):
+            return None if data is None else normalized_error_pct(m.simulate(data, U).states,
                                                                   data)
 
         model0 = self._wrap(reg)
@@ -254,8 +259,8 @@ class BPTT(Learner):
                               "grad_norm": float(np.linalg.norm(g0)),
                               "grad_norm_per_step": diag0["dW_per_step"],
                               "adjoint_last_per_step": diag0["adjoint_last"],
-                              "train_nrmse_pct": score(model0, train),
-                              "val_nrmse_pct": score(model0, val),
+                              "train_nrmse_pct": score(model0, train, U_tr),
+                              "val_nrmse_pct": score(model0, val, U_va),
                               "fit_seconds": time.perf_counter() - t0})
         t1 = time.perf_counter()
         bar = progress.task("BPTT (L-BFGS)", total=int(self.max_iter)) if progress else None
@@ -265,7 +270,7 @@ class BPTT(Learner):
             if "x" in last and np.array_equal(last["x"], w):
                 J, g = last["J"], last["g"]
             else:
-                J, g, _ = self.objective(w.reshape(shape), X0, Y, mask)
+                J, g, _ = self.objective(w.reshape(shape), X0, Y, mask, U=Uw)
             self.history_.append({"iteration": len(self.history_), "objective": J,
                                   "grad_norm": float(np.linalg.norm(g))})
             if bar:
@@ -277,7 +282,7 @@ class BPTT(Learner):
         if bar:
             bar.close()
         W = res.x.reshape(shape)
-        J1, _, diag1 = self.objective(W, X0, Y, mask, diagnostics=True)
+        J1, _, diag1 = self.objective(W, X0, Y, mask, diagnostics=True, U=Uw)
         final = copy.copy(reg)
         final.coef_ = W
         model1 = self._wrap(final)
@@ -286,7 +291,8 @@ class BPTT(Learner):
                            "nfev": int(res.nfev), "objective_start": J0,
                            "objective_end": J1, "seconds": time.perf_counter() - t1}
         self.gradient_norms_ = {"horizon": H, "initial": diag0, "final": diag1}
-        end = {"train_nrmse_pct": score(model1, train), "val_nrmse_pct": score(model1, val)}
+        end = {"train_nrmse_pct": score(model1, train, U_tr),
+               "val_nrmse_pct": score(model1, val, U_va)}
         if len(self.history_) == 1:
             self.history_.append({"iteration": 1, "objective": J1, "grad_norm": None})
         self.history_[-1].update(end, fit_seconds=time.perf_counter() - t1,

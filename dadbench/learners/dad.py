@@ -97,21 +97,24 @@ import time
 import numpy as np
 
 from dadbench.errors import DadbenchError
-from dadbench.learners.base import Learner, check_trajectories
+from dadbench.learners.base import Learner
 from dadbench.metrics import normalized_error_pct
 from dadbench.rollout import make_targets
 
 
-def dad_pairs(model, train: np.ndarray, *, starts: str = "every", stride: int = 1,
-              horizon: int | None = None, truncate: float | None = None):
+def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
+              starts: str = "every", stride: int = 1, horizon: int | None = None,
+              truncate: float | None = None):
     """The corrections one DaD iteration aggregates.
 
-    Rolls ``model`` out from the chosen start points of ``train`` (K, T, d) and pairs
-    each prediction ``x_hat_{s+j}`` (j >= 1) with the true ``x_{s+j+1}``.
+    Rolls ``model`` out from the chosen start points of ``train`` (K, T, d), replaying
+    the recorded ``inputs`` (K, T-1, n_u) of a controlled task, and pairs each prediction
+    ``x_hat_{s+j}`` (j >= 1), with its recorded input ``u_{s+j}``, with the true
+    ``x_{s+j+1}`` (the controlled DaD of Venkatraman et al. 2016).
 
     Returns
     -------
-    X_hat : (n, d) predicted states (inputs)
+    X_hat : (n, d + n_u) predicted states and their inputs ``[x_hat, u]`` (regressor input)
     X_next : (n, d) true next states
     info : dict with counts (starts, kept, dropped by divergence / truncation)
     """
@@ -124,10 +127,18 @@ def dad_pairs(model, train: np.ndarray, *, starts: str = "every", stride: int = 
         raise DadbenchError(f"starts must be 'first' or 'every', got {starts!r}")
     H = T - 2 if horizon is None else min(int(horizon), T - 2)
     S = len(s_idx)
-    ro = model.rollout(train[:, s_idx].reshape(K * S, d), H)
-    pred = ro.states.reshape(K, S, H + 1, d)
     j = np.arange(1, H + 1)
     tgt_idx = s_idx[:, None] + j[None, :] + 1  # (S, H) index of the true next state
+    U = None
+    if inputs is not None:
+        # u_{s}..u_{s+H-1} drive the rollout; u_{s+j} goes with x_hat_{s+j} (j = 1..H)
+        u_idx = np.minimum(s_idx[:, None] + np.arange(H + 1)[None, :], T - 2)  # (S, H+1)
+        U = inputs[:, u_idx]  # (K, S, H+1, n_u)
+        ro = model.rollout(train[:, s_idx].reshape(K * S, d), H,
+                           inputs=U[:, :, :H].reshape(K * S, H, -1))
+    else:
+        ro = model.rollout(train[:, s_idx].reshape(K * S, d), H)
+    pred = ro.states.reshape(K, S, H + 1, d)
     valid = np.broadcast_to(tgt_idx <= T - 1, (K, S, H)).copy()
     div = ro.diverged_at.reshape(K, S)
     # a diverged row holds its last state from diverged_at on: exclude those steps
@@ -146,6 +157,8 @@ def dad_pairs(model, train: np.ndarray, *, starts: str = "every", stride: int = 
         valid &= ~over
     Xh = hat[valid]
     Xn = truth_next[valid]
+    if U is not None:
+        Xh = np.concatenate([Xh, U[:, :, 1:][valid]], axis=1)
     finite = np.all(np.isfinite(Xh), axis=1)
     Xh, Xn = Xh[finite], Xn[finite]
     info = {"starts": int(K * S), "horizon": int(H), "added": int(len(Xh)),
@@ -221,21 +234,21 @@ class DaD(Learner):
         P = np.asarray(reg.predict(X)).reshape(Y.shape)
         return float(np.mean(np.sum((P - Y) ** 2, axis=1)))
 
-    def fit(self, train, val=None, *, progress=None, on_iteration=None):
+    def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None,
+            on_iteration=None):
         """Fit on ``train`` (K, T, d), select on ``val``; returns ``self``.
 
-        ``on_iteration(iteration, model)``, if given, is called after iterate 0 and after
-        each DaD iteration with the current model (for recordings; it may be updated in
-        place later, so copy what you keep).
+        ``train_inputs`` / ``val_inputs`` (K, T-1, n_u) are a controlled task's recorded
+        inputs (``None`` for an autonomous task). ``on_iteration(iteration, model)``, if
+        given, is called after iterate 0 and after each DaD iteration with the current
+        model (for recordings; it may be updated in place later, so copy what you keep).
         """
         self._check_params()
-        train = check_trajectories(train, "train")
-        if val is None:
-            raise DadbenchError("DaD selects its model on validation trajectories: pass val")
-        val = check_trajectories(val, "val")
+        train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs,
+                                                  need_val=True)
         rng = np.random.default_rng(self.random_state + 104729)
         t0 = time.perf_counter()
-        reg, X0, Y0 = self._fit_single_step(train, val)
+        reg, X0, Y0 = self._fit_single_step(train, val, U_tr, U_va)
         incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
         agg_X, agg_Y = [X0], [Y0]
         pool = _Reservoir(max(0, int(self.max_aggregate) - len(X0)), X0.shape[1],
@@ -245,8 +258,9 @@ class DaD(Learner):
         def record(it, seconds, info):
             rec = {
                 "iteration": it,
-                "train_nrmse_pct": normalized_error_pct(model.simulate(train).states, train),
-                "val_nrmse_pct": normalized_error_pct(model.simulate(val).states, val),
+                "train_nrmse_pct": normalized_error_pct(model.simulate(train, U_tr).states,
+                                                        train),
+                "val_nrmse_pct": normalized_error_pct(model.simulate(val, U_va).states, val),
                 "aggregate_loss": self._aggregate_loss(
                     reg, *((None, None) if incremental else
                            (np.concatenate(agg_X), np.concatenate(agg_Y)))),
@@ -265,8 +279,9 @@ class DaD(Learner):
         bar = progress.task("DaD iterations", total=int(self.iterations)) if progress else None
         for it in range(1, int(self.iterations) + 1):
             t1 = time.perf_counter()
-            Xh, Xn, info = dad_pairs(model, train, starts=self.starts, stride=self.stride,
-                                     horizon=self.horizon, truncate=self.truncate)
+            Xh, Xn, info = dad_pairs(model, train, inputs=U_tr, starts=self.starts,
+                                     stride=self.stride, horizon=self.horizon,
+                                     truncate=self.truncate)
             Yh = make_targets(Xh, Xn, self.target)
             if incremental:
                 reg.partial_fit(Xh, Yh)

@@ -61,10 +61,11 @@ import time
 import numpy as np
 
 from dadbench.errors import DadbenchError
-from dadbench.learners._windows import windows
-from dadbench.learners.base import Learner, check_trajectories
+from dadbench.learners._windows import window_inputs, windows
+from dadbench.learners.base import Learner
 from dadbench.metrics import normalized_error_pct
 from dadbench.regressors import NormalEquationRidge
+from dadbench.rollout import model_input
 
 _ROW_CHUNK = 8192
 
@@ -73,16 +74,20 @@ def _penalty(reg, W) -> float:
     return float(reg.alpha) * float(np.sum(W[:-1] ** 2))
 
 
-def lagged_objective(model, X0, Y, mask, H) -> tuple[float, float, object]:
-    """Simulated lagged error of ``model`` on windows: (J, mean squared error, rollout)."""
-    ro = model.rollout(X0, H)
+def lagged_objective(model, X0, Y, mask, H, U=None) -> tuple[float, float, object]:
+    """Simulated lagged error of ``model`` on windows: (J, mean squared error, rollout).
+
+    ``U`` (N, H, n_u): the windows' recorded inputs, for a controlled task."""
+    ro = model.rollout(X0, H, inputs=U)
     err = np.sum((ro.states[:, 1:] - Y) ** 2, axis=2)
     mse = float(np.sum(err[mask]) / max(int(mask.sum()), 1))
     return mse + _penalty(model.regressor, model.regressor.coef_), mse, ro
 
 
-def linearised_solve(reg, ro, X0, Y, mask, *, target: str) -> np.ndarray:
-    """Step 3: ridge solution in W with the simulated states of ``ro`` held fixed."""
+def linearised_solve(reg, ro, X0, Y, mask, *, target: str, U=None) -> np.ndarray:
+    """Step 3: ridge solution in W with the simulated states of ``ro`` held fixed.
+
+    ``U`` (N, H, n_u): the windows' inputs (features are taken at ``[x_hat, u]``)."""
     N, H1, d = ro.states.shape
     H = H1 - 1
     keep = mask.copy()
@@ -97,7 +102,9 @@ def linearised_solve(reg, ro, X0, Y, mask, *, target: str) -> np.ndarray:
     for a in range(0, N, rows_per):
         b = min(N, a + rows_per)
         S = ro.states[a:b, :H]  # states the features are taken at, tau = 0..H-1
-        F = reg.features(S.reshape(-1, d)).reshape(b - a, H, p)
+        Z = S.reshape(-1, d) if U is None else model_input(
+            S.reshape(-1, d), U[a:b].reshape(-1, U.shape[-1]))
+        F = reg.features(Z).reshape(b - a, H, p)
         if target == "delta":
             F = np.cumsum(F, axis=1)
             T_ = Y[a:b] - X0[a:b, None, :]
@@ -173,28 +180,29 @@ class LaggedError(Learner):
         if int(self.max_halvings) < 0:
             raise DadbenchError(f"max_halvings must be >= 0, got {self.max_halvings}")
 
-    def fit(self, train, val=None, *, progress=None):
+    def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
         self._check_params()
-        train = check_trajectories(train, "train")
-        val = None if val is None else check_trajectories(val, "val")
+        train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
-        reg, _, _ = self._fit_single_step(train, val)
+        reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)
         if not isinstance(reg, NormalEquationRidge):
             raise DadbenchError(
                 f"lagged-error needs a base with a fixed feature map (rff or linear), got "
                 f"{self.base!r}: use --base rff or --base linear")
-        X0, Y, mask, H = windows(train, starts=self.starts, stride=self.stride,
-                                 horizon=self.horizon)
+        win = dict(starts=self.starts, stride=self.stride, horizon=self.horizon)
+        X0, Y, mask, H = windows(train, **win)
+        Uw = window_inputs(U_tr, **win)
         model = self._wrap(reg)
-        J, mse, ro = lagged_objective(model, X0, Y, mask, H)
+        J, mse, ro = lagged_objective(model, X0, Y, mask, H, Uw)
 
-        def score(m, data):
-            return None if data is None else normalized_error_pct(m.simulate(data).states,
+        def score(m, data, U):
+            return None if data is None else normalized_error_pct(m.simulate(data, U).states,
                                                                   data)
 
         rec0 = {"iteration": 0, "objective": J, "lagged_mse": mse, "step": None,
-                "halvings": None, "train_nrmse_pct": score(model, train),
-                "val_nrmse_pct": score(model, val), "fit_seconds": time.perf_counter() - t0}
+                "halvings": None, "train_nrmse_pct": score(model, train, U_tr),
+                "val_nrmse_pct": score(model, val, U_va),
+                "fit_seconds": time.perf_counter() - t0}
         self.history_ = [rec0]
         self.objective_ = [J]
         self.single_step_model_ = copy.deepcopy(model)
@@ -205,14 +213,14 @@ class LaggedError(Learner):
         for it in range(1, int(self.iterations) + 1):
             t1 = time.perf_counter()
             W_old = reg.coef_
-            W_lin = linearised_solve(reg, ro, X0, Y, mask, target=self.target)
+            W_lin = linearised_solve(reg, ro, X0, Y, mask, target=self.target, U=Uw)
             cand = copy.copy(reg)
             accepted = None
             for k in range(int(self.max_halvings) + 1):
                 a = 0.5 ** k
                 cand.coef_ = W_old + a * (W_lin - W_old)
                 cmodel = self._wrap(cand)
-                Jc, msec, roc = lagged_objective(cmodel, X0, Y, mask, H)
+                Jc, msec, roc = lagged_objective(cmodel, X0, Y, mask, H, Uw)
                 if np.isfinite(Jc) and Jc < J:
                     accepted = (a, k, Jc, msec, roc)
                     break
@@ -224,8 +232,8 @@ class LaggedError(Learner):
             reg, model, J = cand, cmodel, Jc
             self.objective_.append(J)
             rec = {"iteration": it, "objective": J, "lagged_mse": msec, "step": a,
-                   "halvings": k, "train_nrmse_pct": score(model, train),
-                   "val_nrmse_pct": score(model, val),
+                   "halvings": k, "train_nrmse_pct": score(model, train, U_tr),
+                   "val_nrmse_pct": score(model, val, U_va),
                    "fit_seconds": time.perf_counter() - t1}
             self.history_.append(rec)
             if val is not None and rec["val_nrmse_pct"] < best_val:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import time
 
-from dadbench.learners.base import Learner, check_trajectories
+from dadbench.learners.base import Learner
 from dadbench.metrics import normalized_error_pct
 
 
 class SingleStep(Learner):
-    """Fit ``x_{t+1} = f(x_t)`` on all consecutive pairs; no multi-step correction.
+    """Fit ``x_{t+1} = f(x_t, u_t)`` on all consecutive pairs; no multi-step correction.
 
     Parameters
     ----------
@@ -35,15 +35,15 @@ class SingleStep(Learner):
         self.tune = tune
         self.random_state = random_state
 
-    def fit(self, train, val=None, *, progress=None):
-        train = check_trajectories(train, "train")
-        val = None if val is None else check_trajectories(val, "val")
+    def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
+        train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
-        reg, _, _ = self._fit_single_step(train, val)
+        reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)
         self.model_ = self._wrap(reg)
         rec = {"iteration": 0, "fit_seconds": time.perf_counter() - t0,
-               "train_nrmse_pct": normalized_error_pct(self.simulate(train).states, train)}
+               "train_nrmse_pct": normalized_error_pct(self.simulate(train, U_tr).states,
+                                                       train)}
         if val is not None:
-            rec["val_nrmse_pct"] = normalized_error_pct(self.simulate(val).states, val)
+            rec["val_nrmse_pct"] = normalized_error_pct(self.simulate(val, U_va).states, val)
         self.history_ = [rec]
         return self

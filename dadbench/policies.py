@@ -1,0 +1,286 @@
+"""Data-collection policies a task names in its ``[policy]`` table.
+
+A policy decides the exogenous inputs ``U`` (K, T-1, n_u) recorded beside the states:
+``U[:, t]`` is applied, held, over the interval from ``x_t`` to ``x_{t+1}``. The learners
+then fit ``x_{t+1} = f(x_t, u_t)``. Types (the type is code, its parameters are data):
+
+``none`` (default)
+    An autonomous task: no inputs (n_u = 0), as the paper's three systems.
+``zero``
+    Every input 0, recorded (a controlled model of the unforced system).
+``uniform``
+    Independent uniform draws within the actuators' ``ctrlrange`` (scaled about its
+    centre by ``amplitude``), a new draw every interval.
+``filtered``
+    Band-limited random excitation, the system-identification standard: white Gaussian
+    noise through a Butterworth low-pass of order ``order`` with cutoff ``cutoff`` Hz
+    (``scipy.signal``), started ``warmup`` intervals early so it is stationary, scaled to
+    standard deviation ``amplitude`` x the half range and clipped to the ``ctrlrange``.
+``chirp``
+    A sine sweep from ``f0`` to ``f1`` Hz over the trajectory (linear in frequency) with a
+    random phase per trajectory and input, amplitude ``amplitude`` x the half range.
+``lqr``
+    The helicopter's controller type (:mod:`dadbench.lqr`) as the data-collection policy,
+    with its commands recorded as the inputs, plus Gaussian ``excitation`` (std as a
+    fraction of the half range) on every command so that the closed loop does not make
+    the inputs a linear function of the state (which would leave ``B`` unidentifiable).
+
+``actuators`` (all types but ``none``) lists the driven actuators by name, default all;
+the others are held at 0. Recorded inputs are exactly what MuJoCo applied (clipped to
+the ``ctrlrange`` by the policy, so MuJoCo's own clamp changes nothing). New types
+register in :data:`POLICY_TYPES`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from dadbench.errors import DadbenchError, unknown_name
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+    actuators: list[str] | None = Field(None, description="driven actuators (default all)")
+
+
+class _AmpSpec(_Spec):
+    amplitude: float = Field(1.0, gt=0, le=1.0,
+                             description="fraction of each actuator's half range")
+
+
+class FilteredSpec(_AmpSpec):
+    amplitude: float = Field(0.5, gt=0, le=1.0)
+    cutoff: float = Field(gt=0, description="low-pass cutoff frequency [Hz]")
+    order: int = Field(2, ge=1, le=8)
+    warmup: int = Field(50, ge=0, description="intervals simulated before the record")
+
+
+class ChirpSpec(_AmpSpec):
+    f0: float = Field(gt=0, description="start frequency [Hz]")
+    f1: float = Field(gt=0, description="end frequency [Hz]")
+
+
+def _fmt_err(task, exc: ValidationError, ptype: str) -> DadbenchError:
+    err = exc.errors()[0]
+    loc = ".".join(str(p) for p in err["loc"])
+    if err["type"] == "extra_forbidden":
+        return DadbenchError(f"{task.path}: unknown key 'policy.{loc}' for policy type "
+                             f"{ptype!r}: remove it or check its spelling")
+    if err["type"] == "missing":
+        return DadbenchError(f"{task.path}: missing key 'policy.{loc}' for policy type "
+                             f"{ptype!r}: add it")
+    msg = err["msg"].removeprefix("Value error, ")
+    return DadbenchError(f"{task.path}: key 'policy.{loc}': {msg} (got "
+                         f"{err.get('input')!r}): fix the value")
+
+
+class NoPolicy:
+    """Autonomous: no exogenous inputs."""
+
+    type = "none"
+    closed_loop = False
+    n_inputs = 0
+    input_names: tuple[str, ...] = ()
+
+    def __init__(self, task, params: dict[str, Any]):
+        if params:
+            raise DadbenchError(f"{task.path}: unknown key 'policy.{next(iter(params))}' for "
+                                "policy type 'none': remove it")
+        self.task = task
+
+    def metadata(self) -> dict[str, Any]:
+        return {"type": "none"}
+
+
+class OpenLoopPolicy:
+    """Base of the policies whose inputs do not depend on the state."""
+
+    closed_loop = False
+    Spec: type[_Spec] = _Spec
+
+    def __init__(self, task, params: dict[str, Any]):
+        self.task = task
+        try:
+            self.spec = self.Spec.model_validate(params)
+        except ValidationError as exc:
+            raise _fmt_err(task, exc, self.type) from None
+        m = task.model
+        names = [m.actuator(i).name for i in range(m.nu)]
+        if m.nu == 0:
+            raise DadbenchError(f"{task.path}: policy type {self.type!r} needs actuators, and "
+                                "the model has none: add an <actuator> or use type 'none'")
+        wanted = self.spec.actuators if self.spec.actuators is not None else names
+        ids = []
+        for a in wanted:
+            if a not in names:
+                raise DadbenchError(f"{task.path}: key 'policy.actuators': "
+                                    f"{unknown_name('actuator', a, names)}")
+            ids.append(names.index(a))
+        if len(set(ids)) != len(ids):
+            raise DadbenchError(f"{task.path}: key 'policy.actuators' names an actuator twice: "
+                                "list each once")
+        self.actuator_ids = np.asarray(ids, dtype=np.int64)
+        self.input_names = tuple(wanted)
+        self.n_inputs = len(ids)
+        lo = np.full(len(ids), -np.inf)
+        hi = np.full(len(ids), np.inf)
+        for j, i in enumerate(ids):
+            if m.actuator_ctrllimited[i]:
+                lo[j], hi[j] = m.actuator_ctrlrange[i]
+        self.lo, self.hi = lo, hi
+        if self.type != "zero" and not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            bad = [a for a, l_ in zip(wanted, lo, strict=True) if not np.isfinite(l_)]
+            raise DadbenchError(f"{task.path}: policy type {self.type!r} scales to each "
+                                f"actuator's ctrlrange, and {', '.join(bad)} has none: set "
+                                "ctrllimited/ctrlrange in the model")
+
+    @property
+    def centre(self) -> np.ndarray:
+        return np.where(np.isfinite(self.lo), (self.lo + self.hi) / 2, 0.0)
+
+    @property
+    def half(self) -> np.ndarray:
+        return np.where(np.isfinite(self.lo), (self.hi - self.lo) / 2, 0.0)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The inputs' range (lo, hi), (n_u,) each (inf where the actuator has none)."""
+        return self.lo.copy(), self.hi.copy()
+
+    def sample(self, rng: np.random.Generator, n: int, steps: int) -> np.ndarray:
+        """Inputs (n, steps, n_u) for ``n`` trajectories, clipped to the ctrlrange."""
+        u = self._draw(rng, n, steps)
+        return np.clip(u, self.lo, self.hi)
+
+    def _draw(self, rng, n, steps) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def metadata(self) -> dict[str, Any]:
+        return {"type": self.type, **self.spec.model_dump(), "inputs": list(self.input_names),
+                "ctrlrange": [self.lo.tolist(), self.hi.tolist()]}
+
+
+class ZeroPolicy(OpenLoopPolicy):
+    type = "zero"
+
+    def _draw(self, rng, n, steps):
+        return np.zeros((n, steps, self.n_inputs))
+
+
+class UniformPolicy(OpenLoopPolicy):
+    type = "uniform"
+    Spec = _AmpSpec
+
+    def _draw(self, rng, n, steps):
+        a = self.spec.amplitude * self.half
+        return rng.uniform(self.centre - a, self.centre + a, size=(n, steps, self.n_inputs))
+
+
+class FilteredPolicy(OpenLoopPolicy):
+    type = "filtered"
+    Spec = FilteredSpec
+
+    def __init__(self, task, params):
+        super().__init__(task, params)
+        nyq = 0.5 / task.spec.simulation.dt
+        if self.spec.cutoff >= nyq:
+            raise DadbenchError(f"{task.path}: key 'policy.cutoff' = {self.spec.cutoff} Hz is "
+                                f"not below the Nyquist frequency {nyq:g} Hz of dt = "
+                                f"{task.spec.simulation.dt}: lower it")
+
+    def _filter(self):
+        from scipy import signal
+
+        fs = 1.0 / self.task.spec.simulation.dt
+        b, a = signal.butter(self.spec.order, self.spec.cutoff, fs=fs)
+        impulse = signal.lfilter(b, a, np.r_[1.0, np.zeros(4095)])
+        return b, a, float(np.sqrt(np.sum(impulse**2)))  # output std for unit white noise
+
+    def _draw(self, rng, n, steps):
+        from scipy import signal
+
+        b, a, gain = self._filter()
+        w = rng.standard_normal((n, self.spec.warmup + steps, self.n_inputs))
+        y = signal.lfilter(b, a, w, axis=1)[:, self.spec.warmup:] / gain
+        return self.centre + self.spec.amplitude * self.half * y
+
+
+class ChirpPolicy(OpenLoopPolicy):
+    type = "chirp"
+    Spec = ChirpSpec
+
+    def _draw(self, rng, n, steps):
+        dt = self.task.spec.simulation.dt
+        t = np.arange(steps) * dt
+        dur = max(steps * dt, dt)
+        f0, f1 = self.spec.f0, self.spec.f1
+        phase = 2 * np.pi * (f0 * t + 0.5 * (f1 - f0) * t**2 / dur)
+        phi = rng.uniform(0, 2 * np.pi, size=(n, 1, self.n_inputs))
+        return self.centre + self.spec.amplitude * self.half * np.sin(phase[None, :, None] + phi)
+
+
+class LQRPolicy:
+    """An LQR (:class:`~dadbench.lqr.LQRController`) with excitation, its commands recorded."""
+
+    type = "lqr"
+    closed_loop = True
+
+    def __init__(self, task, params: dict[str, Any]):
+        from dadbench.lqr import LQRController
+
+        params = dict(params)
+        exc = params.pop("excitation", 0.1)
+        if isinstance(exc, bool) or not isinstance(exc, int | float) or exc < 0:
+            raise DadbenchError(f"{task.path}: key 'policy.excitation' must be a number >= 0 "
+                                f"(got {exc!r}): fix the value")
+        if task.spec.controller.get("type", "none") != "none":
+            raise DadbenchError(f"{task.path}: a task has either a [controller] (autonomous "
+                                "closed loop) or an lqr [policy], not both: remove one")
+        self.task = task
+        self.excitation = float(exc)
+        self.ctrl = LQRController(task, params, key="policy")
+        if self.ctrl.record_every != 1:
+            raise DadbenchError(f"{task.path}: key 'policy.period' must equal simulation.dt "
+                                "for an lqr policy (one recorded input per interval): set "
+                                f"period = {task.spec.simulation.dt}")
+        self.input_names = tuple(self.ctrl.spec.actuators)
+        self.n_inputs = len(self.input_names)
+        self.actuator_ids = np.asarray(self.ctrl.ctrl_ids, dtype=np.int64)
+
+    def bounds(self):
+        return self.ctrl.u_lo.copy(), self.ctrl.u_hi.copy()
+
+    def dither(self, rng: np.random.Generator, n: int, steps: int) -> np.ndarray:
+        half = (self.ctrl.u_hi - self.ctrl.u_lo) / 2
+        return rng.normal(0.0, 1.0, size=(n, steps, self.n_inputs)) * (self.excitation * half)
+
+    def metadata(self) -> dict[str, Any]:
+        return {**self.ctrl.metadata(), "type": "lqr", "excitation": self.excitation,
+                "inputs": list(self.input_names)}
+
+
+POLICY_TYPES: dict[str, type] = {
+    "none": NoPolicy, "zero": ZeroPolicy, "uniform": UniformPolicy,
+    "filtered": FilteredPolicy, "chirp": ChirpPolicy, "lqr": LQRPolicy,
+}
+
+
+def build_policy(task):
+    params = dict(task.spec.policy)
+    ptype = params.pop("type", "none")
+    if ptype not in POLICY_TYPES:
+        raise DadbenchError(f"{task.path}: key 'policy.type': "
+                            f"{unknown_name('policy type', str(ptype), POLICY_TYPES)}")
+    return POLICY_TYPES[ptype](task, params)
+
+
+def full_ctrl(task, U: np.ndarray) -> np.ndarray:
+    """Expand inputs (..., n_u) to MuJoCo's whole ``ctrl`` vector (..., nu), others 0."""
+    pol = task.policy
+    out = np.zeros((*U.shape[:-1], task.model.nu))
+    out[..., pol.actuator_ids] = U
+    return out
+
+
