@@ -9,4 +9,13 @@ __version__ = "0.1.0"
 
 from dadbench.errors import DadbenchError  # noqa: E402
 
-__all__ = ["DadbenchError", "__version__"]
+__all__ = ["DadbenchError", "LearnedDynamicsEnv", "__version__"]
+
+
+def __getattr__(name):
+    # lazy, so that ``import dadbench`` does not import gymnasium (dadbench.envs)
+    if name == "LearnedDynamicsEnv":
+        from dadbench.envs import LearnedDynamicsEnv
+
+        return LearnedDynamicsEnv
+    raise AttributeError(f"module 'dadbench' has no attribute {name!r}")
