@@ -207,6 +207,11 @@ def aggregate(records: list[dict], *, confidence: float = CONFIDENCE) -> list[di
             "channel_nrmse": {k: float(np.mean(v)) for k, v in chans.items()},
             "paper_nrmse_pct": paper,
             "dataset_hashes": [r["dataset"]["hash"] for r in recs],
+            # records made before tasks could carry inputs have none of these keys
+            "n_inputs": int(recs[0].get("task", {}).get("n_inputs", 0)),
+            "inputs": list(recs[0].get("task", {}).get("inputs", [])),
+            "source": recs[0].get("task", {}).get("source"),
+            "policy": recs[0].get("task", {}).get("policy", "none"),
         })
     order = {"single-step": 0, "dad": 1}
     rows.sort(key=lambda r: (r["task"], r["base_full"] != "rff", order.get(r["learner"], 2),
@@ -305,6 +310,13 @@ def render_markdown(rows: list[dict], prov: dict, *, figures: list[dict] | None 
           f"| {_pm(r['rel_change_pct'], r['rel_ci_half'], '+.1f')} "
           f"| {_f(r['diverged_pct'], '.1f')} | {_f(r['fit_seconds'], '.1f')} "
           f"| {_f(r['paper_nrmse_pct'])} |\n")
+    controlled = {r["task"]: r for r in rows if r["n_inputs"]}
+    if controlled:
+        w("\nControlled tasks (the learners fit x_{t+1} = f(x_t, u_t) and every rollout "
+          "replays the recorded inputs): "
+          + "; ".join(f"{t}: n_u = {r['n_inputs']} ({', '.join(r['inputs'])}), policy "
+                      f"`{r['policy']}`, source `{r['source']}`"
+                      for t, r in sorted(controlled.items())) + ".\n")
     # paper comparison
     by = {(r["task"], r["learner"]): r for r in rows
           if r["base_full"] == "rff" and not r["several_settings"]}

@@ -174,3 +174,25 @@ def test_leaderboard_cli(runs, tmp_path):
     assert (tmp_path / "leaderboard.md").is_file() and (tmp_path / "leaderboard.csv").is_file()
     r = CliRunner().invoke(cli, ["leaderboard", "--runs", str(tmp_path / "nope")])
     assert r.exit_code != 0
+
+
+def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_path):
+    """A controlled task goes through run -> record -> leaderboard; the leaderboard says
+    which tasks replay inputs, and autonomous records (without the new keys) still load."""
+    from dadbench.leaderboard import render_markdown
+    from dadbench.runner import run_experiment
+
+    rec = run_experiment("dmc-cartpole-v0", "single-step", seed=0, trajectories=20,
+                         base="linear", out_dir=None)
+    assert rec["task"]["n_inputs"] == 1 and rec["task"]["inputs"] == ["slide"]
+    assert len(rec["example_rollout"]["inputs"]) == 29  # T-1 replayed inputs
+    old = _fake("single-step", 0, 5.0, 5.0)  # an autonomous record in the old format
+    assert "n_inputs" not in old.get("task", {})
+    rows = aggregate([rec, old])
+    assert {r["task"]: r["n_inputs"] for r in rows} == {"dmc-cartpole-v0": 1,
+                                                        "pendulum-v0": 0}
+    md = render_markdown(rows, {"command": "x", "generated": "now", "git_commit": "c",
+                                "records": 2, "runs_dir": "r", "record_commits": [],
+                                "record_machines": [], "machine": "m", "versions": {}})
+    note = next(ln for ln in md.splitlines() if ln.startswith("Controlled tasks"))
+    assert "dmc-cartpole-v0: n_u = 1 (slide)" in note and "pendulum" not in note

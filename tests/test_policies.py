@@ -192,3 +192,49 @@ def test_controlled_dataset_roundtrips_and_hashes_its_inputs(tmp_path):
     with pytest.raises(DadbenchError, match="the dataset has 0 inputs but the task has 1"):
         validate_dataset(Dataset(states=ds.states, obs=ds.obs, splits=ds.splits),
                          source="x", n_inputs=1)
+
+
+GYM = """
+id = "gym-bad-v0"
+source = "{source}"
+
+[simulation]
+dt = {dt}
+trajectories = 8
+steps = 10
+{extra}
+[[observation]]
+kind = "joint_vel"
+joint = "hinge"
+"""
+
+
+@pytest.mark.parametrize("source, dt, extra, words", [
+    ("mujoco:cartpole", 0.05, "", ["source kind 'mujoco'", "dm_control, gymnasium"]),
+    ("dm_control", 0.05, "", ["must look like 'dm_control:<domain>'"]),
+    ("dm_control:cartpol", 0.05, "", ["dm_control domain 'cartpol'", "did you mean 'cartpole'"]),
+    ("gymnasium:InvertedDoublePendulum-v99", 0.05, "",
+     ["Gymnasium env 'InvertedDoublePendulum-v99'", "InvertedDoublePendulum-v5"]),
+    ("gymnasium:InvertedDoublePendulum-v5", 0.1, "",
+     ["'simulation.dt' = 0.1 differs from the env's step time 0.05", "set dt = 0.05"]),
+    ("gymnasium:InvertedDoublePendulum-v5", 0.05,
+     '\n[initial_state]\nqvel = { hinge = [-1.0, 1.0] }\n',
+     ["the env's own seeded reset", "remove the [initial_state] table"]),
+])
+def test_bad_sources_fail_with_one_line_naming_the_key(tmp_path, source, dt, extra, words):
+    p = tmp_path / "g.toml"
+    p.write_text(GYM.format(source=source, dt=dt, extra=extra))
+    with pytest.raises(DadbenchError) as exc:
+        get_task(str(p))
+    msg = str(exc.value)
+    assert "\n" not in msg and "g.toml" in msg
+    for w in words:
+        assert w in msg, msg
+
+
+def test_a_task_names_a_model_or_a_source_not_both(tmp_path):
+    p = tmp_path / "b.toml"
+    p.write_text(GYM.format(source="dm_control:cartpole", dt=0.05, extra="")
+                 .replace('source = ', 'model = "x.xml"\nsource = '))
+    with pytest.raises(DadbenchError, match="exactly one of 'model'"):
+        get_task(str(p))
