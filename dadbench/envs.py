@@ -124,6 +124,16 @@ def _action(action, n: int, where: str) -> np.ndarray:
     return a.reshape(n)
 
 
+def _reset_option(options: dict | None, key: str, owner: str):
+    """The one reset option ``owner`` takes (or None); any other key is an error."""
+    options = dict(options or {})
+    value = options.pop(key, None)
+    if options:
+        raise DadbenchError(f"unknown reset option {next(iter(options))!r}: {owner} takes "
+                            f"only {key!r}")
+    return value
+
+
 def _check_hooks(reward_fn, termination_fn) -> None:
     for name, fn in (("reward_fn", reward_fn), ("termination_fn", termination_fn)):
         if fn is not None and not callable(fn):
@@ -291,11 +301,7 @@ class TaskEnv(_HookMixin, gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode; returns ``(obs (d,), info)``. See the class notes for options."""
         super().reset(seed=seed)
-        options = dict(options or {})
-        state = options.pop("state", None)
-        if options:
-            raise DadbenchError(f"unknown reset option {next(iter(options))!r}: TaskEnv "
-                                "takes only 'state'")
+        state = _reset_option(options, "state", "TaskEnv")
         if self._gym is not None:
             self._gym.unwrapped.reset(seed=seed)
             if state is not None:
@@ -449,11 +455,7 @@ class LearnedDynamicsEnv(_HookMixin, gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode; returns ``(obs (d,), info)``."""
         super().reset(seed=seed)
-        options = dict(options or {})
-        x0 = options.pop("x0", None)
-        if options:
-            raise DadbenchError(f"unknown reset option {next(iter(options))!r}: "
-                                "LearnedDynamicsEnv takes only 'x0'")
+        x0 = _reset_option(options, "x0", "LearnedDynamicsEnv")
         if x0 is not None:
             x0 = np.asarray(x0, dtype=np.float64)
             if x0.shape != (self.task.state_dim,):
