@@ -99,7 +99,12 @@ def test_record_roundtrip_every_task(tid, tmp_path, capsys):
                                                                             "iteration 0"]
         assert f"{r}/dad/dad/path" in paths and f"{r}/dad/dad/nrmse" in paths
         assert f"{r}/dad/dad/all_paths" in paths and f"{r}/dad/dad/error_bars" in paths
+        inputs = [p for p in paths if p.startswith(f"{r}/inputs/")]
+        assert inputs == [f"{r}/inputs/{viz.path_part(n)}" for n in task.input_names]
     assert not any(p.startswith("/traj_1/") for p in paths)
+    if task.n_inputs:  # the replayed inputs: T-1 points, the dataset's values
+        ent = f"/traj_0/inputs/{viz.path_part(task.input_names[0])}"
+        np.testing.assert_array_equal(timeline(chunks[ent], "step"), np.arange(T - 1))
 
     # time points: one per recorded state, on both timelines; sent as one chunk (bulk)
     dt = task.spec.simulation.dt
