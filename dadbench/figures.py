@@ -190,9 +190,21 @@ def rollout(task_id: str, recs: list[dict], path: Path) -> Path | None:
     truth = np.array(first["example_rollout"]["truth"], dtype=float)
     names = first.get("task", {}).get("channels") or [f"x{i}" for i in range(truth.shape[1])]
     nch = min(MAX_CHANNELS, truth.shape[1])
+    U = first["example_rollout"].get("inputs")  # a controlled task's replayed inputs
+    U = None if not U else np.array(U, dtype=float)
+    rows = nch + (U is not None)
     plt = _plt()
-    fig, axes = plt.subplots(nch, 1, figsize=(8, 1.9 * nch + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 1.9 * rows + 0.6), sharex=True,
+                             squeeze=False)
     t = np.arange(truth.shape[0])
+    if U is not None:
+        in_names = first.get("task", {}).get("inputs") or [f"u{i}" for i in range(U.shape[1])]
+        ax = axes[-1, 0]
+        for i in range(U.shape[1]):
+            ax.step(t, np.r_[U[:, i], U[-1, i]], where="post", lw=1.4,  # u_t held to t+1
+                    label=in_names[i] if i < len(in_names) else f"u{i}")
+        ax.set_ylabel("input (replayed)")
+        ax.legend(fontsize=7)
     for j in range(nch):
         ax = axes[j, 0]
         ax.plot(t, truth[:, j], color="k", lw=2.2, label="truth")

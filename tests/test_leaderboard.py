@@ -196,3 +196,7 @@ def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_pat
                                 "record_machines": [], "machine": "m", "versions": {}})
     note = next(ln for ln in md.splitlines() if ln.startswith("Controlled tasks"))
     assert "dmc-cartpole-v0: n_u = 1 (slide)" in note and "pendulum" not in note
+    from dadbench import figures
+
+    png = figures.rollout("dmc-cartpole-v0", [rec], tmp_path / "rollout.png")
+    assert png is not None and png.stat().st_size > 1000  # with its replayed-input panel
