@@ -27,6 +27,24 @@ def test_run_prints_table_and_writes_record(tmp_path, capsys):
     assert m["test"]["nrmse_pct"] > 0
 
 
+@pytest.mark.parametrize("task, n_u", [("dmc-cartpole-v0", 1),
+                                       ("gym-inverted-double-pendulum-v0", 1)])
+def test_run_dad_on_the_controlled_tasks(task, n_u, tmp_path, capsys):
+    """The issue's commands, `dadbench run --task <controlled> --learner dad`, on tiny
+    data: the record carries the inputs and DaD's pairs went through the controlled path."""
+    code, out, err = _run(["run", "--task", task, "--learner", "dad", "-k", "30", "-n", "2",
+                           "--out", str(tmp_path), "--quiet", "--base-param",
+                           "n_features=50"], capsys)
+    assert code == 0, err
+    rec = json.loads(next(tmp_path.glob("*.json")).read_text())
+    assert rec["task"]["n_inputs"] == n_u and rec["dataset"]["meta"]["inputs"]
+    assert rec["dataset"]["meta"]["policy"]["type"] == "filtered"
+    assert len(rec["history"]) == 3 and rec["history"][1]["added"] > 0
+    T = rec["task"]["steps"]
+    assert np.array(rec["example_rollout"]["inputs"]).shape == (T - 1, n_u)
+    assert np.isfinite(rec["metrics"]["test"]["nrmse_pct"])
+
+
 def test_run_json_is_one_object(tmp_path, capsys):
     code, out, _ = _run(["run", "-t", "cartpole", "-l", "single-step", "-k", "20", "--json",
                          "--out", str(tmp_path), "--base-param", "n_features=50"], capsys)
