@@ -28,6 +28,7 @@ import numpy as np
 from dadbench.errors import DadbenchError
 from dadbench.io import atomic_write_json, atomic_write_npz
 from dadbench.paths import cache_dir
+from dadbench.rollout import as_inputs
 
 SPLITS = ("train", "val", "test")
 
@@ -102,16 +103,6 @@ class Dataset:
         if self.inputs is not None:
             out["inputs"] = self.inputs
         return out
-
-
-def as_inputs(inputs) -> np.ndarray | None:
-    """Normalize an inputs array: ``None`` or a (..., 0) array -> ``None``, else float64."""
-    if inputs is None:
-        return None
-    a = np.asarray(inputs, dtype=np.float64)
-    if a.ndim >= 1 and a.shape[-1] == 0:
-        return None
-    return a
 
 
 def make_splits(K: int, split, rng: np.random.Generator) -> dict[str, np.ndarray]:
