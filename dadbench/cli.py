@@ -104,6 +104,12 @@ _base_opt = click.option("--base", "-b", default="rff", show_default=True,
 _base_param_opt = click.option("--base-param", "base_param", multiple=True, metavar="NAME=VALUE",
                                help="Base regressor keyword argument (repeatable).")
 _quiet_opt = click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+#: One BLAS thread by default, as every sweep worker: on the 2-core development machine a
+#: default helicopter DaD run (-k 300) took 19.6-23.8 s wall with 1 thread against
+#: 29.7-31.4 s with 2 (and 2.5x the CPU time); see the README's Performance section.
+_blas_opt = click.option("--blas-threads", type=click.IntRange(min=1), default=1,
+                         show_default=True,
+                         help="BLAS threads for each fit (1 is fastest on 2 cores, measured).")
 _cache_opt = click.option("--cache-dir", type=click.Path(file_okay=False), default=None,
                           help="Dataset cache folder (default: $DADBENCH_CACHE or the user "
                                "cache dir).")
@@ -168,8 +174,9 @@ RUN_COLUMNS = [("task", "task", ""), ("learner", "learner", ""), ("base", "base"
 @click.option("--rerun", "rerun_path", type=click.Path(dir_okay=False), default=None,
               metavar="PATH.rrd", help="Also write a rerun recording of the first test "
                                        "rollouts (learner, single-step baseline, DaD iterates).")
+@_blas_opt
 def run(task, learner, seed, trajectories, iterations, base, base_param, learner_param,
-        out_dir, cache_dir, dataset_path, as_json, quiet, rerun_path):
+        out_dir, cache_dir, dataset_path, as_json, quiet, rerun_path, blas_threads):
     """Fit LEARNER on TASK and score multi-step prediction on held-out trajectories."""
     from dadbench.progress import TqdmProgress
     from dadbench.runner import run_experiment, summary_row
@@ -184,13 +191,16 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
             raise DadbenchError("--trajectories cannot be combined with --dataset (the "
                                 "dataset fixes the trajectories): drop one of them")
         dataset = load_dataset(dataset_path)
-    rec = run_experiment(
-        task, learner, seed=seed, trajectories=trajectories, iterations=iterations, base=base,
-        base_params=_parse_kv(base_param, "--base-param"),
-        learner_params=_parse_kv(learner_param, "--param"), out_dir=out_dir, cache=cache_dir,
-        progress=TqdmProgress(enabled=not quiet and not as_json),
-        dataset=dataset, dataset_source=dataset_path, **rerun_hooks,
-        command="dadbench " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=blas_threads):
+        rec = run_experiment(
+            task, learner, seed=seed, trajectories=trajectories, iterations=iterations,
+            base=base, base_params=_parse_kv(base_param, "--base-param"),
+            learner_params=_parse_kv(learner_param, "--param"), out_dir=out_dir,
+            cache=cache_dir, progress=TqdmProgress(enabled=not quiet and not as_json),
+            dataset=dataset, dataset_source=dataset_path, **rerun_hooks,
+            command="dadbench " + " ".join(shlex.quote(a) for a in sys.argv[1:]))
     if rerun_path:
         click.echo(_rerun_finish(rerun_path, learner, rerun_hooks), err=as_json)
     row = summary_row(rec)
@@ -253,8 +263,7 @@ def _csv_list(text: str | None) -> list[str] | None:
               help="Ray cluster address (default: start a local Ray instance).")
 @click.option("--jobs", "-j", type=click.IntRange(min=1), default=None,
               help="Parallel cells (default: the number of CPUs).")
-@click.option("--blas-threads", type=click.IntRange(min=1), default=None,
-              help="BLAS threads per worker (default: 1).")
+@_blas_opt
 @click.option("--out", "-o", "out_dir", type=click.Path(file_okay=False),
               default="results/runs", show_default=True, help="Folder for the run records.")
 @_cache_opt
@@ -414,8 +423,9 @@ def _int_list(values, option: str) -> list[int] | None:
 @click.option("--spawn", is_flag=True, help="Open the rerun viewer on it (needs a display).")
 @_cache_opt
 @_quiet_opt
+@_blas_opt
 def record(task, learners, seed, trajectories, iterations, base, base_param, learner_param,
-           trajectory, out, spawn, cache_dir, quiet):
+           trajectory, out, spawn, cache_dir, quiet, blas_threads):
     """Record true and predicted test rollouts of one or more learners to a rerun file."""
     from dadbench import viz
     from dadbench.progress import TqdmProgress
@@ -443,14 +453,18 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
         viz.pick_trajectories(len(make_splits(K, t.spec.split, np.random.default_rng(0))
                                   ["test"]), chosen)
     _check_rrd_path(out)  # creates the folder: after every other check
+    from threadpoolctl import threadpool_limits
+
     fitted, got = [], viz.FitCollector()
     for name in names:
         recorder = viz.IterationRecorder()
-        run_experiment(task, name, seed=seed, trajectories=trajectories, iterations=iterations,
-                       base=base, base_params=_parse_kv(base_param, "--base-param"),
-                       learner_params=_parse_kv(learner_param, "--param"), out_dir=None,
-                       cache=cache_dir, progress=TqdmProgress(enabled=not quiet),
-                       on_iteration=recorder, on_fitted=got)
+        with threadpool_limits(limits=blas_threads):
+            run_experiment(task, name, seed=seed, trajectories=trajectories,
+                           iterations=iterations, base=base,
+                           base_params=_parse_kv(base_param, "--base-param"),
+                           learner_params=_parse_kv(learner_param, "--param"), out_dir=None,
+                           cache=cache_dir, progress=TqdmProgress(enabled=not quiet),
+                           on_iteration=recorder, on_fitted=got)
         est = got.got["learner"]
         fitted.append(viz.Fitted(name, est, recorder, getattr(est, "best_iteration_", None),
                                  list(getattr(est, "history_", []))))

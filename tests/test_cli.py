@@ -87,3 +87,25 @@ def test_console_script_entry_point():
     res = subprocess.run([sys.executable, "-m", "dadbench.cli", "run", "--task", "nope",
                           "--learner", "dad"], capture_output=True, text=True)
     assert res.returncode == 2 and "unknown task 'nope'" in res.stderr
+
+
+@pytest.mark.parametrize("argv, expect", [([], 1), (["--blas-threads", "2"], 2)])
+def test_run_pins_blas_threads_during_the_fit(argv, expect, monkeypatch, tmp_path, capsys):
+    """`dadbench run` fits with one BLAS thread unless told otherwise (measured faster on
+    2 cores); the limit holds while run_experiment runs."""
+    from threadpoolctl import threadpool_info
+
+    import dadbench.runner as runner
+
+    seen = []
+    real = runner.run_experiment
+
+    def spy(*a, **kw):
+        seen.append({p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"})
+        return real(*a, **kw)
+
+    monkeypatch.setattr(runner, "run_experiment", spy)
+    code, _, err = _run(["run", "-t", "pendulum", "-l", "single-step", "-k", "20", "-b",
+                         "linear", "-q", "--out", str(tmp_path), *argv], capsys)
+    assert code == 0, err
+    assert seen == [{expect}]
