@@ -1,9 +1,10 @@
-"""Copy the headline table of results/leaderboard.md into README.md, between markers.
+"""Copy the headline tables of results/leaderboard.md into README.md, between markers.
 
     dadbench sweep && dadbench leaderboard && python benchmarks/update_readme.py
 
 The README's numbers are therefore never typed by hand: they are the leaderboard's own
-"Beside the paper's Table 1" section, regenerated from the run records.
+"Beside the paper's Table 1" and "Controlled tasks" sections, regenerated from the run
+records.
 """
 
 from __future__ import annotations
@@ -14,17 +15,29 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"
-SECTION = "## Beside the paper's Table 1"
+#: Leaderboard sections copied, in order; the first is the headline itself.
+SECTIONS = ("## Beside the paper's Table 1", "## Controlled tasks")
+
+
+def _section(leaderboard: str, heading: str) -> str | None:
+    if heading not in leaderboard:
+        return None
+    start = leaderboard.index(heading)
+    rest = leaderboard[leaderboard.index("\n", start) + 1:]  # past the heading line
+    nxt = re.search(r"^## ", rest, flags=re.M)
+    return (rest[: nxt.start()] if nxt else rest).strip()
 
 
 def headline(leaderboard: str) -> str:
-    start = leaderboard.index(SECTION)
-    rest = leaderboard[leaderboard.index("\n", start) + 1:]  # past the heading line
-    nxt = re.search(r"^## ", rest, flags=re.M)
-    body = rest[: nxt.start()] if nxt else rest
+    parts = []
+    for i, heading in enumerate(SECTIONS):
+        body = _section(leaderboard, heading)
+        if body is not None:  # the later sections keep their heading (as bold text)
+            title = leaderboard[leaderboard.index(heading) + 3:].split("\n", 1)[0]
+            parts.append(body if i == 0 else f"**{title}**\n\n{body}")
     stamp = re.search(r"^- generated: (.*)$", leaderboard, flags=re.M)
     src = f"\n_From `results/leaderboard.md` ({stamp.group(1) if stamp else 'undated'})._\n"
-    return body.strip() + "\n" + src
+    return "\n\n".join(parts) + "\n" + src
 
 
 def main() -> int:

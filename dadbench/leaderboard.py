@@ -337,6 +337,16 @@ def render_markdown(rows: list[dict], prov: dict, *, figures: list[dict] | None 
         missing = sorted(set(PAPER_TABLE1) - {task_name(t) for t in tasks})
         if missing:
             w(f"\nNo records yet for the paper's {', '.join(missing)}.\n")
+    if controlled:  # the tasks beyond the paper: single-step against DaD
+        w("\n## Controlled tasks: single-step against DaD (base: RFF ridge)\n\n")
+        w("| task | source | n_u | single-step % | DaD % | change % |\n"
+          "|---|---|---:|---:|---:|---:|\n")
+        for t, r in sorted(controlled.items()):
+            ss, dd = by.get((t, "single-step")), by.get((t, "dad"))
+            w(f"| {t} | `{r['source']}` | {r['n_inputs']} "
+              f"| {_pm(ss['test_nrmse_pct'], ss['test_ci_half']) if ss else '—'} "
+              f"| {_pm(dd['test_nrmse_pct'], dd['test_ci_half']) if dd else '—'} "
+              f"| {_pm(dd['rel_change_pct'], dd['rel_ci_half'], '+.1f') if dd else '—'} |\n")
     # per-channel NRMSE, one table per task
     w("\n## Per-channel NRMSE (rollout RMSE / channel std, mean over seeds)\n")
     for t in sorted({r["task"] for r in rows}):
