@@ -286,12 +286,9 @@ class TaskEnv(_HookMixin, gymnasium.Env):
             return sample_initial_state(t, self.np_random, 1)[0]
         from dadbench.lqr import closed_loop
 
-        T = t.spec.simulation.steps
-        ncheck = max((T - 1) * ctrl.record_every,
-                     int(np.ceil(ctrl.spec.check_horizon / ctrl.spec.period)))
         for _ in range(ctrl.spec.max_rounds):
             s = sample_initial_state(t, self.np_random, 1)
-            _, final = closed_loop(ctrl, s, ncheck, threads=1, record_until=0)
+            _, final = closed_loop(ctrl, s, ctrl.check_periods, threads=1, record_until=0)
             if ctrl.converged(final)[0]:
                 return s[0]
         raise DadbenchError(f"task {t.id}: no start converged in {ctrl.spec.max_rounds} "

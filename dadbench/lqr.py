@@ -304,6 +304,13 @@ class LQRController:
             u += offset
         return np.clip(u, self.u_lo, self.u_hi)
 
+    @property
+    def check_periods(self) -> int:
+        """Control periods a start is simulated, noise-free, before the convergence check:
+        the record's length or ``check_horizon``, whichever is longer."""
+        nrec = (self.task.spec.simulation.steps - 1) * self.record_every
+        return max(nrec, int(np.ceil(self.spec.check_horizon / self.spec.period)))
+
     def integrate(self, z: np.ndarray, e: np.ndarray) -> np.ndarray:
         return z + self.spec.period * e[:, self.spec.integrate]
 
@@ -361,7 +368,7 @@ class LQRController:
         T = self.task.spec.simulation.steps
         K = initial_state.shape[0]
         nrec = (T - 1) * self.record_every
-        ncheck = max(nrec, int(np.ceil(self.spec.check_horizon / self.spec.period)))
+        ncheck = self.check_periods
         noisy = self.task.spec.noise.process > 0
         states = initial_state.copy()
         out = None

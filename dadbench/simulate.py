@@ -278,14 +278,16 @@ def _simulate(task, K: int, seed: int, *, threads=None, progress=None, inputs=No
     T = task.spec.simulation.steps
     rng_init, rng_proc, _, _, rng_policy = _streams(seed)
     ctrl, policy = task.controller, task.policy
+    gym = task.source.kind == "gymnasium"
     meta: dict = {}
-    if task.source.kind == "gymnasium":
+    U = inputs
+    if U is None and policy.n_inputs and not policy.closed_loop:
+        U = policy.sample(rng_policy, K, T - 1)  # its own stream: draw order is free
+        if gym:  # recorded as the env's action dtype, so recorded = applied, to the bit
+            U = U.astype(task.gym_env.action_space.dtype).astype(np.float64)
+    if gym:
         seeds = gym_seeds(rng_init, K)
         forces = process_forces(task, rng_proc, K)
-        U = inputs
-        if U is None and policy.n_inputs:
-            dtype = task.gym_env.action_space.dtype  # recorded = applied, to the bit
-            U = policy.sample(rng_policy, K, T - 1).astype(dtype).astype(np.float64)
         batch, term = collect_gym(task, seeds, U, forces, progress=progress)
         meta["termination"] = {
             "handling": "ignored: every trajectory runs its full length",
@@ -298,21 +300,18 @@ def _simulate(task, K: int, seed: int, *, threads=None, progress=None, inputs=No
             init, rng_proc, threads=threads, progress=progress,
             resample=lambda n: sample_initial_state(task, rng_init, n))
         return batch, None, meta
-    if policy.closed_loop and inputs is None:
-        dither = policy.dither(rng_policy, K, T - 1)
-        batch, meta["policy_run"], U = policy.ctrl.simulate(
-            init, rng_proc, threads=threads, progress=progress, offsets=dither,
-            resample=lambda n: sample_initial_state(task, rng_init, n))
-        starts = meta.pop("policy_run")["starts"]
-        meta["policy_starts"] = starts
-        return batch, U, meta
     if policy.closed_loop:
-        raise DadbenchError(f"task {task.id}: a dataset of a closed-loop (lqr) policy cannot "
-                            "be replayed from its seed (rejected starts are redrawn): replay "
-                            "an open-loop policy's dataset")
-    U = inputs
-    if U is None and policy.n_inputs:
-        U = policy.sample(rng_policy, K, T - 1)
+        if inputs is not None:
+            raise DadbenchError(
+                f"task {task.id}: a dataset of a closed-loop (lqr) policy cannot be replayed "
+                "from its seed (rejected starts are redrawn): replay an open-loop policy's "
+                "dataset")
+        batch, run_meta, U = policy.ctrl.simulate(
+            init, rng_proc, threads=threads, progress=progress,
+            offsets=policy.dither(rng_policy, K, T - 1),
+            resample=lambda n: sample_initial_state(task, rng_init, n))
+        meta["policy_starts"] = run_meta["starts"]
+        return batch, U, meta
     forces = process_forces(task, rng_proc, K)
     full = simulate_open_loop(task, init, forces, inputs=U, threads=threads)
     meta["controller"] = ctrl.metadata()

@@ -16,6 +16,12 @@ def start_indices(T: int, *, starts: str = "every", stride: int = 1) -> np.ndarr
     raise DadbenchError(f"starts must be 'first' or 'every', got {starts!r}")
 
 
+def _starts_and_horizon(T: int, starts: str, stride: int, horizon: int | None):
+    """Start steps and the horizon ``H = min(horizon, T - 1)`` of the windows."""
+    H = T - 1 if horizon is None else max(1, min(int(horizon), T - 1))
+    return start_indices(T, starts=starts, stride=stride), H
+
+
 def windows(trajs: np.ndarray, *, starts: str = "every", stride: int = 1,
             horizon: int | None = None):
     """Multi-step windows of ``trajs`` (K, T, d).
@@ -28,8 +34,7 @@ def windows(trajs: np.ndarray, *, starts: str = "every", stride: int = 1,
     H : int             the horizon, ``min(horizon, T - 1)``
     """
     K, T, d = trajs.shape
-    s_idx = start_indices(T, starts=starts, stride=stride)
-    H = T - 1 if horizon is None else max(1, min(int(horizon), T - 1))
+    s_idx, H = _starts_and_horizon(T, starts, stride, horizon)
     tgt = s_idx[:, None] + np.arange(1, H + 1)[None, :]  # (S, H)
     mask = np.broadcast_to(tgt <= T - 1, (K, len(s_idx), H)).reshape(-1, H)
     X0 = trajs[:, s_idx].reshape(-1, d)
@@ -48,7 +53,6 @@ def window_inputs(inputs: np.ndarray | None, *, starts: str = "every", stride: i
         return None
     K, T1, n_u = inputs.shape
     T = T1 + 1
-    s_idx = start_indices(T, starts=starts, stride=stride)
-    H = T - 1 if horizon is None else max(1, min(int(horizon), T - 1))
+    s_idx, H = _starts_and_horizon(T, starts, stride, horizon)
     idx = np.minimum(s_idx[:, None] + np.arange(H)[None, :], T - 2)  # (S, H)
     return inputs[:, idx].reshape(-1, H, n_u)

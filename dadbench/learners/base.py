@@ -118,7 +118,6 @@ class Learner(BaseEstimator):
         if val is not None and width[0] != width[1]:
             raise DadbenchError("train_inputs and val_inputs must both be given, with the "
                                 "same width n_u, or both be None (an autonomous task)")
-        self.n_inputs_ = 0 if U_tr is None else int(U_tr.shape[-1])
         return train, val, U_tr, U_va
 
     def _fit_single_step(self, train, val, U_train=None, U_val=None):
@@ -139,7 +138,7 @@ class Learner(BaseEstimator):
 
     def _wrap(self, reg) -> DynamicsModel:
         return DynamicsModel(reg, target=self.target, bounds=self.bounds_,
-                             n_inputs=getattr(self, "n_inputs_", 0))
+                             n_inputs=self.n_inputs_)
 
     # -- prediction: everything goes through the shared rollout ----------------------
     @property
