@@ -104,9 +104,8 @@ _base_opt = click.option("--base", "-b", default="rff", show_default=True,
 _base_param_opt = click.option("--base-param", "base_param", multiple=True, metavar="NAME=VALUE",
                                help="Base regressor keyword argument (repeatable).")
 _quiet_opt = click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
-#: One BLAS thread by default, as every sweep worker: on the 2-core development machine a
-#: default helicopter DaD run (-k 300) took 19.6-23.8 s wall with 1 thread against
-#: 29.7-31.4 s with 2 (and 2.5x the CPU time); see the README's Performance section.
+#: One BLAS thread by default, as every sweep worker: faster on the 2-core development
+#: machine (benchmarks/blas_speed.py; numbers in the README's Performance section).
 _blas_opt = click.option("--blas-threads", type=click.IntRange(min=1), default=1,
                          show_default=True,
                          help="BLAS threads for each fit (1 is fastest on 2 cores, measured).")
