@@ -30,7 +30,7 @@ from dadbench.errors import DadbenchError, unknown_name
 _CHUNK = 2048
 #: Rows per block of :meth:`NormalEquationRidge.predict` (features then ``P @ C``).
 _PREDICT_CHUNK = 1024
-#: Rows per block of the RFF projection and float32 trig inside :meth:`RFFRidge.features`.
+#: Rows per block of the RFF projection and float32 trig inside :meth:`RFFRidge.raw_features`.
 _TRIG_BLOCK = 256
 
 
@@ -52,31 +52,59 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
     def _init_map(self, X: np.ndarray) -> None:
         raise NotImplementedError
 
-    def features(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Feature matrix (n, p) with a trailing column of ones (into ``out`` if given)."""
+    #: ``raw_features() == gain * features()``: a map may leave a common scale factor out
+    #: of its hot loop and fold it into the Gram update (syrk's alpha) and the prediction
+    #: (the weights) instead, saving one pass over every feature block.
+    gain = 1.0
+
+    def raw_features(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """``gain`` times the feature matrix (n, p), into ``out`` if given."""
         raise NotImplementedError
 
+    def features(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Feature matrix (n, p) with a trailing column of ones (into ``out`` if given)."""
+        out = self.raw_features(X, out)
+        if self.gain != 1.0:
+            out *= 1.0 / self.gain
+            out[:, -1] = 1.0
+        return out
+
     # -- accumulation ---------------------------------------------------------------
+    def gram_block(self, blk: np.ndarray, A: np.ndarray | None = None) -> np.ndarray:
+        """Add the block ``blk = gain * [Phi | Y]`` (rows, q) to the upper triangle of the
+        augmented Gram matrix ``A`` (q, q), Fortran order, in place; returns ``A``.
+
+        One symmetric rank-k update (syrk) per block gives Phi^T Phi and Phi^T Y together
+        in place: no (p, p) temporary or add pass per block, and no separate thin Phi^T Y
+        product re-reading the block from memory. ``gain`` is divided out by syrk's alpha.
+        Zero rows contribute nothing.
+        """
+        if A is None:
+            A = np.zeros((blk.shape[1], blk.shape[1]), order="F")
+        return _dsyrk(1.0 / (self.gain * self.gain), blk.T, beta=1.0, c=A, trans=0,
+                      lower=0, overwrite_c=1)
+
+    def split_gram(self, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi^T Phi, Phi^T Y) from the upper triangle of an augmented Gram matrix."""
+        p = self.n_outputs_features_
+        G = np.triu(A[:p, :p])
+        G += np.triu(G, 1).T
+        return G, np.array(A[:p, p:])
+
     def accumulate(self, X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """Normal-equation terms of a block: (Phi^T Phi, Phi^T Y, sum ||Y||^2)."""
         X = np.asarray(X, dtype=np.float64)
         Y = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
         p = self.n_outputs_features_
         q = p + Y.shape[1]
-        # One symmetric rank-k update (syrk) per block of the augmented matrix [Phi | Y]
-        # gives Phi^T Phi and Phi^T Y together, in place in the upper triangle of A: no
-        # (p, p) temporary or add pass per block, and no separate thin Phi^T Y product
-        # re-reading the block from memory. Symmetrized once at the end.
-        buf = np.empty((min(_CHUNK, len(X)), q))  # one [features | targets] block, reused
+        buf = np.empty((min(_CHUNK, len(X)), q))  # one gain * [features | targets] block
         A = np.zeros((q, q), order="F")
         for s in range(0, len(X), _CHUNK):
             blk = buf[: len(X[s : s + _CHUNK])]
-            self.features(X[s : s + _CHUNK], out=blk[:, :p])
-            blk[:, p:] = Y[s : s + _CHUNK]
-            A = _dsyrk(1.0, blk.T, beta=1.0, c=A, trans=0, lower=0, overwrite_c=1)
-        G = np.triu(A[:p, :p])
-        G += np.triu(G, 1).T
-        B = np.array(A[:p, p:])
+            self.raw_features(X[s : s + _CHUNK], out=blk[:, :p])
+            np.multiply(Y[s : s + _CHUNK], self.gain, out=blk[:, p:])
+            A = self.gram_block(blk, A)
+        G, B = self.split_gram(A)
         return G, B, float(np.sum(Y * Y))
 
     def fit(self, X, Y):
@@ -102,10 +130,17 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         self._validate_xy(X, Y)
         if len(X):
             G, B, yy = self.accumulate(X, Y)
+            return self.add_terms(G, B, yy, len(X))
+        return self.add_terms(None, None, 0.0, 0)
+
+    def add_terms(self, G, B, yy: float, n: int):
+        """Add normal-equation terms of ``n`` rows (``G``/``B`` None when n = 0) and
+        re-solve; what :meth:`partial_fit` does after :meth:`accumulate`."""
+        if n:
             self.gram_ += G
             self.moment_ += B
             self.yy_ += yy
-            self.n_samples_ += len(X)
+            self.n_samples_ += int(n)
         self.coef_ = self.solve(self.gram_, self.moment_, self.n_samples_)
         return self
 
@@ -135,15 +170,20 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
     def predict(self, X):
         X = np.asarray(X, dtype=np.float64)
         n = len(X)
+        C = self.raw_coef()
         if n <= _PREDICT_CHUNK:
-            out = self.features(X) @ self.coef_
+            out = self.raw_features(X) @ C
         else:  # block-wise, so each feature block is still in cache for its product
-            out = np.empty((n, self.coef_.shape[1]))
+            out = np.empty((n, C.shape[1]))
             buf = np.empty((_PREDICT_CHUNK, self.n_outputs_features_))
             for s in range(0, n, _PREDICT_CHUNK):
                 e = min(n, s + _PREDICT_CHUNK)
-                np.matmul(self.features(X[s:e], out=buf[: e - s]), self.coef_, out=out[s:e])
+                np.matmul(self.raw_features(X[s:e], out=buf[: e - s]), C, out=out[s:e])
         return out[:, 0] if self._single_output_ else out
+
+    def raw_coef(self) -> np.ndarray:
+        """Weights for raw features: ``raw_features(X) @ raw_coef() == features(X) @ coef_``."""
+        return self.coef_ if self.gain == 1.0 else self.coef_ * (1.0 / self.gain)
 
     def _validate_xy(self, X, Y):
         if X.ndim != 2 or len(X) != len(Y):
@@ -154,10 +194,11 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 class RFFRidge(NormalEquationRidge):
     """Ridge regression on random Fourier features of a Gaussian kernel (paper eq. 7-9).
 
-    ``phi(x) = [cos(W^T z), sin(W^T z), 1] / sqrt(m)`` with ``z`` the standardized input
-    and ``W ~ N(0, 1/sigma^2)``, ``m = n_features`` frequencies. The projection is computed
-    in float64, the trig in float32 (about 10x faster on numpy 2.x, ~1e-7 relative
-    difference), and the Gram matrix is accumulated in float64.
+    ``phi(x) = [cos(W^T z) / sqrt(m), sin(W^T z) / sqrt(m), 1]`` with ``z`` the
+    standardized input and ``W ~ N(0, 1/sigma^2)``, ``m = n_features`` frequencies. The
+    projection is computed in float64, the trig in float32 (about 10x faster on numpy 2.x,
+    ~1e-7 relative difference), and the Gram matrix is accumulated in float64. The hot
+    paths use the raw features ``sqrt(m) * phi`` (:attr:`gain`).
 
     Parameters
     ----------
@@ -196,25 +237,26 @@ class RFFRidge(NormalEquationRidge):
         self.sigma = sigma
         self.omega_ = self.omega_unit_ / float(sigma)
 
-    def features(self, X, out=None):
+    @property
+    def gain(self) -> float:
+        return float(np.sqrt(self.omega_.shape[1]))
+
+    def raw_features(self, X, out=None):
+        """``[cos(W^T z), sin(W^T z), sqrt(m)]``: the features times ``gain = sqrt(m)``."""
         Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
         m = self.omega_.shape[1]
         if out is None:
             out = np.empty((len(Z), 2 * m + 1))
-        inv = 1.0 / np.sqrt(m)
-        # Blocks of _TRIG_BLOCK rows, so the projection and the float32 trig stay in cache;
-        # trig in float32 into one scratch buffer, then one fused cast-and-scale pass into
-        # the float64 output: the same values as float64(cos(proj)) * inv, one write each.
-        trig = np.empty((min(_TRIG_BLOCK, len(Z)), m), dtype=np.float32)
+        # Blocks of _TRIG_BLOCK rows, so the projection stays in cache; the trig runs in
+        # float32 and writes float64 straight into the output (one cast per value, no
+        # scratch buffer and no scaling pass: 1/sqrt(m) is folded into the Gram update and
+        # the weights, see NormalEquationRidge.gain).
         for s in range(0, len(Z), _TRIG_BLOCK):
             e = min(len(Z), s + _TRIG_BLOCK)
             proj = (Z[s:e] @ self.omega_).astype(np.float32)
-            t = trig[: e - s]
-            np.cos(proj, out=t)
-            np.multiply(t, inv, out=out[s:e, :m], dtype=np.float64)
-            np.sin(proj, out=t)
-            np.multiply(t, inv, out=out[s:e, m : 2 * m], dtype=np.float64)
-        out[:, -1] = 1.0
+            np.cos(proj, out=out[s:e, :m])
+            np.sin(proj, out=out[s:e, m : 2 * m])
+        out[:, -1] = np.sqrt(m)
         return out
 
 
@@ -230,7 +272,7 @@ class LinearRidge(NormalEquationRidge):
         self.scale_ = np.where(std > 1e-12, std, 1.0)
         self.n_outputs_features_ = X.shape[1] + 1
 
-    def features(self, X, out=None):
+    def raw_features(self, X, out=None):
         Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
         if out is None:
             return np.hstack([Z, np.ones((len(Z), 1))])

@@ -176,7 +176,8 @@ def test_dad_pairs_never_aggregates_diverged_points(starts, horizon):
     n_div = 0
     for s in s_idx:
         div = _expected_times10(tr[:, s], bounds[1], bounds[0], H)
-        n_div += int(np.sum(div > 0))
+        # a rollout counts as diverged when it loses pairs: at or before its last pair
+        n_div += int(np.sum((div > 0) & (div <= min(H, T - 2 - s))))
         for k in range(K):
             for j in range(1, H + 1):
                 if s + j + 1 <= T - 1 and (div[k] < 0 or j < div[k]):

@@ -15,6 +15,9 @@ Documented tolerances:
   summation order, 1e-12 relative.
 * batched rollout: equal to the one-row-at-a-time reference to 1e-12 relative (BLAS may
   round a batch and a single row differently in the last bit); divergence steps exactly.
+* fused DaD iteration (``dad_terms``): the normal-equation terms of ``dad_pairs`` +
+  ``accumulate`` up to summation order (1e-10 relative), the same pair and divergence
+  counts; a DaD fit on it equals the plain fit's weights to 1e-8 relative.
 """
 
 import numpy as np
@@ -64,20 +67,28 @@ def test_float32_trig_weights_and_predictions_match_float64():
     assert not np.array_equal(reg.features(X[:100]), P64[:100])
 
 
-def test_fused_cast_and_scale_is_exactly_float64_of_float32_trig():
-    X, _ = _data(700)
-    reg = RFFRidge(n_features=64, random_state=1)
+def test_raw_features_are_float64_of_float32_trig_and_features_divide_the_gain():
+    X, Y = _data(700)
+    reg = RFFRidge(n_features=50, random_state=1)
     reg._init_map(X)
     Z = (X - reg.mean_) / reg.scale_
     proj = (Z @ reg.omega_).astype(np.float32)
-    ref = np.hstack([np.cos(proj).astype(np.float64), np.sin(proj).astype(np.float64)])
-    ref *= 1.0 / np.sqrt(64)
+    raw_ref = np.hstack([np.cos(proj).astype(np.float64), np.sin(proj).astype(np.float64)])
+    R = reg.raw_features(X)
+    np.testing.assert_array_equal(R[:, :-1], raw_ref)
+    np.testing.assert_array_equal(R[:, -1], np.sqrt(50))
+    assert reg.gain == np.sqrt(50)
     P = reg.features(X)
-    np.testing.assert_array_equal(P[:, :-1], ref)
-    buf = np.full((700, 129), np.nan)
+    np.testing.assert_array_equal(P[:, :-1], raw_ref * (1.0 / np.sqrt(50)))
+    np.testing.assert_array_equal(P[:, -1], 1.0)
+    buf = np.full((700, 101), np.nan)
     out = reg.features(X, out=buf)
     assert out is buf
     np.testing.assert_array_equal(buf, P)
+    # the weights for raw features give the same predictions as the weights for features
+    reg = RFFRidge(n_features=50, random_state=1).fit(X, Y)
+    np.testing.assert_allclose(reg.raw_features(X) @ reg.raw_coef(),
+                               reg.features(X) @ reg.coef_, rtol=1e-12, atol=1e-12)
 
 
 # -- blocked Gram accumulation and prediction --------------------------------------------
@@ -144,3 +155,76 @@ def test_rff_model_rollout_equals_plain():
     plain = rollout_plain(model.predict, trajs[:, 0], 49, bounds=model.bounds)
     np.testing.assert_array_equal(fast.diverged_at, plain.diverged_at)
     np.testing.assert_allclose(fast.states, plain.states, rtol=1e-12, atol=1e-12)
+
+
+# -- fused DaD iteration ------------------------------------------------------------------
+def _dad_case(target, controlled, seed=0):
+    rng = np.random.default_rng(seed)
+    K, T, d = 23, 17, 3
+    trajs = np.cumsum(0.2 * rng.normal(size=(K, T, d)), axis=1)
+    U = rng.normal(size=(K, T - 1, 2)) if controlled else None
+    Xin = trajs[:, :-1].reshape(-1, d)
+    if controlled:
+        Xin = np.hstack([Xin, U.reshape(-1, 2)])
+    Y = trajs[:, 1:].reshape(-1, d)
+    if target == "delta":
+        Y = Y - trajs[:, :-1].reshape(-1, d)
+    reg = RFFRidge(n_features=40, sigma=1.5, alpha=1e-3, random_state=seed).fit(Xin, Y)
+    # a tight bound box, so that some rollouts diverge at different steps
+    model = DynamicsModel(reg, target=target, bounds=data_bounds(trajs, factor=0.4),
+                          n_inputs=2 if controlled else 0)
+    return model, trajs, U
+
+
+@pytest.mark.parametrize("target, controlled", [("next", False), ("delta", False),
+                                                ("next", True)])
+@pytest.mark.parametrize("cfg", [dict(starts="every", horizon=3),
+                                 dict(starts="every", stride=2, horizon=None),
+                                 dict(starts="first", horizon=None)])
+def test_fused_dad_iteration_equals_pairs_then_accumulate(target, controlled, cfg,
+                                                          monkeypatch):
+    from dadbench.learners.dad import dad_pairs, dad_terms
+    from dadbench.rollout import make_targets
+
+    monkeypatch.setattr(regressors, "_CHUNK", 50)  # many start blocks, a ragged last one
+    model, trajs, U = _dad_case(target, controlled)
+    reg = model.regressor
+    Xh, Xn, info = dad_pairs(model, trajs, inputs=U, **cfg)
+    G0, B0, yy0 = reg.accumulate(Xh, make_targets(Xh, Xn, target))
+    G, B, yy, n, finfo = dad_terms(model, trajs, inputs=U, **cfg)
+    assert n == len(Xh) == info["added"] == finfo["added"]
+    assert finfo == info
+    np.testing.assert_allclose(G, G0, rtol=1e-10, atol=1e-10 * np.abs(G0).max())
+    np.testing.assert_allclose(B, B0, rtol=1e-10, atol=1e-10 * np.abs(B0).max())
+    np.testing.assert_allclose(yy, yy0, rtol=1e-10)
+    np.testing.assert_array_equal(G, G.T)
+    if cfg["starts"] == "every":
+        assert 0 < info["diverged_rollouts"] < info["starts"]  # the divergence bookkeeping is exercised
+
+
+@pytest.mark.parametrize("controlled", [False, True])
+def test_dad_fit_on_fused_path_equals_plain_path(controlled, monkeypatch):
+    from dadbench.learners import DaD
+
+    rng = np.random.default_rng(1)
+    K, T, d = 30, 20, 3
+    trajs = np.cumsum(0.2 * rng.normal(size=(K, T, d)), axis=1)
+    U = rng.normal(size=(K, T - 1, 1)) if controlled else None
+    kw = dict(train_inputs=None if U is None else U[:20],
+              val_inputs=None if U is None else U[20:])
+    fits = {}
+    for fused in (True, False):
+        monkeypatch.setattr(DaD, "_fused", fused)
+        fits[fused] = DaD(iterations=3, base_params={"n_features": 40, "sigma": 2.0,
+                                                     "alpha": 1e-4}).fit(
+            trajs[:20], trajs[20:], **kw)
+    a, b = fits[True], fits[False]
+    wa, wb = a.model_.regressor.coef_, b.model_.regressor.coef_
+    assert np.linalg.norm(wa - wb) / np.linalg.norm(wb) < 1e-8
+    assert a.best_iteration_ == b.best_iteration_
+    for ha, hb in zip(a.history_, b.history_, strict=True):
+        assert ha["added"] == hb["added"] and ha["aggregate_size"] == hb["aggregate_size"]
+        assert ha.get("diverged_rollouts") == hb.get("diverged_rollouts")
+        np.testing.assert_allclose(ha["val_nrmse_pct"], hb["val_nrmse_pct"], rtol=1e-8)
+    # the last iterate (not just the selected one) agrees too
+    assert a.history_[-1]["aggregate_size"] > a.history_[0]["aggregate_size"]

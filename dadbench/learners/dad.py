@@ -99,6 +99,7 @@ import numpy as np
 from dadbench.errors import DadbenchError
 from dadbench.learners.base import Learner
 from dadbench.metrics import normalized_error_pct
+from dadbench.regressors import NormalEquationRidge
 from dadbench.rollout import make_targets
 
 
@@ -119,13 +120,7 @@ def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     info : dict with counts (starts, kept, dropped by divergence / truncation)
     """
     K, T, d = train.shape
-    if starts == "first":
-        s_idx = np.array([0])
-    elif starts == "every":
-        s_idx = np.arange(0, T - 2, max(1, int(stride)))
-    else:
-        raise DadbenchError(f"starts must be 'first' or 'every', got {starts!r}")
-    H = T - 2 if horizon is None else min(int(horizon), T - 2)
+    s_idx, H = _plan(T, starts, stride, horizon)
     S = len(s_idx)
     j = np.arange(1, H + 1)
     tgt_idx = s_idx[:, None] + j[None, :] + 1  # (S, H) index of the true next state
@@ -143,7 +138,9 @@ def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     div = ro.diverged_at.reshape(K, S)
     # a diverged row holds its last state from diverged_at on: exclude those steps
     valid &= ~((div[:, :, None] >= 0) & (j[None, None, :] >= div[:, :, None]))
-    n_div = int(np.sum(div >= 0))
+    # rollouts that lost pairs to divergence (diverged at or before their last pair step)
+    last = np.minimum(H, T - 2 - s_idx)  # (S,) the last step j with a true next state
+    n_div = int(np.sum((div >= 0) & (div <= last[None, :])))
     cur_idx = np.minimum(tgt_idx - 1, T - 1)
     truth_cur = train[:, cur_idx]  # (K, S, H, d)
     truth_next = train[:, np.minimum(tgt_idx, T - 1)]
@@ -164,6 +161,94 @@ def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     info = {"starts": int(K * S), "horizon": int(H), "added": int(len(Xh)),
             "diverged_rollouts": n_div, "dropped_truncation": dropped_trunc}
     return Xh, Xn, info
+
+
+def _plan(T: int, starts: str, stride: int, horizon: int | None) -> tuple[np.ndarray, int]:
+    """Start steps and rollout horizon of one DaD iteration on trajectories of length T."""
+    if starts == "first":
+        s_idx = np.array([0])
+    elif starts == "every":
+        s_idx = np.arange(0, T - 2, max(1, int(stride)))
+    else:
+        raise DadbenchError(f"starts must be 'first' or 'every', got {starts!r}")
+    return s_idx, (T - 2 if horizon is None else min(int(horizon), T - 2))
+
+
+def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
+              starts: str = "every", stride: int = 1, horizon: int | None = None):
+    """The normal-equation terms of the pairs :func:`dad_pairs` returns, without building
+    the pairs: the fast path of one DaD iteration on a normal-equation base regressor
+    (:class:`~dadbench.regressors.NormalEquationRidge`, target ``next`` or ``delta``).
+
+    The rollout is done here, step by step over blocks of start rows, on the regressor's
+    own feature map: the features of each predicted state ``[x_hat_{s+j}, u_{s+j}]`` are
+    built once, and serve both as that pair's rows of the Gram update (one syrk per block)
+    and as the input of the next prediction. :func:`dad_pairs` followed by
+    ``accumulate`` builds them twice (once in the rollout's ``predict``, once for the
+    Gram). A row leaves the block when it diverges (the rollout's own rule) or has no
+    true next state left. No truncation (use :func:`dad_pairs` for that).
+
+    Returns
+    -------
+    G, B, yy, n : Phi^T Phi, Phi^T Y, sum ||Y||^2 and the number of pairs
+    info : dict, as :func:`dad_pairs`
+    """
+    from dadbench.regressors import _CHUNK
+    from dadbench.rollout import model_input
+
+    reg = model.regressor
+    K, T, d = train.shape
+    s_idx, H = _plan(T, starts, stride, horizon)
+    S = len(s_idx)
+    p = reg.n_outputs_features_
+    q = p + d
+    gain = reg.gain
+    C = reg.raw_coef()
+    delta = model.target == "delta"
+    if model.target not in ("next", "delta"):
+        raise ValueError(f"target must be 'next' or 'delta', got {model.target!r}")
+    bounds = model.bounds
+    flat_k, flat_s = np.divmod(np.arange(K * S), S)
+    flat_s = s_idx[flat_s]
+    A = np.zeros((q, q), order="F")
+    buf = np.empty((min(_CHUNK, K * S), q))
+    yy, n, n_div = 0.0, 0, 0
+    for c0 in range(0, K * S, _CHUNK):
+        k, s = flat_k[c0 : c0 + _CHUNK], flat_s[c0 : c0 + _CHUNK]
+        cur = train[k, s]
+        blk = buf[: len(k)]
+        reg.raw_features(model_input(cur, None if inputs is None else inputs[k, s]),
+                         out=blk[:, :p])
+        for j in range(1, H + 1):
+            with np.errstate(over="ignore", invalid="ignore"):
+                nxt = blk[:, :p] @ C
+                if delta:
+                    nxt += cur
+            ok = np.all(np.isfinite(nxt), axis=1)
+            if bounds is not None:
+                ok &= np.all((nxt >= bounds[0]) & (nxt <= bounds[1]), axis=1)
+            has_pair = s + j + 1 <= T - 1
+            n_div += int(np.sum(~ok & has_pair))
+            keep = ok & has_pair  # diverged, or no true next state: the row is done
+            if not keep.all():
+                k, s, nxt = k[keep], s[keep], nxt[keep]
+            if not len(k):
+                break
+            cur = nxt
+            blk = buf[: len(k)]
+            reg.raw_features(model_input(cur, None if inputs is None else inputs[k, s + j]),
+                             out=blk[:, :p])
+            Y = train[k, s + j + 1]
+            if delta:
+                Y = Y - cur
+            np.multiply(Y, gain, out=blk[:, p:])
+            A = reg.gram_block(blk, A)
+            yy += float(np.sum(Y * Y))
+            n += len(k)
+    G, B = reg.split_gram(A)
+    info = {"starts": int(K * S), "horizon": int(H), "added": int(n),
+            "diverged_rollouts": n_div, "dropped_truncation": 0}
+    return G, B, yy, n, info
 
 
 class DaD(Learner):
@@ -198,6 +283,8 @@ class DaD(Learner):
     """
 
     name = "dad"
+    #: use :func:`dad_terms` where it applies (tests switch it off to compare)
+    _fused = True
     description = ("Data as Demonstrator (Algorithm 1), restarts from every step, "
                    "horizon 3 (measured defaults)")
 
@@ -277,20 +364,13 @@ class DaD(Learner):
         self.single_step_model_ = copy.deepcopy(model)
         best, best_val, best_it = self.single_step_model_, self.history_[0]["val_nrmse_pct"], 0
         bar = progress.task("DaD iterations", total=int(self.iterations)) if progress else None
-        for it in range(1, int(self.iterations) + 1):
-            t1 = time.perf_counter()
-            Xh, Xn, info = dad_pairs(model, train, inputs=U_tr, starts=self.starts,
-                                     stride=self.stride, horizon=self.horizon,
-                                     truncate=self.truncate)
-            Yh = make_targets(Xh, Xn, self.target)
-            if incremental:
-                reg.partial_fit(Xh, Yh)
-            else:
-                pool.add(Xh, Yh, rng)
-                agg_X, agg_Y = [X0, pool.X], [Y0, pool.Y]
-                reg = self._new_regressor(self.base_params_)
-                reg.fit(np.concatenate(agg_X), np.concatenate(agg_Y))
-                model = self._wrap(reg)
+        # the fused fast path (dad_terms) builds each rollout state's features once; it is
+        # tested equal to dad_pairs + partial_fit, which every other case uses
+        fused = (incremental and self._fused and self.truncate is None
+                 and isinstance(reg, NormalEquationRidge))
+
+        def iteration_done(it, t1, info):
+            nonlocal best, best_val, best_it
             info["pairs_seen"] = int(len(X0) + pool.seen) if not incremental else None
             rec = record(it, time.perf_counter() - t1, info)
             self.history_.append(rec)
@@ -300,6 +380,27 @@ class DaD(Learner):
                 best, best_val, best_it = copy.deepcopy(model), rec["val_nrmse_pct"], it
             if bar:
                 bar.advance(val=f"{rec['val_nrmse_pct']:.2f}%", best=f"{best_val:.2f}%")
+
+        for it in range(1, int(self.iterations) + 1):
+            t1 = time.perf_counter()
+            if fused:
+                G, B, yy, n, info = dad_terms(model, train, inputs=U_tr, starts=self.starts,
+                                              stride=self.stride, horizon=self.horizon)
+                reg.add_terms(G, B, yy, n)
+            else:
+                Xh, Xn, info = dad_pairs(model, train, inputs=U_tr, starts=self.starts,
+                                         stride=self.stride, horizon=self.horizon,
+                                         truncate=self.truncate)
+                Yh = make_targets(Xh, Xn, self.target)
+                if incremental:
+                    reg.partial_fit(Xh, Yh)
+                else:
+                    pool.add(Xh, Yh, rng)
+                    agg_X, agg_Y = [X0, pool.X], [Y0, pool.Y]
+                    reg = self._new_regressor(self.base_params_)
+                    reg.fit(np.concatenate(agg_X), np.concatenate(agg_Y))
+                    model = self._wrap(reg)
+            iteration_done(it, t1, info)
         if bar:
             bar.close()
         self.model_ = best
