@@ -46,7 +46,7 @@ import numpy as np
 # "quick" is the smoke run; "tiny" is what the test suite runs (seconds).
 SIZES: dict[str, dict[str, Any]] = {
     "full": {"a_K": 200, "a_N": 5, "a_repeats": 2, "b_K": 100, "b_N": (5, 50),
-             "c_K": 40, "c_N": 20, "d_K": 300, "d_repeats": 2, "d_raw_traj": 60,
+             "c_K": 100, "c_N": 20, "d_K": 300, "d_repeats": 2, "d_raw_traj": 60,
              "f_K": (250, 500, 1000, 2000), "f_N": 3, "e": True, "rate_repeats": 5},
     "quick": {"a_K": 40, "a_N": 3, "a_repeats": 1, "b_K": 20, "b_N": (2, 6),
               "c_K": 12, "c_N": 4, "d_K": 100, "d_repeats": 1, "d_raw_traj": 20,
@@ -195,100 +195,151 @@ def measure_rates(p: int, *, repeats: int = 5) -> dict[str, float]:
     return out
 
 
-class _Counting:
-    """A model proxy that counts the rows passed to ``predict`` by the shared rollout."""
+class _RateProbe:
+    """One short sample of the roofline rates (syrk, GEMM, float32 trig, Cholesky solve),
+    taken between DaD iterations. This machine's BLAS rate flips between two levels every
+    few seconds (a 2048-row syrk measured 24 or 37 GFLOP/s, nothing between, over a 15 s
+    series), so a bound from rates sampled once, at their best, against an iteration timed
+    minutes later compares two different machines: each iteration is compared with the
+    probes taken just before and just after it."""
 
-    def __init__(self, model):
-        self.model = model
-        self.rows = 0
+    def __init__(self, p: int, rows: int):
+        import scipy.linalg
+        from scipy.linalg.blas import dsyrk
 
-    def predict(self, X):
-        self.rows += len(X)
-        return self.model.predict(X)
+        rng = np.random.default_rng(1)
+        self.p, self.rows = p, rows
+        P = rng.standard_normal((rows, p))
+        Q = rng.standard_normal((rows // 2, p))
+        C = np.zeros((p, p), order="F")
+        a = rng.uniform(-20, 20, size=1 << 20).astype(np.float32)
+        o = np.empty_like(a)
+        R = rng.standard_normal((2 * p, p)) / np.sqrt(p)
+        G = R.T @ R + np.eye(p)
+        B = rng.standard_normal((p, 8))
+        self._syrk = lambda: dsyrk(1.0, P.T, beta=1.0, c=C, trans=0, overwrite_c=1)
+        self._gemm = lambda: Q.T @ Q[:, : p // 2]
+        self._trig = lambda: (np.cos(a, out=o), np.sin(a, out=o))
+        self._solve = lambda: scipy.linalg.cho_solve(
+            scipy.linalg.cho_factor(G, lower=False, check_finite=False), B,
+            check_finite=False)
+        self.sample()  # warm-up
 
-    def rollout(self, x0, steps, *, out=None):
-        from dadbench.rollout import rollout
+    def sample(self) -> dict[str, float]:
+        t = {k: _timed(f)[2] for k, f in (("syrk", self._syrk), ("gemm", self._gemm),
+                                           ("trig", self._trig), ("solve", self._solve))}
+        p, r = self.p, self.rows
+        return {"syrk_flops_per_s": r * p * p / t["syrk"],
+                "gemm_flops_per_s": 2.0 * (r // 2) * p * (p // 2) / t["gemm"],
+                "trig32_values_per_s": 2.0 * (1 << 20) / t["trig"],
+                "solve_seconds": t["solve"]}
 
-        return rollout(self.predict, x0, steps, bounds=self.model.bounds, out=out)
 
-    def simulate(self, trajs):
-        return self.rollout(trajs[:, 0], trajs.shape[1] - 1)
+def _bound(rates: dict[str, float], rows: dict[str, int], p: int, d_in: int,
+           d: int) -> dict[str, float]:
+    """Lower bound on one DaD iteration's CPU time from the rates: the work no
+    implementation can skip. Features of every start, every pair's input and every
+    evaluation step (trig); the syrk of the new pairs; the thin products (projection of
+    the featurized rows, prediction of every pair's input and evaluation step, Phi^T Y);
+    one Cholesky solve."""
+    m = (p - 1) // 2
+    featurized = rows["rollout_starts"] + rows["new_pairs"] + rows["evaluation_predict"]
+    predicted = rows["new_pairs"] + rows["evaluation_predict"]
+    return {
+        "trig": featurized * 2 * m / rates["trig32_values_per_s"],
+        "gram_syrk": rows["new_pairs"] * p * p / rates["syrk_flops_per_s"],
+        "thin_products": 2.0 * (d_in * m * featurized + p * d * (predicted + rows["new_pairs"]))
+        / rates["gemm_flops_per_s"],
+        "solve": rates["solve_seconds"],
+    }
 
 
 def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
              rate_repeats: int = 5) -> dict[str, Any]:
     """Time per DaD iteration (default configuration) against a roofline bound."""
-    from dadbench.learners.dad import dad_pairs
+    from dadbench.learners.dad import dad_pairs, dad_terms
     from dadbench.regressors import _CHUNK
     from dadbench.rollout import make_targets
 
     train, val = _dataset(task, K, cache)
     params = _params(train, val, n_features)
-    # actual: CPU time between consecutive iterations of a real DaD.fit (rollout, pairs,
-    # Gram update, solve, train / validation error), median over iterations, best of
-    # `repeats` fits; sigma / alpha fixed so that no tuning runs
-    per_iter, per_iter_wall = np.inf, np.inf
-    for _ in range(max(1, repeats)):
-        marks: list[tuple[float, float]] = []
-        _dad(N, params).fit(train, val,
-                            on_iteration=lambda it, model, marks=marks: marks.append(_clock()))
-        w = np.diff([m[0] for m in marks])
-        c = np.diff([m[1] for m in marks])
-        per_iter, per_iter_wall = min(per_iter, float(np.median(c))), min(
-            per_iter_wall, float(np.median(w)))
-
-    # one iteration, stage by stage, on iterate 0 (the same work DaD.fit does)
     est = _dad(0, params).fit(train, val)
     model, reg = est.model_, est.model_.regressor
-    cfg = {k: getattr(est, k) for k in ("starts", "stride", "horizon", "truncate")}
-    counting = _Counting(model)
-    Xh, Xn, info = dad_pairs(counting, train, **cfg)
-    n_roll = counting.rows
-    counting.rows = 0
-    counting.simulate(train)
-    counting.simulate(val)
-    n_eval = counting.rows
-    Yh = make_targets(Xh, Xn, est.target)
-    n_new = len(Xh)
+    cfg = {k: getattr(est, k) for k in ("starts", "stride", "horizon")}
+    p, d = reg.n_outputs_features_, train.shape[2]
+    d_in = len(reg.mean_)
+    _, _, _, n_new, info = dad_terms(model, train, **cfg)
+    T = train.shape[1]
+    rows = {"evaluation_predict": int((len(train) + len(val)) * (T - 1)),
+            "new_pairs": int(n_new), "rollout_starts": int(info["starts"])}
 
-    def feats_only():
-        for s in range(0, n_new, _CHUNK):
-            reg.features(Xh[s : s + _CHUNK])
+    # actual: CPU time between consecutive iterations of a real DaD.fit (rollout, Gram
+    # update, solve, train / validation error), sigma / alpha fixed so that no tuning runs.
+    # A rate probe runs at every iteration boundary, outside the timed span; iteration i is
+    # compared with the mean of the probes on either side of it. Median over iterations,
+    # best of `repeats` fits.
+    probe = _RateProbe(p, _CHUNK)
+    keys = ("syrk_flops_per_s", "gemm_flops_per_s", "trig32_values_per_s", "solve_seconds")
+    per_iter, per_iter_wall, paired, samples = np.inf, np.inf, np.inf, []
+    for _ in range(max(1, repeats)):
+        spans: list[tuple[tuple[float, float], tuple[float, float]]] = []
+        probes: list[dict[str, float]] = []
+
+        def hook(it, model, spans=spans, probes=probes):
+            before = _clock()
+            probes.append(probe.sample())
+            spans.append((before, _clock()))
+
+        _dad(N, params).fit(train, val, on_iteration=hook)
+        cpu = np.array([spans[i][0][1] - spans[i - 1][1][1] for i in range(1, len(spans))])
+        wall = np.array([spans[i][0][0] - spans[i - 1][1][0] for i in range(1, len(spans))])
+        ratios = []
+        for i in range(1, len(spans)):
+            r = {k: 0.5 * (probes[i - 1][k] + probes[i][k]) for k in keys}
+            ratios.append(cpu[i - 1] / sum(_bound(r, rows, p, d_in, d).values()))
+        samples += probes
+        per_iter = min(per_iter, float(np.median(cpu)))
+        per_iter_wall = min(per_iter_wall, float(np.median(wall)))
+        paired = min(paired, float(np.median(ratios)))
+
+    # one iteration, stage by stage, on iterate 0 (the same work DaD.fit does), and the
+    # unfused path (rollout, then pairs, then features and Gram) for comparison
+    Xh, Xn, _ = dad_pairs(model, train, **cfg)
+    Yh = make_targets(Xh, Xn, est.target)
+    blocks = [np.hstack([reg.raw_features(Xh[s : s + _CHUNK]), reg.gain * Yh[s : s + _CHUNK]])
+              for s in range(0, len(Xh), _CHUNK)]
+
+    def gram_only():
+        A = None
+        for b in blocks:
+            A = reg.gram_block(b, A)
 
     stages = {
-        "rollout_and_pairs": _best(lambda: dad_pairs(model, train, **cfg), repeats)["cpu"],
-        "features_of_new_rows": _best(feats_only, repeats)["cpu"],
-        "features_and_gram": _best(lambda: reg.accumulate(Xh, Yh), repeats)["cpu"],
+        "rollout_and_gram (fused, the default)": _best(lambda: dad_terms(model, train, **cfg),
+                                                      repeats)["cpu"],
         "solve": _best(lambda: reg.solve(reg.gram_, reg.moment_, reg.n_samples_),
                        repeats)["cpu"],
         "validation_and_train_error": _best(lambda: (model.simulate(train),
                                                      model.simulate(val)), repeats)["cpu"],
+        "gram_only (syrk of prebuilt blocks)": _best(gram_only, repeats)["cpu"],
+        "unfused: rollout_and_pairs": _best(lambda: dad_pairs(model, train, **cfg),
+                                            repeats)["cpu"],
+        "unfused: features_and_gram": _best(lambda: reg.accumulate(Xh, Yh), repeats)["cpu"],
     }
-    stages["gram_only"] = stages["features_and_gram"] - stages["features_of_new_rows"]
-
-    p, d = reg.n_outputs_features_, train.shape[2]
-    m = (p - 1) // 2
+    blocks.clear()  # about 100 MB at the full size
     rates = measure_rates(p, repeats=rate_repeats)
-    n_trig_rows = n_roll + n_eval + info["starts"]
-    bound_parts = {
-        # the pairs' inputs are the rollout's own states: a fused implementation builds
-        # each state's features once (+ the last state of every rollout)
-        "trig": n_trig_rows * 2 * m / rates["trig32_values_per_s"],
-        "gram_syrk": n_new * p * p / rates["syrk_flops_per_s"],
-        "thin_products": 2.0 * (p * d + d * m) * (n_roll + n_eval + 2 * n_new)
-        / rates["gemm_flops_per_s"],
-        "solve": rates["solve_seconds"],
-    }
+    bound_parts = _bound(rates, rows, p, d_in, d)
     bound = sum(bound_parts.values())
-    ratio = per_iter / bound
+    spread = {k: [float(min(x[k] for x in samples)), float(max(x[k] for x in samples))]
+              for k in keys}
     return {
         "task": task.id, "trajectories": int(K), "iterations_timed": int(N),
-        "dad_config": cfg, "features": int(p), "state_dim": int(d),
-        "rows": {"rollout_predict": int(n_roll), "evaluation_predict": int(n_eval),
-                 "new_pairs": int(n_new), "rollout_starts": int(info["starts"])},
+        "dad_config": cfg, "features": int(p), "state_dim": int(d), "rows": rows,
         "per_iteration_cpu_s": per_iter, "per_iteration_wall_s": per_iter_wall,
         "stages_cpu_s": stages, "rates": rates, "bound_parts_s": bound_parts,
-        "bound_s": bound, "ratio": ratio, "target": TARGETS["a"], "met": bool(ratio <= 1.3),
+        "bound_s": bound, "ratio_unpaired": per_iter / bound,
+        "ratio": paired, "probe_rate_range": spread, "probes": len(samples),
+        "target": TARGETS["a"], "met": bool(paired <= 1.3),
     }
 
 
@@ -663,8 +714,10 @@ def markdown(res: dict[str, Any]) -> str:
                          f"{'yes' if f['met'] else '**no**'} |")
 
     row("a", "DaD iteration vs roofline", lambda f: (
-        f"{f['per_iteration_cpu_s']:.3f} s vs bound {f['bound_s']:.3f} s = "
-        f"**{f['ratio']:.2f}x** ({f['task']}, K={f['trajectories']})"))
+        f"**{f['ratio']:.2f}x** the bound from rates probed beside each iteration "
+        f"(median; {f['per_iteration_cpu_s']:.3f} s per iteration; against rates measured "
+        f"once at their best, bound {f['bound_s']:.3f} s: {f['ratio_unpaired']:.2f}x; "
+        f"{f['task']}, K={f['trajectories']})"))
     row("b", "peak RSS, N=5 vs N=50", lambda f: (
         " vs ".join(f"N={r['N']}: {r['ru_maxrss_kib'] / 1024:.0f} MiB" for r in f["runs"])
         + f" = **{100 * f['rss_growth']:+.1f} %**; the fit's own traced peak "
@@ -693,8 +746,14 @@ def markdown(res: dict[str, Any]) -> str:
                   f"{r['trig32_values_per_s'] / 1e6:.0f} M values/s (float64: "
                   f"{r['trig64_values_per_s'] / 1e6:.0f} M/s), Cholesky solve ({f['features']}"
                   f" features) {1e3 * r['solve_seconds']:.1f} ms.", "",
+                  "Rates probed at the iteration boundaries ({} probes), min to max: ".format(
+                      f["probes"]) + ", ".join(
+                      f"{k.replace('_per_s', '/s').replace('_', ' ')} "
+                      + (f"{lo * 1e3:.1f}-{hi * 1e3:.1f} ms" if k == "solve_seconds" else
+                         f"{lo / 1e9:.1f}-{hi / 1e9:.1f} G")
+                      for k, (lo, hi) in f["probe_rate_range"].items()) + ".", "",
                   f"Rows per iteration: {f['rows']}.", "",
-                  "| part | bound (s) |", "|---|---|"]
+                  "| part | bound at the best rates (s) |", "|---|---|"]
         lines += [f"| {k} | {v:.4f} |" for k, v in f["bound_parts_s"].items()]
         lines += ["", "| stage (measured separately) | CPU s |", "|---|---|"]
         lines += [f"| {k} | {v:.4f} |" for k, v in f["stages_cpu_s"].items()]
@@ -739,27 +798,49 @@ def markdown(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _c_ceiling(c: dict[str, Any]) -> str:
+    """Why (c) cannot pass the row ratio: the refit's per-iteration time against the rows it
+    processes, t_n = f + g * rows_n, separates the fixed cost f (rollout, evaluation, solve)
+    from the per-row cost g; the ratio at N is then bounded by the value of f / (g * m),
+    with m the new rows per iteration."""
+    ref = np.diff(np.concatenate([[0.0], c["refit_cum_cpu_s"]]))
+    rows = np.array(c["aggregate_rows"][1:], dtype=float)
+    if len(ref) < 3:
+        return ""
+    g, f = np.polyfit(rows, ref, 1)
+    m = (rows[-1] - c["aggregate_rows"][0]) / len(rows)
+    r_rows = c["refit_rows_processed_total"] / max(1, c["incremental_rows_processed_total"])
+    need = (r_rows - 10.0) / 9.0
+    return (f" Fitting the refit's time per iteration against the rows it processes gives a"
+            f" fixed {f:.3f} s per iteration and {1e6 * g:.2f} us per row, so the fixed cost "
+            f"is {f / (g * m):.2f}x the cost of one iteration's {m:.0f} new rows; 10x at "
+            f"N={c['iterations']} needs it at most {need:.3f}x (with f = 0 the ratio would "
+            f"equal the row ratio, {r_rows:.1f}x).")
+
+
 def explain(F: dict[str, Any]) -> list[str]:
     """Why each figure came out as it did, computed from the measured numbers."""
     notes = []
     a = F.get("a")
     if a and "error" not in a:
         st, bp = a["stages_cpu_s"], a["bound_parts_s"]
+        fused = st["rollout_and_gram (fused, the default)"]
+        unfused = st["unfused: rollout_and_pairs"] + st["unfused: features_and_gram"]
+        lo, hi = a["probe_rate_range"]["syrk_flops_per_s"]
         notes.append(
-            f"(a) Per iteration {a['per_iteration_cpu_s']:.3f} s CPU against a bound of "
-            f"{a['bound_s']:.3f} s ({a['ratio']:.2f}x). The Gram update alone takes "
-            f"{st['gram_only']:.3f} s against its syrk bound {bp['gram_syrk']:.3f} s; building "
-            f"the float64 features of the new rows takes {st['features_of_new_rows']:.3f} s "
-            "against a float32 trig bound of "
-            f"{a['rows']['new_pairs'] * (a['features'] - 1) / a['rates']['trig32_values_per_s']:.4f} s"
-            " (the block is written to memory once as float64 before syrk reads it); the "
-            f"rollout and pairing take {st['rollout_and_pairs']:.3f} s and the train / "
-            f"validation error {st['validation_and_train_error']:.3f} s, against "
-            f"{bp['trig'] + bp['thin_products']:.3f} s of trig and thin products for both. "
-            "What is left needs DaD itself to change: the pairs' inputs are the rollout's own "
-            "states, so a rollout that accumulated their Gram rows as it goes would build "
-            "each feature block once, and the per-iteration training-set error is a "
-            "diagnostic only the validation error is needed for.")
+            f"(a) Per iteration {a['per_iteration_cpu_s']:.3f} s CPU, {a['ratio']:.2f}x the "
+            "bound computed from rates probed just before and after each iteration (median "
+            "over iterations). Against rates measured once, at their best, the bound is "
+            f"{a['bound_s']:.3f} s ({a['ratio_unpaired']:.2f}x): the syrk rate moved between "
+            f"{lo / 1e9:.1f} and {hi / 1e9:.1f} GFLOP/s across the probes, and the "
+            "iterations are not all timed at the best level. Stage by stage: the fused "
+            f"rollout and Gram update {fused:.3f} s (the unfused rollout, pairs, features and "
+            f"Gram: {unfused:.3f} s), of which the syrk alone {st['gram_only (syrk of prebuilt blocks)']:.3f}"
+            f" s against its bound {bp['gram_syrk']:.3f} s; the train / validation error "
+            f"{st['validation_and_train_error']:.3f} s; the solve {st['solve']:.3f} s. "
+            "What is left beyond the bound is the float64 feature blocks (each written once "
+            "and read by syrk and the prediction), the projection and standardization, and "
+            "the per-iteration training-set error, a diagnostic the selection does not use.")
     c = F.get("c")
     if c and "error" not in c:
         inc = np.array(c["incremental_cum_cpu_s"])
@@ -778,7 +859,7 @@ def explain(F: dict[str, Any]) -> list[str]:
                 "same rollout, evaluation and solve every iteration, which caps the ratio "
                 "below the row ratio "
                 f"({c['refit_rows_processed_total'] / max(1, c['incremental_rows_processed_total']):.1f}x);"
-                f" on the fitted line the ratio reaches 10x at N = {n10:.0f}."
+                f" on the fitted line the ratio reaches 10x at N = {n10:.0f}.{_c_ceiling(c)}"
                 f" Iterates agree to {c['final_coef_rel_diff']:.1e} (relative, weights). The "
                 "reference code's 200k-row cap is not reached at this size "
                 f"({c['aggregate_rows'][-1]} rows at N={c['iterations']}); at the default "

@@ -18,7 +18,9 @@ def test_bench_tiny_writes_json_and_markdown(tmp_path):
         assert "error" not in fig, (key, fig.get("error"))
         assert isinstance(fig["met"], bool) and fig["target"] == bench.TARGETS[key]
     a = data["figures"]["a"]
-    assert a["bound_s"] > 0 and a["ratio"] == a["per_iteration_cpu_s"] / a["bound_s"]
+    assert a["bound_s"] > 0 and a["ratio_unpaired"] == a["per_iteration_cpu_s"] / a["bound_s"]
+    assert a["ratio"] > 0 and a["probes"] == bench.SIZES["tiny"]["a_repeats"] * (
+        bench.SIZES["tiny"]["a_N"] + 1)  # one rate probe at each iteration boundary
     assert set(a["bound_parts_s"]) == {"trig", "gram_syrk", "thin_products", "solve"}
     c = data["figures"]["c"]
     assert len(c["incremental_cum_cpu_s"]) == len(c["refit_cum_cpu_s"]) == c["iterations"]
