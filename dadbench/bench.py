@@ -669,14 +669,29 @@ def figure_f(task, *, Ks, N: int, cache, n_features=None) -> dict[str, Any]:
     r2 = 1.0 - np.sum((tv - pred) ** 2) / max(np.sum((tv - tv.mean()) ** 2), 1e-300)
     per_traj = (tv / Kv).tolist()
     exponent = float(np.polyfit(np.log(Kv), np.log(tv), 1)[0])
+    # Linear means t = a + b K: a K-independent part (the (p, p) solve) is allowed, and
+    # makes the log-log exponent of t itself < 1 at small K. What would not be linear is
+    # a growing marginal cost: the quadratic term of a quadratic fit, as a share of the
+    # time at the largest K, measures it.
+    curv = None
+    if len(Kv) >= 3:
+        c2 = float(np.polyfit(Kv, tv, 2)[0])
+        curv = c2 * Kv[-1] ** 2 / tv[-1]
+    marginal = (np.diff(tv) / np.diff(Kv)).tolist()
+    met = bool(r2 >= 0.98 and (curv is None or abs(curv) <= 0.10))
     return {"task": task.id, "iterations": int(N), "runs": rows,
             "linear_fit": {"slope_s_per_traj": float(slope), "intercept_s": float(icpt),
                            "r2": float(r2)},
-            "per_trajectory_s": per_traj, "loglog_exponent": exponent,
-            "target": TARGETS["f"], "met": bool(0.9 <= exponent <= 1.1 and r2 > 0.98)}
+            "per_trajectory_s": per_traj, "marginal_s_per_traj": marginal,
+            "quadratic_share_at_max_K": curv, "loglog_exponent": exponent,
+            "target": TARGETS["f"], "met": met}
 
 
 # -- report ------------------------------------------------------------------------------
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:+.1f} %"
+
+
 def _fmt(x, spec=".3g"):
     return "-" if x is None else format(x, spec)
 
@@ -734,8 +749,10 @@ def markdown(res: dict[str, Any]) -> str:
         f"**{f['wall_s']:.1f} s** wall, {f['cpu_s']:.1f} s CPU ({f['task']}, "
         f"{f['blas_threads']} BLAS thread(s))"))
     row("f", "DaD time vs K", lambda f: (
-        f"log-log exponent **{f['loglog_exponent']:.2f}**, R2 of linear fit "
-        f"{f['linear_fit']['r2']:.3f}"))
+        f"R2 of the linear fit **{f['linear_fit']['r2']:.3f}**, quadratic term "
+        f"**{_pct(f.get('quadratic_share_at_max_K'))}** of the time at the largest K; "
+        f"log-log exponent {f['loglog_exponent']:.2f} (a {f['linear_fit']['intercept_s']:.3f}"
+        " s constant)"))
     lines.append("")
     if "a" in F and "error" not in F["a"]:
         f = F["a"]
@@ -786,10 +803,13 @@ def markdown(res: dict[str, Any]) -> str:
         f = F["f"]
         lines += ["## (f) DaD time against K", "",
                   "| K | train trajectories | rows / iteration | CPU s / iteration | "
-                  "per train trajectory (ms) |", "|---|---|---|---|---|"]
-        for r, pt in zip(f["runs"], f["per_trajectory_s"], strict=True):
+                  "per train trajectory (ms) | marginal, from the previous K (ms) |",
+                  "|---|---|---|---|---|---|"]
+        marg = [None, *f.get("marginal_s_per_traj", [None] * (len(f["runs"]) - 1))]
+        for r, pt, mg in zip(f["runs"], f["per_trajectory_s"], marg, strict=True):
             lines.append(f"| {r['K']} | {r['train_trajectories']} | {r['rows_per_iteration']}"
-                         f" | {r['per_iteration_cpu_s']:.3f} | {1e3 * pt:.2f} |")
+                         f" | {r['per_iteration_cpu_s']:.3f} | {1e3 * pt:.2f} | "
+                         f"{'-' if mg is None else f'{1e3 * mg:.2f}'} |")
         lines.append("")
     if res.get("notes"):
         lines += ["## Notes", ""] + [f"- {n}" for n in res["notes"]] + [""]
@@ -878,13 +898,18 @@ def explain(F: dict[str, Any]) -> list[str]:
     if f and "error" not in f:
         lf = f["linear_fit"]
         big = f["runs"][-1]
+        verdict = "is" if f["met"] else "is not shown to be"
         notes.append(
-            f"(f) Per-iteration time is linear in K: rows per iteration are proportional to "
-            f"the training trajectories (every start of every trajectory is rolled out), "
-            f"R2 {lf['r2']:.3f}, log-log exponent {f['loglog_exponent']:.2f}; the constant "
-            f"part (the (p, p) Cholesky solve, per-call overhead) is {lf['intercept_s']:.3f} s,"
-            f" {100 * lf['intercept_s'] / big['per_iteration_cpu_s']:.1f} % of an iteration at "
-            f"K={big['K']}.")
+            f"(f) Per-iteration time {verdict} linear in K: rows per iteration are "
+            "proportional to the training trajectories (every start of every trajectory is "
+            f"rolled out); the linear fit has R2 {lf['r2']:.3f}, and the quadratic term of a "
+            f"quadratic fit is {_pct(f.get('quadratic_share_at_max_K'))} of the time at "
+            f"K={big['K']} (criterion: R2 >= 0.98 and at most 10 %). The constant part (the "
+            f"(p, p) Cholesky solve, per-call overhead) is {lf['intercept_s']:.3f} s, "
+            f"{100 * lf['intercept_s'] / big['per_iteration_cpu_s']:.1f} % of an iteration at "
+            f"K={big['K']}; it is why the log-log exponent of the total, "
+            f"{f['loglog_exponent']:.2f}, is below 1, and it is not a departure from "
+            "linearity.")
     return notes
 
 

@@ -2,6 +2,8 @@
 
 import json
 
+import numpy as np
+
 from dadbench import bench
 
 
@@ -28,7 +30,9 @@ def test_bench_tiny_writes_json_and_markdown(tmp_path):
     assert c["refit_rows_processed_total"] > c["incremental_rows_processed_total"]
     d = data["figures"]["d"]["tasks"]["cartpole-v0"]
     assert d["threads_1"]["generate_steps_per_s"] > 0 and "threads_2" in d
-    assert [r["K"] for r in data["figures"]["f"]["runs"]] == list(bench.SIZES["tiny"]["f_K"])
+    f = data["figures"]["f"]
+    assert [r["K"] for r in f["runs"]] == list(bench.SIZES["tiny"]["f_K"])
+    assert len(f["marginal_s_per_traj"]) == len(f["runs"]) - 1
     # the markdown table has one row per figure, and names the BLAS thread count
     for key in "abcdef":
         assert f"| {key} |" in md
@@ -66,3 +70,53 @@ def test_refit_dad_iterates_equal_incremental(tmp_path):
     assert len(ref) == len(coefs) == 4
     for a, b in zip(coefs, ref, strict=True):
         assert abs(a - b).max() <= 1e-8 * abs(a).max()
+
+
+def test_c_ceiling_separates_fixed_and_per_row_cost():
+    # refit time per iteration exactly f + g * rows: the note recovers f, g and f / (g m)
+    f, g, m0, m = 0.2, 1e-5, 1000, 4000
+    rows = [m0 + n * m for n in range(0, 11)]
+    ref = np.cumsum([f + g * r for r in rows[1:]]).tolist()
+    c = {"refit_cum_cpu_s": ref, "aggregate_rows": rows, "iterations": 10,
+         "refit_rows_processed_total": sum(rows[1:]),
+         "incremental_rows_processed_total": rows[-1] - rows[0]}
+    note = bench._c_ceiling(c)
+    assert "fixed 0.200 s per iteration and 10.00 us per row" in note
+    assert f"is {f / (g * m):.2f}x the cost" in note
+
+
+def test_f_linearity_rule_allows_a_constant_but_not_curvature(monkeypatch, tmp_path):
+    """(f) is met by t = a + b K with a > 0, and missed by a growing marginal cost."""
+    def fake(times):
+        it = iter(times)
+
+        def timed(fn):
+            out = fn()
+            return out, 0.0, next(it)
+        return timed
+
+    class Est:
+        history_ = [{"added": 1}, {"added": 1}]
+
+        def fit(self, *a, **k):
+            return self
+
+    monkeypatch.setattr(bench, "_dataset", lambda task, K, cache: (np.zeros((K, 3, 1)),
+                                                                   np.zeros((2, 3, 1))))
+    monkeypatch.setattr(bench, "_params", lambda *a: {})
+    monkeypatch.setattr(bench, "_dad", lambda N, params: Est())
+
+    class T:
+        id = "t"
+
+    Ks = (100, 200, 400, 800)
+    linear = [0.5 + 0.01 * K for K in Ks]  # a constant plus a constant marginal cost
+    quadratic = [1e-4 * K * K for K in Ks]  # a growing marginal cost
+    for per_iteration, met in ((linear, True), (quadratic, False)):
+        seq = []
+        for t in per_iteration:
+            seq += [0.0, t]  # the iterate-0 fit, then the N=1 fit
+        monkeypatch.setattr(bench, "_timed", fake(seq))
+        res = bench.figure_f(T(), Ks=Ks, N=1, cache=None)
+        assert res["met"] is met, res
+        assert res["loglog_exponent"] < 0.9 if met else res["loglog_exponent"] > 1.1

@@ -23,7 +23,11 @@ Aggregation and its memory cap
 ------------------------------
 Base regressors with ``partial_fit`` and ``incremental = True`` (RFF and linear ridge)
 add only the new rows to their normal equations: memory stays O(features^2) whatever the
-aggregate size, and no cap applies. Every other regressor (trees, forests, k-NN, any
+aggregate size, and no cap applies. For these, one iteration is :func:`dad_terms`: the
+rollout runs on the regressor's own feature map, and each predicted state's feature block
+serves both the next prediction and the Gram update, so no pair is ever materialized and
+no state is featurized twice (tested equal to :func:`dad_pairs` + ``partial_fit``, which
+runs when ``truncate`` is set). Every other regressor (trees, forests, k-NN, any
 sklearn regressor) is refit from scratch on the aggregate each iteration, and the
 aggregate is capped at ``max_aggregate`` rows (default 200 000, the authors' own
 subsampling level): the original single-step pairs are always kept, and of the DaD pairs
