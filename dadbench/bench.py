@@ -314,6 +314,21 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
         for b in blocks:
             A = reg.gram_block(b, A)
 
+    # the fused iteration against the unfused one (rollout, pairs, features and Gram),
+    # alternated so that both see the same machine; median of the paired ratios
+    def unfused():
+        X1, N1, _ = dad_pairs(model, train, **cfg)
+        reg.accumulate(X1, make_targets(X1, N1, est.target))
+
+    fused_t, unfused_t = [], []
+    for r in range(3 * max(1, repeats)):
+        order = ((fused_t, lambda: dad_terms(model, train, **cfg)), (unfused_t, unfused))
+        for out, fn in (order if r % 2 == 0 else order[::-1]):
+            out.append(_timed(fn)[2])
+    fusion = {"fused_cpu_s": float(np.median(fused_t)),
+              "unfused_cpu_s": float(np.median(unfused_t)),
+              "unfused_over_fused": float(np.median(np.array(unfused_t) / np.array(fused_t))),
+              "pairs": len(fused_t)}
     stages = {
         "rollout_and_gram (fused, the default)": _best(lambda: dad_terms(model, train, **cfg),
                                                       repeats)["cpu"],
@@ -336,7 +351,8 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
         "task": task.id, "trajectories": int(K), "iterations_timed": int(N),
         "dad_config": cfg, "features": int(p), "state_dim": int(d), "rows": rows,
         "per_iteration_cpu_s": per_iter, "per_iteration_wall_s": per_iter_wall,
-        "stages_cpu_s": stages, "rates": rates, "bound_parts_s": bound_parts,
+        "stages_cpu_s": stages, "fusion": fusion, "rates": rates,
+        "bound_parts_s": bound_parts,
         "bound_s": bound, "ratio_unpaired": per_iter / bound,
         "ratio": paired, "probe_rate_range": spread, "probes": len(samples),
         "target": TARGETS["a"], "met": bool(paired <= 1.3),
@@ -819,23 +835,26 @@ def markdown(res: dict[str, Any]) -> str:
 
 
 def _c_ceiling(c: dict[str, Any]) -> str:
-    """Why (c) cannot pass the row ratio: the refit's per-iteration time against the rows it
-    processes, t_n = f + g * rows_n, separates the fixed cost f (rollout, evaluation, solve)
-    from the per-row cost g; the ratio at N is then bounded by the value of f / (g * m),
-    with m the new rows per iteration."""
+    """Why (c) stays below the row ratio. The refit's cost per row g is the slope of its
+    per-iteration time between its first and last iteration (robust to an intercept); the
+    incremental iteration's time minus g times its new rows m is its fixed cost f
+    (rollout, evaluation, solve). With f = 0 the ratio would equal the row ratio R; 10x at
+    N needs f <= (R - 10) / 9 * g * m."""
     ref = np.diff(np.concatenate([[0.0], c["refit_cum_cpu_s"]]))
+    inc = np.diff(np.concatenate([[0.0], c["incremental_cum_cpu_s"]]))
     rows = np.array(c["aggregate_rows"][1:], dtype=float)
-    if len(ref) < 3:
+    if len(ref) < 3 or rows[-1] <= rows[0]:
         return ""
-    g, f = np.polyfit(rows, ref, 1)
+    g = (ref[-1] - ref[0]) / (rows[-1] - rows[0])
     m = (rows[-1] - c["aggregate_rows"][0]) / len(rows)
+    f = float(np.median(inc)) - g * m
     r_rows = c["refit_rows_processed_total"] / max(1, c["incremental_rows_processed_total"])
     need = (r_rows - 10.0) / 9.0
-    return (f" Fitting the refit's time per iteration against the rows it processes gives a"
-            f" fixed {f:.3f} s per iteration and {1e6 * g:.2f} us per row, so the fixed cost "
-            f"is {f / (g * m):.2f}x the cost of one iteration's {m:.0f} new rows; 10x at "
-            f"N={c['iterations']} needs it at most {need:.3f}x (with f = 0 the ratio would "
-            f"equal the row ratio, {r_rows:.1f}x).")
+    return (f" The refit costs {1e6 * g:.1f} us per aggregate row (the slope of its time "
+            f"per iteration), so an incremental iteration ({float(np.median(inc)):.3f} s, "
+            f"median) spends {g * m:.3f} s on its {m:.0f} new rows and {f:.3f} s on the "
+            f"rest: {f / (g * m):.2f}x the new rows' cost, where 10x at N={c['iterations']}"
+            f" needs at most {need:.3f}x.")
 
 
 def explain(F: dict[str, Any]) -> list[str]:
@@ -844,8 +863,7 @@ def explain(F: dict[str, Any]) -> list[str]:
     a = F.get("a")
     if a and "error" not in a:
         st, bp = a["stages_cpu_s"], a["bound_parts_s"]
-        fused = st["rollout_and_gram (fused, the default)"]
-        unfused = st["unfused: rollout_and_pairs"] + st["unfused: features_and_gram"]
+        fu = a.get("fusion") or {}
         lo, hi = a["probe_rate_range"]["syrk_flops_per_s"]
         notes.append(
             f"(a) Per iteration {a['per_iteration_cpu_s']:.3f} s CPU, {a['ratio']:.2f}x the "
@@ -853,10 +871,14 @@ def explain(F: dict[str, Any]) -> list[str]:
             "over iterations). Against rates measured once, at their best, the bound is "
             f"{a['bound_s']:.3f} s ({a['ratio_unpaired']:.2f}x): the syrk rate moved between "
             f"{lo / 1e9:.1f} and {hi / 1e9:.1f} GFLOP/s across the probes, and the "
-            "iterations are not all timed at the best level. Stage by stage: the fused "
-            f"rollout and Gram update {fused:.3f} s (the unfused rollout, pairs, features and "
-            f"Gram: {unfused:.3f} s), of which the syrk alone {st['gram_only (syrk of prebuilt blocks)']:.3f}"
-            f" s against its bound {bp['gram_syrk']:.3f} s; the train / validation error "
+            "iterations are not all timed at the best level. "
+            + (f"The fused rollout and Gram update takes {fu['fused_cpu_s']:.3f} s against "
+               f"{fu['unfused_cpu_s']:.3f} s for the unfused rollout, pairs, features and "
+               f"Gram (median of {fu['pairs']} alternated pairs: the unfused path is "
+               f"{fu['unfused_over_fused']:.2f}x slower). " if fu else "")
+            + "Stage by stage (best of a few runs each, so from different moments): the "
+            f"syrk alone {st['gram_only (syrk of prebuilt blocks)']:.3f} s against its "
+            f"bound {bp['gram_syrk']:.3f} s; the train / validation error "
             f"{st['validation_and_train_error']:.3f} s; the solve {st['solve']:.3f} s. "
             "What is left beyond the bound is the float64 feature blocks (each written once "
             "and read by syrk and the prediction), the projection and standardization, and "
@@ -887,13 +909,23 @@ def explain(F: dict[str, Any]) -> list[str]:
                 "then discards data.")
     e = F.get("e")
     if e and "error" not in e:
+        rt = e.get("record_timings") or {}
+        split = ""
+        if "fit_seconds" in rt:
+            split = (f" Of the wall time, {rt.get('dataset_seconds', 0.0):.1f} s generate the "
+                     f"dataset (a fresh cache, two MuJoCo threads) and {rt['fit_seconds']:.1f} s"
+                     " fit DaD (one BLAS thread); the rest is start-up and scoring.")
+            if a and "error" not in a:
+                split += (f" The fit's DaD iterations run at {a['ratio']:.2f}x their "
+                          "roofline (a), and most of their work is syrk, whose rate (a)'s "
+                          "probes saw move between "
+                          + " and ".join(f"{x / 1e9:.0f}" for x in
+                                         a["probe_rate_range"]["syrk_flops_per_s"])
+                          + " GFLOP/s: the same run is faster or slower by that much "
+                          "depending on when it runs.")
         notes.append(
             f"(e) {e['wall_s']:.1f} s wall for {e['cpu_s']:.1f} s of CPU time, load average "
-            f"{e.get('loadavg_after')} on {os.cpu_count()} cores: the wall time is mostly "
-            "waiting for a core. The CPU time is the run's own cost at "
-            f"{e['blas_threads']} BLAS thread(s); on an idle 2-core machine the wall time "
-            "would be at most about that (only generation runs on two threads), which is "
-            "a projection, not a measurement.")
+            f"{e.get('loadavg_after')} on {os.cpu_count()} cores.{split}")
     f = F.get("f")
     if f and "error" not in f:
         lf = f["linear_fit"]

@@ -73,16 +73,18 @@ def test_refit_dad_iterates_equal_incremental(tmp_path):
 
 
 def test_c_ceiling_separates_fixed_and_per_row_cost():
-    # refit time per iteration exactly f + g * rows: the note recovers f, g and f / (g m)
+    # refit time per iteration exactly f + g * rows, incremental f + g * m: the note
+    # recovers g, the new rows' cost g * m and the rest f
     f, g, m0, m = 0.2, 1e-5, 1000, 4000
     rows = [m0 + n * m for n in range(0, 11)]
     ref = np.cumsum([f + g * r for r in rows[1:]]).tolist()
-    c = {"refit_cum_cpu_s": ref, "aggregate_rows": rows, "iterations": 10,
-         "refit_rows_processed_total": sum(rows[1:]),
+    inc = np.cumsum([f + g * m] * 10).tolist()
+    c = {"refit_cum_cpu_s": ref, "incremental_cum_cpu_s": inc, "aggregate_rows": rows,
+         "iterations": 10, "refit_rows_processed_total": sum(rows[1:]),
          "incremental_rows_processed_total": rows[-1] - rows[0]}
     note = bench._c_ceiling(c)
-    assert "fixed 0.200 s per iteration and 10.00 us per row" in note
-    assert f"is {f / (g * m):.2f}x the cost" in note
+    assert "10.0 us per aggregate row" in note
+    assert "0.040 s on its 4000 new rows and 0.200 s on the rest: 5.00x" in note
 
 
 def test_f_linearity_rule_allows_a_constant_but_not_curvature(monkeypatch, tmp_path):
