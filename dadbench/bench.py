@@ -634,32 +634,37 @@ def figure_d(tasks, *, K: int, repeats: int, raw_traj: int) -> dict[str, Any]:
 # -- (e) end to end ----------------------------------------------------------------------
 def figure_e(task_ref: str, *, threads: int, K: int | None = None) -> dict[str, Any]:
     """Wall time of the CLI run, default configuration (``K``: fewer trajectories, for the
-    smoke run), fresh dataset cache."""
+    smoke run): first with a fresh dataset cache (a user's first run, which generates the
+    dataset; this one is held to the target), then again with that cache warm."""
+    runs = []
     with tempfile.TemporaryDirectory(prefix="dadbench-bench-") as tmp:
-        cmd = [sys.executable, "-m", "dadbench.cli", "run", "--task", task_ref, "--learner",
-               "dad", "--json", "-o", str(Path(tmp) / "runs")]
-        if K is not None:
-            cmd += ["-k", str(int(K))]
-        env = _subprocess_env(threads, Path(tmp) / "cache")
-        before = resource.getrusage(resource.RUSAGE_CHILDREN)
-        t0 = time.perf_counter()
-        res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
-        wall = time.perf_counter() - t0
-        after = resource.getrusage(resource.RUSAGE_CHILDREN)
-        if res.returncode != 0:
-            raise RuntimeError(f"dadbench run failed: {res.stderr.strip()[-2000:]}")
-        row = json.loads(res.stdout.strip().splitlines()[-1])
-        rec = json.loads(Path(row["record"]).read_text())
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        for i in range(2):
+            cmd = [sys.executable, "-m", "dadbench.cli", "run", "--task", task_ref,
+                   "--learner", "dad", "--json", "-o", str(Path(tmp) / f"runs{i}")]
+            if K is not None:
+                cmd += ["-k", str(int(K))]
+            env = _subprocess_env(threads, Path(tmp) / "cache")
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+            wall = time.perf_counter() - t0
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            if res.returncode != 0:
+                raise RuntimeError(f"dadbench run failed: {res.stderr.strip()[-2000:]}")
+            row = json.loads(res.stdout.strip().splitlines()[-1])
+            rec = json.loads(Path(row["record"]).read_text())
+            cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+            runs.append({"wall_s": wall, "cpu_s": cpu, "record_timings": rec.get("timings"),
+                         "test_nrmse_pct": row["test_nrmse_pct"],
+                         "single_step_nrmse_pct": row["single_step_nrmse_pct"]})
+    first, warm = runs
     shown = ["dadbench", *cmd[3:8], *cmd[11:]]
     return {"task": task_ref, "command": " ".join(shown), "trajectories": K,
-            "blas_threads": int(threads), "wall_s": wall, "cpu_s": cpu,
-            "record_timings": rec.get("timings"), "test_nrmse_pct": row["test_nrmse_pct"],
-            "single_step_nrmse_pct": row["single_step_nrmse_pct"],
+            "blas_threads": int(threads), **first, "cached_dataset_run": warm,
             "loadavg_after": _loadavg(), "target": TARGETS["e"],
             # the target is about the default configuration; a smoke run (K given) never
             # counts as meeting it
-            "met": bool(K is None and wall <= 60.0)}
+            "met": bool(K is None and first["wall_s"] <= 60.0)}
 
 
 # -- (f) scaling in K --------------------------------------------------------------------
@@ -762,8 +767,10 @@ def markdown(res: dict[str, Any]) -> str:
         f"{tid}: **{100 * v['ratio_2_threads']:.0f} %** (per CPU second: "
         f"{100 * v['ratio_2_threads_cpu']:.0f} %)" for tid, v in f["tasks"].items()))
     row("e", "end-to-end `dadbench run --learner dad`", lambda f: (
-        f"**{f['wall_s']:.1f} s** wall, {f['cpu_s']:.1f} s CPU ({f['task']}, "
-        f"{f['blas_threads']} BLAS thread(s))"))
+        f"**{f['wall_s']:.1f} s** wall, {f['cpu_s']:.1f} s CPU, generating the dataset "
+        + (f"(again with the dataset cached: {f['cached_dataset_run']['wall_s']:.1f} s) "
+           if f.get("cached_dataset_run") else "")
+        + f"({f['task']}, {f['blas_threads']} BLAS thread(s))"))
     row("f", "DaD time vs K", lambda f: (
         f"R2 of the linear fit **{f['linear_fit']['r2']:.3f}**, quadratic term "
         f"**{_pct(f.get('quadratic_share_at_max_K'))}** of the time at the largest K; "

@@ -122,3 +122,12 @@ def test_f_linearity_rule_allows_a_constant_but_not_curvature(monkeypatch, tmp_p
         res = bench.figure_f(T(), Ks=Ks, N=1, cache=None)
         assert res["met"] is met, res
         assert res["loglog_exponent"] < 0.9 if met else res["loglog_exponent"] > 1.1
+
+
+def test_e_runs_fresh_then_cached_and_a_smoke_run_never_meets_the_target():
+    e = bench.figure_e("pendulum", threads=1, K=8)
+    warm = e["cached_dataset_run"]
+    assert e["wall_s"] > 0 and warm["wall_s"] > 0
+    # the same dataset (from the cache the first run filled) gives the same result
+    assert warm["test_nrmse_pct"] == e["test_nrmse_pct"]
+    assert e["met"] is False  # K given: a smoke run, not the default configuration
