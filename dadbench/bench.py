@@ -923,13 +923,13 @@ def explain(F: dict[str, Any]) -> list[str]:
                      f"dataset (a fresh cache, two MuJoCo threads) and {rt['fit_seconds']:.1f} s"
                      " fit DaD (one BLAS thread); the rest is start-up and scoring.")
             if a and "error" not in a:
+                lo, hi = a["probe_rate_range"]["syrk_flops_per_s"]
+                hi = max(hi, a["rates"]["syrk_flops_per_s"])
                 split += (f" The fit's DaD iterations run at {a['ratio']:.2f}x their "
-                          "roofline (a), and most of their work is syrk, whose rate (a)'s "
-                          "probes saw move between "
-                          + " and ".join(f"{x / 1e9:.0f}" for x in
-                                         a["probe_rate_range"]["syrk_flops_per_s"])
-                          + " GFLOP/s: the same run is faster or slower by that much "
-                          "depending on when it runs.")
+                          "roofline (a), and most of their work is syrk, whose rate (a) "
+                          f"measured anywhere between {lo / 1e9:.0f} and {hi / 1e9:.0f} "
+                          "GFLOP/s on this machine: the same run is faster or slower by "
+                          "that much depending on when it runs.")
         notes.append(
             f"(e) {e['wall_s']:.1f} s wall for {e['cpu_s']:.1f} s of CPU time, load average "
             f"{e.get('loadavg_after')} on {os.cpu_count()} cores.{split}")
