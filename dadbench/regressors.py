@@ -77,7 +77,6 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         One symmetric rank-k update (syrk) per block gives Phi^T Phi and Phi^T Y together
         in place: no (p, p) temporary or add pass per block, and no separate thin Phi^T Y
         product re-reading the block from memory. ``gain`` is divided out by syrk's alpha.
-        Zero rows contribute nothing.
         """
         if A is None:
             A = np.zeros((blk.shape[1], blk.shape[1]), order="F")

@@ -82,6 +82,15 @@ def model_input(X: np.ndarray, U: np.ndarray | None) -> np.ndarray:
     return np.concatenate([X, U], axis=-1)
 
 
+def in_bounds(X: np.ndarray, bounds: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
+    """Rows of predictions X (n, d) that have not diverged: finite and inside the bound box
+    (``bounds=None``: finite only). The one divergence rule of every rollout."""
+    ok = np.all(np.isfinite(X), axis=1)
+    if bounds is not None:
+        ok &= np.all((X >= bounds[0]) & (X <= bounds[1]), axis=1)
+    return ok
+
+
 def rollout(predict: Callable[..., np.ndarray], x0: np.ndarray, steps: int, *,
             inputs: np.ndarray | None = None,
             bounds: tuple[np.ndarray, np.ndarray] | None = None,
@@ -124,9 +133,7 @@ def rollout(predict: Callable[..., np.ndarray], x0: np.ndarray, steps: int, *,
         with np.errstate(over="ignore", invalid="ignore"):  # divergence is data, not noise
             raw = predict(cur) if inputs is None else predict(cur, inputs[active, t - 1])
             nxt = np.asarray(raw, dtype=np.float64).reshape(len(active), d)
-        ok = np.all(np.isfinite(nxt), axis=1)
-        if bounds is not None:
-            ok &= np.all((nxt >= bounds[0]) & (nxt <= bounds[1]), axis=1)
+        ok = in_bounds(nxt, bounds)
         out[:, t] = out[:, t - 1]  # diverged rows hold their last in-bound state
         out[active[ok], t] = nxt[ok]
         if not ok.all():

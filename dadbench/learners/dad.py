@@ -198,7 +198,7 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     info : dict, as :func:`dad_pairs`
     """
     from dadbench.regressors import _CHUNK
-    from dadbench.rollout import model_input
+    from dadbench.rollout import in_bounds, model_input
 
     reg = model.regressor
     K, T, d = train.shape
@@ -206,12 +206,11 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     S = len(s_idx)
     p = reg.n_outputs_features_
     q = p + d
-    gain = reg.gain
-    C = reg.raw_coef()
-    delta = model.target == "delta"
     if model.target not in ("next", "delta"):
         raise ValueError(f"target must be 'next' or 'delta', got {model.target!r}")
-    bounds = model.bounds
+    delta = model.target == "delta"
+    gain = reg.gain
+    C = reg.raw_coef()
     flat_k, flat_s = np.divmod(np.arange(K * S), S)
     flat_s = s_idx[flat_s]
     A = np.zeros((q, q), order="F")
@@ -228,9 +227,7 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
                 nxt = blk[:, :p] @ C
                 if delta:
                     nxt += cur
-            ok = np.all(np.isfinite(nxt), axis=1)
-            if bounds is not None:
-                ok &= np.all((nxt >= bounds[0]) & (nxt <= bounds[1]), axis=1)
+            ok = in_bounds(nxt, model.bounds)
             has_pair = s + j + 1 <= T - 1
             n_div += int(np.sum(~ok & has_pair))
             keep = ok & has_pair  # diverged, or no true next state: the row is done
