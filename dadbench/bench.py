@@ -330,16 +330,14 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
               "unfused_over_fused": float(np.median(np.array(unfused_t) / np.array(fused_t))),
               "pairs": len(fused_t)}
     stages = {
-        "rollout_and_gram (fused, the default)": _best(lambda: dad_terms(model, train, **cfg),
-                                                      repeats)["cpu"],
+        "rollout_and_gram (fused, the default; median of the pairs)": fusion["fused_cpu_s"],
+        "unfused: rollout, pairs, features and Gram (median of the pairs)":
+            fusion["unfused_cpu_s"],
         "solve": _best(lambda: reg.solve(reg.gram_, reg.moment_, reg.n_samples_),
                        repeats)["cpu"],
         "validation_and_train_error": _best(lambda: (model.simulate(train),
                                                      model.simulate(val)), repeats)["cpu"],
         "gram_only (syrk of prebuilt blocks)": _best(gram_only, repeats)["cpu"],
-        "unfused: rollout_and_pairs": _best(lambda: dad_pairs(model, train, **cfg),
-                                            repeats)["cpu"],
-        "unfused: features_and_gram": _best(lambda: reg.accumulate(Xh, Yh), repeats)["cpu"],
     }
     blocks.clear()  # about 100 MB at the full size
     rates = measure_rates(p, repeats=rate_repeats)
@@ -638,12 +636,12 @@ def figure_e(task_ref: str, *, threads: int, K: int | None = None) -> dict[str, 
     dataset; this one is held to the target), then again with that cache warm."""
     runs = []
     with tempfile.TemporaryDirectory(prefix="dadbench-bench-") as tmp:
+        env = _subprocess_env(threads, Path(tmp) / "cache")
         for i in range(2):
             cmd = [sys.executable, "-m", "dadbench.cli", "run", "--task", task_ref,
                    "--learner", "dad", "--json", "-o", str(Path(tmp) / f"runs{i}")]
             if K is not None:
                 cmd += ["-k", str(int(K))]
-            env = _subprocess_env(threads, Path(tmp) / "cache")
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
