@@ -17,7 +17,7 @@ import tempfile
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from dadbench.runner import run_experiment
+from dadbench.results.runner import run_experiment
 
 CASES = [
     ("pendulum", 30, {"n_features": 200}),

@@ -23,8 +23,8 @@ import tomllib
 from pathlib import Path
 
 from dadbench.learners import make_learner
-from dadbench.metrics import evaluate
-from dadbench.simulate import generate
+from dadbench.model.metrics import evaluate
+from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task, resolve_task_id
 
 

@@ -4,7 +4,7 @@
 
 Plain: features into a fresh array (cos/sin, then an in-place scale), ``G += P.T @ P`` and
 ``B += P.T @ Y`` per 8192-row block, prediction as one ``features(X) @ C``. Fast: the
-current :class:`dadbench.regressors.RFFRidge`. Both in process CPU time, BLAS pinned to
+current :class:`dadbench.model.regressors.RFFRidge`. Both in process CPU time, BLAS pinned to
 one thread, minimum over repeats; results are checked equal before timing.
 """
 
@@ -16,7 +16,7 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from dadbench.regressors import RFFRidge
+from dadbench.model.regressors import RFFRidge
 
 
 def plain_features(reg, X):

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from dadbench.learners import make_learner
-from dadbench.metrics import evaluate
-from dadbench.simulate import generate
+from dadbench.model.metrics import evaluate
+from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task, resolve_task_id
 
 sys.path.insert(0, str(Path(__file__).parent))

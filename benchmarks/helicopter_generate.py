@@ -16,8 +16,8 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from dadbench.lqr import closed_loop, closed_loop_plain
-from dadbench.simulate import generate, sample_initial_state
+from dadbench.tasks.lqr import closed_loop, closed_loop_plain
+from dadbench.sim.simulate import generate, sample_initial_state
 from dadbench.tasks import get_task
 
 

@@ -106,7 +106,7 @@ def machine(threads: int) -> dict[str, Any]:
     import mujoco
     from threadpoolctl import threadpool_info
 
-    from dadbench.records import machine_info
+    from dadbench.results.records import machine_info
 
     info = machine_info()
     info["blas_pinned_threads"] = int(threads)
@@ -128,7 +128,7 @@ def machine(threads: int) -> dict[str, Any]:
 
 # -- data --------------------------------------------------------------------------------
 def _dataset(task, K: int, cache):
-    from dadbench.data import load_or_generate
+    from dadbench.data.dataset import load_or_generate
 
     ds, _ = load_or_generate(task, seed=0, trajectories=int(K), cache=cache)
     return ds.part("train"), ds.part("val")
@@ -136,7 +136,7 @@ def _dataset(task, K: int, cache):
 
 def _params(train, val, n_features: int | None) -> dict[str, Any]:
     """Tuned sigma / alpha (one one-step-cv search), so later fits skip tuning."""
-    from dadbench.tuning import tune_rff
+    from dadbench.model.tuning import tune_rff
 
     fixed = {} if n_features is None else {"n_features": int(n_features)}
     best, _ = tune_rff(train, val=val, fixed=fixed)
@@ -155,7 +155,7 @@ def measure_rates(p: int, *, repeats: int = 5) -> dict[str, float]:
     cos/sin, and the Cholesky solve of a (p, p) Gram matrix."""
     import scipy.linalg
 
-    from dadbench import regressors
+    from dadbench.model import regressors
 
     rng = np.random.default_rng(0)
     out: dict[str, float] = {}
@@ -258,8 +258,8 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
              rate_repeats: int = 5) -> dict[str, Any]:
     """Time per DaD iteration (default configuration) against a roofline bound."""
     from dadbench.learners.dad import dad_pairs, dad_terms
-    from dadbench.regressors import _CHUNK
-    from dadbench.rollout import make_targets
+    from dadbench.model.regressors import _CHUNK
+    from dadbench.model.rollout import make_targets
 
     train, val = _dataset(task, K, cache)
     params = _params(train, val, n_features)
@@ -360,7 +360,7 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
 # -- (b) memory --------------------------------------------------------------------------
 def _child_rss(task_ref: str, K: int, N: int, cache, n_features) -> dict[str, Any]:
     """Run in a fresh process: fit DaD for N iterations, report peak RSS."""
-    from dadbench.tasks import get_task
+    from dadbench.tasks.task import get_task
 
     task = get_task(task_ref)
     train, val = _dataset(task, K, cache)
@@ -430,9 +430,9 @@ def refit_dad(train, val, params: dict[str, Any], iterations: int, *, starts="ev
     import copy
 
     from dadbench.learners.dad import dad_pairs
-    from dadbench.metrics import normalized_error_pct
-    from dadbench.regressors import RFFRidge
-    from dadbench.rollout import DynamicsModel, data_bounds, make_targets, one_step_pairs
+    from dadbench.model.metrics import normalized_error_pct
+    from dadbench.model.regressors import RFFRidge
+    from dadbench.model.rollout import DynamicsModel, data_bounds, make_targets, one_step_pairs
 
     rng = np.random.default_rng(random_state)
     bounds = data_bounds(train)
@@ -536,7 +536,7 @@ def _raw_step_loop(model, init, nstep: int, threads: int) -> None:
     bindings release the GIL inside ``mj_step``)."""
     import mujoco
 
-    from dadbench.simulate import STATE_SPEC
+    from dadbench.sim.simulate import STATE_SPEC
 
     def work(rows):
         d = mujoco.MjData(model)
@@ -558,7 +558,7 @@ def _generation_row(task, init, *, threads: int, repeats: int, raw_traj: int):
     import mujoco
     from mujoco import rollout as mj_rollout
 
-    from dadbench.simulate import generate
+    from dadbench.sim.simulate import generate
 
     m, K = task.model, len(init)
     T = task.spec.simulation.steps
@@ -611,7 +611,7 @@ def _generation_row(task, init, *, threads: int, repeats: int, raw_traj: int):
 
 def figure_d(tasks, *, K: int, repeats: int, raw_traj: int) -> dict[str, Any]:
     """Generation throughput (physics steps/s) against raw stepping of the same model."""
-    from dadbench.simulate import _streams, sample_initial_state
+    from dadbench.sim.simulate import _streams, sample_initial_state
 
     out = {}
     for task in tasks:
@@ -957,8 +957,8 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
     """Run the figures in ``only`` and write ``bench.json`` / ``bench.md`` under ``out``."""
     from threadpoolctl import threadpool_limits
 
-    from dadbench.records import git_commit, now_iso
-    from dadbench.tasks import discover_tasks, get_task
+    from dadbench.results.records import git_commit, now_iso
+    from dadbench.tasks.task import discover_tasks, get_task
 
     S = SIZES[mode]
     nf = S.get("n_features")
@@ -1020,7 +1020,7 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
 
 
 def write(res: dict[str, Any], out: str | Path) -> tuple[Path, Path]:
-    from dadbench.io import atomic_write_json, atomic_write_text
+    from dadbench.fileio import atomic_write_json, atomic_write_text
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -54,8 +54,8 @@ def cli(debug):
 def list_cmd(as_json):
     """List tasks, learners and base regressors."""
     from dadbench.learners import available_learners
-    from dadbench.regressors import BUILTIN_REGRESSORS
-    from dadbench.tasks import discover_tasks, load_task
+    from dadbench.model.regressors import BUILTIN_REGRESSORS
+    from dadbench.tasks.task import discover_tasks, load_task
 
     tasks = {}
     for tid, path in discover_tasks().items():
@@ -122,10 +122,10 @@ _cache_opt = click.option("--cache-dir", type=click.Path(file_okay=False), defau
               help="Output .npz file; metadata goes to the .json beside it.")
 def generate(task, seed, trajectories, out):
     """Generate a task's dataset (train/val/test, clean states and observations)."""
-    from dadbench.data import save_dataset
-    from dadbench.io import output_dir
-    from dadbench.simulate import generate as gen
-    from dadbench.tasks import get_task
+    from dadbench.data.dataset import save_dataset
+    from dadbench.fileio import output_dir
+    from dadbench.sim.simulate import generate as gen
+    from dadbench.tasks.task import get_task
 
     t = get_task(task)
     with output_dir(Path(out).parent):  # fails before the long work; no empty folder left
@@ -178,13 +178,13 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
         out_dir, cache_dir, dataset_path, as_json, quiet, rerun_path, blas_threads):
     """Fit LEARNER on TASK and score multi-step prediction on held-out trajectories."""
     from dadbench.progress import TqdmProgress
-    from dadbench.runner import run_experiment, summary_row
+    from dadbench.results.runner import run_experiment, summary_row
 
     # run_experiment checks every option and the --out folder before the long work
     rerun_hooks = _rerun_hooks(rerun_path)
     dataset = None
     if dataset_path is not None:
-        from dadbench.data import load_dataset
+        from dadbench.data.dataset import load_dataset
 
         if trajectories is not None:
             raise DadbenchError("--trajectories cannot be combined with --dataset (the "
@@ -215,8 +215,8 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
 def _preflight_cells(cells) -> None:
     """Check every distinct configuration of a sweep's cells (seeds aside) before any data
     is generated: a bad base or parameter fails the whole sweep at once, with exit 2."""
-    from dadbench.runner import preflight
-    from dadbench.tasks import get_task
+    from dadbench.results.runner import preflight
+    from dadbench.tasks.task import get_task
 
     tasks, seen = {}, set()
     for c in cells:
@@ -273,7 +273,7 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
           executor, address, jobs, blas_threads, out_dir, cache_dir, dry_run, as_json, quiet):
     """Run a grid of task x learner x base x seed cells; finished cells are skipped."""
     from dadbench.progress import TqdmProgress
-    from dadbench.sweep import (
+    from dadbench.results.sweep import (
         Grid,
         check_learner_params,
         default_grids,
@@ -339,7 +339,7 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
 @_quiet_opt
 def leaderboard(runs_dir, out_dir, no_figures, quiet):
     """Aggregate run records into results/leaderboard.md, .csv and figures."""
-    from dadbench.leaderboard import write_leaderboard
+    from dadbench.results.leaderboard import write_leaderboard
     from dadbench.progress import TqdmProgress
 
     if not Path(runs_dir).is_dir():
@@ -355,7 +355,7 @@ def leaderboard(runs_dir, out_dir, no_figures, quiet):
 
 
 def _check_rrd_path(path: str) -> Path:
-    from dadbench.io import _writable_dir
+    from dadbench.fileio import _writable_dir
 
     p = Path(path)
     if p.suffix != ".rrd":
@@ -368,7 +368,7 @@ def _rerun_hooks(rerun_path: str | None) -> dict:
     """``run_experiment`` hooks that keep what a recording needs (empty without --rerun)."""
     if not rerun_path:
         return {}
-    from dadbench.viz import FitCollector, IterationRecorder
+    from dadbench.viz.recording import FitCollector, IterationRecorder
 
     _check_rrd_path(rerun_path)
     return {"on_iteration": IterationRecorder(), "on_fitted": FitCollector()}
@@ -428,8 +428,8 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
     """Record true and predicted test rollouts of one or more learners to a rerun file."""
     from dadbench import viz
     from dadbench.progress import TqdmProgress
-    from dadbench.runner import preflight, run_experiment
-    from dadbench.tasks import get_task
+    from dadbench.results.runner import preflight, run_experiment
+    from dadbench.tasks.task import get_task
 
     if Path(out).suffix != ".rrd":
         _check_rrd_path(out)  # the one-line error
@@ -445,7 +445,7 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
     if chosen:  # fail before the long work: the split's size follows from K alone
         import numpy as np
 
-        from dadbench.data import make_splits
+        from dadbench.data.dataset import make_splits
 
         t = get_task(task)
         K = int(trajectories or t.spec.simulation.trajectories)

@@ -22,12 +22,12 @@ Action, per task kind (see ``docs/gymnasium.md``):
 * **controlled** (a ``[policy]``, n_u > 0): the policy's inputs, ``Box(lo, hi)`` from
   :meth:`policy.bounds`, written into ``data.ctrl[actuator_ids]`` (other actuators 0) and
   held over the interval's ``task.substeps`` MuJoCo steps, as in
-  :func:`~dadbench.simulate.simulate_plain`; a ``gymnasium:`` source is stepped through its
-  own ``gymnasium.make`` env, as in :func:`~dadbench.simulate.collect_gym`.
+  :func:`~dadbench.sim.simulate.simulate_plain`; a ``gymnasium:`` source is stepped through its
+  own ``gymnasium.make`` env, as in :func:`~dadbench.sim.simulate.collect_gym`.
 * **closed loop** (a ``[controller]`` such as the helicopter's LQR): the action is an
   *additive offset* to the LQR command, ``Box(-w/2, w/2)`` with ``w`` the width of each
   controlled actuator's ctrlrange; the LQR runs inside the step exactly as in
-  :func:`~dadbench.lqr.closed_loop_plain`, and its integrators are part of the state.
+  :func:`~dadbench.tasks.lqr.closed_loop_plain`, and its integrators are part of the state.
   A zero action reproduces the dataset's (noise-free) closed loop.
 * **autonomous**: the actuators' ``ctrl`` (``Box`` from the ctrlrange; the data were
   collected with ``ctrl = 0``), or an empty ``Box`` of shape (0,) when the model has no
@@ -50,10 +50,10 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from dadbench.channels import SimBatch
+from dadbench.tasks.channels import SimBatch
 from dadbench.errors import DadbenchError
-from dadbench.simulate import STATE_SPEC, sample_initial_state
-from dadbench.tasks import Task, discover_tasks, get_task
+from dadbench.sim.simulate import STATE_SPEC, sample_initial_state
+from dadbench.tasks.task import Task, discover_tasks, get_task
 
 #: Namespace of the registered ids.
 NAMESPACE = "dadbench"
@@ -199,13 +199,13 @@ class TaskEnv(_HookMixin, gymnasium.Env):
     Notes
     -----
     ``reset(seed=..., options={"state": s})`` starts from the full-physics state ``s``
-    (nstate,), in ``mjSTATE_FULLPHYSICS`` layout as :func:`~dadbench.simulate.sample_initial_state`
+    (nstate,), in ``mjSTATE_FULLPHYSICS`` layout as :func:`~dadbench.sim.simulate.sample_initial_state`
     returns it, instead of a draw (a closed loop's integrators start at 0, as in the data).
     Without it, ``reset`` draws from the task's initial-state distribution with the env's
     seeded ``np_random``; for a closed-loop task only starts that pass the controller's
     convergence check are kept, as in the dataset; a ``gymnasium:`` source uses its env's own
     seeded reset (``reset(seed=s)`` gives the start of a dataset trajectory whose
-    :func:`~dadbench.simulate.gym_seeds` seed is ``s``).
+    :func:`~dadbench.sim.simulate.gym_seeds` seed is ``s``).
     """
 
     metadata = {"render_modes": []}
@@ -216,7 +216,7 @@ class TaskEnv(_HookMixin, gymnasium.Env):
                  max_steps: int | None = None):
         if render_mode is not None:
             raise DadbenchError(f"render_mode {render_mode!r} is not supported by dadbench "
-                                "envs: pass render_mode=None (use dadbench.viz to visualise)")
+                                "envs: pass render_mode=None (use dadbench.viz.recording to visualise)")
         _check_hooks(reward_fn, termination_fn)
         self.task = get_task(task)
         self.render_mode = None
@@ -244,7 +244,7 @@ class TaskEnv(_HookMixin, gymnasium.Env):
             self._ids = np.arange(m.nu, dtype=np.int64)
         self.action_space = _box(lo, hi)
         if t.source.kind == "gymnasium":
-            from dadbench.sources import make_gym_env
+            from dadbench.tasks.sources import make_gym_env
 
             self._gym = make_gym_env(t.source.name, where=str(t.path))
             self._model = self._gym.unwrapped.model
@@ -277,14 +277,14 @@ class TaskEnv(_HookMixin, gymnasium.Env):
         if s.shape != (nstate,):
             raise DadbenchError(f"task {self.task.id}: options['state'] has shape {s.shape}, "
                                 f"the full-physics state ({nstate},): pass one row of "
-                                "dadbench.simulate.sample_initial_state")
+                                "dadbench.sim.simulate.sample_initial_state")
         mujoco.mj_setState(self._model, self._data, s, STATE_SPEC)
 
     def _draw_start(self) -> np.ndarray:
         t, ctrl = self.task, self.task.controller
         if not ctrl.closed_loop:
             return sample_initial_state(t, self.np_random, 1)[0]
-        from dadbench.lqr import closed_loop
+        from dadbench.tasks.lqr import closed_loop
 
         for _ in range(ctrl.spec.max_rounds):
             s = sample_initial_state(t, self.np_random, 1)

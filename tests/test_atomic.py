@@ -1,6 +1,6 @@
 """Nothing lost, no code from data (issue 7, parts 4 and 5).
 
-* Every file dadbench writes goes through :mod:`dadbench.io` (temporary file, fsync,
+* Every file dadbench writes goes through :mod:`dadbench.fileio` (temporary file, fsync,
   ``os.replace``): a static scan of the package enforces it for code added later
   (sweep, record, helicopter, ...), with each exception listed and justified here.
 * An interrupted write leaves the old file or none, and no temporary file.
@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 import dadbench
-from dadbench import io as dio
+from dadbench import fileio as dio
 from dadbench.errors import DadbenchError
 
 PKG = Path(dadbench.__file__).resolve().parent
@@ -101,7 +101,7 @@ def test_npz_refuses_object_arrays_before_writing(tmp_path):
 # --------------------------------------------------------------------------------------
 def test_run_interrupted_during_fit_writes_no_record(tmp_path, monkeypatch):
     from dadbench.learners.dad import DaD
-    from dadbench.runner import run_experiment
+    from dadbench.results.runner import run_experiment
 
     def interrupted(self, *a, **k):
         raise KeyboardInterrupt
@@ -115,7 +115,7 @@ def test_run_interrupted_during_fit_writes_no_record(tmp_path, monkeypatch):
 
 
 def test_run_interrupted_while_writing_the_record_leaves_none(tmp_path, monkeypatch):
-    from dadbench.runner import run_experiment
+    from dadbench.results.runner import run_experiment
 
     real = dio.os.replace
 
@@ -218,7 +218,7 @@ def test_sigkill_during_a_real_run_leaves_a_complete_record_or_none(tmp_path, de
 def test_sigkill_during_dataset_generation_then_rerun_regenerates(tmp_path):
     """Kill between the npz and its sidecar: the orphan npz is regenerated next time."""
     from dadbench.data import cache_key, load_or_generate, save_dataset
-    from dadbench.simulate import generate
+    from dadbench.sim.simulate import generate
     from dadbench.tasks import get_task
 
     t = get_task("pendulum")
@@ -241,9 +241,9 @@ WRITE_PATTERNS = [
     r"savefig\((?!buf)", r"\brr\.save\(", r"\.save\(",
 ]
 
-#: Writes that do not go through dadbench.io, each with why it is still atomic.
+#: Writes that do not go through dadbench.fileio, each with why it is still atomic.
 ALLOWED_WRITES = {
-    ("viz.py", r"\.save\("): "rerun streams into a hidden temp file, then os.replace",
+    ("recording.py", r"\.save\("): "rerun streams into a hidden temp file, then os.replace",
 }
 
 PICKLE_PATTERNS = [
@@ -259,17 +259,17 @@ def _sources():
         yield p, p.read_text(encoding="utf-8").splitlines()
 
 
-def test_every_write_goes_through_dadbench_io():
+def test_every_write_goes_through_dadbench_fileio():
     bad = []
     for p, lines in _sources():
-        if p.name == "io.py":
+        if p.name == "fileio.py":
             continue
         for i, line in enumerate(lines, 1):
             code = line.split("#", 1)[0]
             for pat in WRITE_PATTERNS:
                 if re.search(pat, code) and (p.name, pat) not in ALLOWED_WRITES:
                     bad.append(f"{p.relative_to(PKG)}:{i}: {line.strip()}")
-    assert not bad, ("write through dadbench.io (atomic_write_*) instead, or justify the "
+    assert not bad, ("write through dadbench.fileio (atomic_write_*) instead, or justify the "
                      "exception in ALLOWED_WRITES:\n" + "\n".join(bad))
 
 

@@ -95,7 +95,7 @@ def test_run_pins_blas_threads_during_the_fit(argv, expect, monkeypatch, tmp_pat
     2 cores); the limit holds while run_experiment runs."""
     from threadpoolctl import threadpool_info
 
-    import dadbench.runner as runner
+    import dadbench.results.runner as runner
 
     seen = []
     real = runner.run_experiment

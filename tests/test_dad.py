@@ -5,9 +5,9 @@ import pytest
 
 from dadbench.learners import DaD, SingleStep
 from dadbench.learners.dad import dad_pairs
-from dadbench.metrics import normalized_error_pct
-from dadbench.rollout import DynamicsModel
-from dadbench.simulate import generate
+from dadbench.model.metrics import normalized_error_pct
+from dadbench.model.rollout import DynamicsModel
+from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 

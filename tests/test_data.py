@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dadbench.data import load_dataset, load_or_generate, save_dataset
-from dadbench.simulate import generate
+from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 

@@ -20,15 +20,15 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from dadbench.learners.dad import dad_pairs
-from dadbench.metrics import evaluate, trajectory_nrmse
-from dadbench.rollout import (
+from dadbench.model.metrics import evaluate, trajectory_nrmse
+from dadbench.model.rollout import (
     DIVERGENCE_FACTOR,
     DynamicsModel,
     data_bounds,
     rollout,
     rollout_plain,
 )
-from dadbench.runner import run_experiment
+from dadbench.results.runner import run_experiment
 
 
 class Times10:

@@ -9,13 +9,13 @@ from gymnasium.utils.env_checker import check_env
 
 import dadbench
 import dadbench.envs
-from dadbench.channels import SimBatch
+from dadbench.tasks.channels import SimBatch
 from dadbench.envs import LearnedDynamicsEnv, TaskEnv, env_id, register_envs
 from dadbench.errors import DadbenchError
 from dadbench.learners import make_learner
-from dadbench.lqr import closed_loop_plain
-from dadbench.rollout import DynamicsModel
-from dadbench.simulate import (
+from dadbench.tasks.lqr import closed_loop_plain
+from dadbench.model.rollout import DynamicsModel
+from dadbench.sim.simulate import (
     collect_gym,
     generate,
     sample_initial_state,
@@ -169,7 +169,7 @@ def test_helicopter_reset_draws_converging_starts(heli):
     obs, _ = env.reset(seed=11)
     assert np.all(obs[17:] == 0)
     s = env.physics_state()
-    from dadbench.lqr import closed_loop
+    from dadbench.tasks.lqr import closed_loop
 
     _, final = closed_loop(heli.controller, s[None], 200, threads=1, record_until=0)
     assert heli.controller.converged(final)[0]

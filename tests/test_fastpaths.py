@@ -24,9 +24,9 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from dadbench import regressors
-from dadbench.regressors import LinearRidge, RFFRidge
-from dadbench.rollout import DynamicsModel, data_bounds, rollout, rollout_plain
+from dadbench.model import regressors
+from dadbench.model.regressors import LinearRidge, RFFRidge
+from dadbench.model.rollout import DynamicsModel, data_bounds, rollout, rollout_plain
 
 
 def _data(n, d=4, seed=0):
@@ -184,7 +184,7 @@ def _dad_case(target, controlled, seed=0):
 def test_fused_dad_iteration_equals_pairs_then_accumulate(target, controlled, cfg,
                                                           monkeypatch):
     from dadbench.learners.dad import dad_pairs, dad_terms
-    from dadbench.rollout import make_targets
+    from dadbench.model.rollout import make_targets
 
     monkeypatch.setattr(regressors, "_CHUNK", 50)  # many start blocks, a ragged last one
     model, trajs, U = _dad_case(target, controlled)

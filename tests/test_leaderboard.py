@@ -10,7 +10,7 @@ import math
 
 import pytest
 
-from dadbench.leaderboard import (
+from dadbench.results.leaderboard import (
     PAPER_TABLE1,
     aggregate,
     load_records,
@@ -107,7 +107,7 @@ def test_records_differing_in_settings_are_separate_rows():
 # ------------------------------------------------------- regenerate from real records
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    from dadbench.sweep import Grid, plan, run_sweep
+    from dadbench.results.sweep import Grid, plan, run_sweep
 
     out = tmp_path_factory.mktemp("runs")
     cells = plan(Grid(tasks=["pendulum"], learners=["single-step", "dad"], bases=["rff"],
@@ -179,8 +179,8 @@ def test_leaderboard_cli(runs, tmp_path):
 def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_path):
     """A controlled task goes through run -> record -> leaderboard; the leaderboard says
     which tasks replay inputs, and autonomous records (without the new keys) still load."""
-    from dadbench.leaderboard import render_markdown
-    from dadbench.runner import run_experiment
+    from dadbench.results.leaderboard import render_markdown
+    from dadbench.results.runner import run_experiment
 
     rec = run_experiment("dmc-cartpole-v0", "single-step", seed=0, trajectories=20,
                          base="linear", out_dir=None)
@@ -196,7 +196,7 @@ def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_pat
                                 "record_machines": [], "machine": "m", "versions": {}})
     note = next(ln for ln in md.splitlines() if ln.startswith("Controlled tasks"))
     assert "dmc-cartpole-v0: n_u = 1 (slide)" in note and "pendulum" not in note
-    from dadbench import figures
+    from dadbench.results import figures
 
     png = figures.rollout("dmc-cartpole-v0", [rec], tmp_path / "rollout.png")
     assert png is not None and png.stat().st_size > 1000  # with its replayed-input panel

@@ -14,7 +14,7 @@ import pytest
 from sklearn.base import clone
 
 from dadbench.learners import available_learners
-from dadbench.simulate import generate
+from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 LEARNERS = sorted(available_learners())

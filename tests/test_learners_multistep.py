@@ -7,8 +7,8 @@ from dadbench.learners import BPTT, LaggedError, SingleStep
 from dadbench.learners._windows import windows
 from dadbench.learners.bptt import RFFRollout
 from dadbench.learners.lagged_error import lagged_objective, linearised_solve
-from dadbench.rollout import DynamicsModel, data_bounds
-from dadbench.simulate import generate
+from dadbench.model.rollout import DynamicsModel, data_bounds
+from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 

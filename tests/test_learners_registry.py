@@ -16,7 +16,7 @@ from dadbench.learners import (
     available_learners,
     make_learner,
 )
-from dadbench.simulate import generate
+from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 PLUGIN = textwrap.dedent('''

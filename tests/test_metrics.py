@@ -1,6 +1,6 @@
 import numpy as np
 
-from dadbench.metrics import channel_nrmse, horizon_rmse, normalized_error_pct, trajectory_nrmse
+from dadbench.model.metrics import channel_nrmse, horizon_rmse, normalized_error_pct, trajectory_nrmse
 
 
 def test_normalized_rmse_matches_hand_computation():

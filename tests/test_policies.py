@@ -5,7 +5,7 @@ import pytest
 
 from dadbench.data import Dataset, load_dataset, save_dataset, validate_dataset
 from dadbench.errors import DadbenchError
-from dadbench.simulate import (
+from dadbench.sim.simulate import (
     _streams,
     generate,
     replay,

@@ -10,8 +10,8 @@ from dadbench.cli import main
 from dadbench.errors import DadbenchError
 from dadbench.learners import DaD
 from dadbench.learners.dad import _Reservoir
-from dadbench.regressors import LinearRidge, RFFRidge, base_name, make_regressor
-from dadbench.simulate import generate
+from dadbench.model.regressors import LinearRidge, RFFRidge, base_name, make_regressor
+from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 

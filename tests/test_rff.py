@@ -3,7 +3,7 @@
 import numpy as np
 import scipy.linalg
 
-from dadbench.regressors import LinearRidge, RFFRidge
+from dadbench.model.regressors import LinearRidge, RFFRidge
 
 _MIX = np.random.default_rng(123).normal(size=(3, 3))
 

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from dadbench.simulate import (
+from dadbench.sim.simulate import (
     _streams,
     process_forces,
     sample_initial_state,

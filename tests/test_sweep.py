@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from dadbench.sweep import (
+from dadbench.results.sweep import (
     Grid,
     default_grids,
     default_task_ids,
@@ -50,7 +50,7 @@ def test_parse_seeds():
 
 
 def test_plan_is_seed_major_deduplicated_and_hashes_match_the_runner():
-    from dadbench.records import config_hash
+    from dadbench.results.records import config_hash
 
     cells = plan([_tiny_grid(), _tiny_grid()])  # the same grid twice: no duplicate cells
     assert len(cells) == 4

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dadbench.errors import DadbenchError
-from dadbench.simulate import generate
+from dadbench.sim.simulate import generate
 from dadbench.tasks import discover_tasks, get_task, load_task, resolve_task_id
 
 TASKS = sorted(discover_tasks())

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from _cli_helper import run_cli as _run
 
-from dadbench import viz
+from dadbench.viz import recording as viz
 from dadbench.data import load_or_generate
-from dadbench.metrics import trajectory_nrmse
+from dadbench.model.metrics import trajectory_nrmse
 from dadbench.tasks import discover_tasks, get_task, load_task
 
 pytest.importorskip("pyarrow")

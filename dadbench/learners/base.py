@@ -6,15 +6,15 @@ A learner:
 * ``fit(train, val, *, train_inputs=None, val_inputs=None)`` on trajectory arrays
   (K, T, d), with the exogenous inputs (K, T-1, n_u) of a controlled task (``None`` for
   an autonomous one), returns ``self``;
-* ends fitted attributes in ``_``: ``model_`` (a :class:`~dadbench.rollout.DynamicsModel`),
+* ends fitted attributes in ``_``: ``model_`` (a :class:`~dadbench.model.rollout.DynamicsModel`),
   ``history_`` (per-iteration records), ``tuning_`` (the hyperparameter search);
 * supports ``get_params`` / ``set_params`` / ``sklearn.base.clone``.
 
-Rollouts go through the one shared batched :func:`dadbench.rollout.rollout`; no learner
+Rollouts go through the one shared batched :func:`dadbench.model.rollout.rollout`; no learner
 writes its own prediction loop.
 
 Every built-in learner has a ``tune`` parameter, the criterion that picks the RFF base's
-sigma and lambda (:mod:`dadbench.tuning`): ``"one-step-cv"`` (the paper's, the default),
+sigma and lambda (:mod:`dadbench.model.tuning`): ``"one-step-cv"`` (the paper's, the default),
 ``"multi-step-val"`` (the stronger single-step baseline) or ``"none"``. Tuning applies to
 the ``rff`` base when ``base_params`` does not fix both ``sigma`` and ``alpha``; other
 bases are used with the parameters given (``tuning_`` is then ``None``). The iterative
@@ -30,15 +30,15 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from dadbench.errors import DadbenchError
-from dadbench.regressors import make_regressor
-from dadbench.rollout import (
+from dadbench.model.regressors import make_regressor
+from dadbench.model.rollout import (
     DynamicsModel,
     as_inputs,
     data_bounds,
     make_targets,
     one_step_pairs,
 )
-from dadbench.tuning import TUNE_CRITERIA, tune_rff
+from dadbench.model.tuning import TUNE_CRITERIA, tune_rff
 
 
 def check_trajectories(trajs, name: str, *, min_steps: int = 3) -> np.ndarray:

@@ -18,7 +18,7 @@ is O(chunk * H * p), whatever the number of windows.
 The differentiable forward is this module's own (the shared rollout has no gradients); it
 clips states to the divergence bound box instead of stopping a row, so the objective
 stays finite. Evaluation, validation selection and everything outside the optimizer go
-through the shared :func:`dadbench.rollout.rollout`.
+through the shared :func:`dadbench.model.rollout.rollout`.
 
 Gradient collapse (the paper's claim) is recorded, not assumed: ``gradient_norms_`` holds,
 at the start and at the end of the optimization,
@@ -40,8 +40,8 @@ import scipy.optimize
 from dadbench.errors import DadbenchError
 from dadbench.learners._windows import window_inputs, windows
 from dadbench.learners.base import Learner
-from dadbench.metrics import normalized_error_pct
-from dadbench.regressors import RFFRidge
+from dadbench.model.metrics import normalized_error_pct
+from dadbench.model.regressors import RFFRidge
 
 _CHUNK = 2048
 

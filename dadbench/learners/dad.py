@@ -102,9 +102,9 @@ import numpy as np
 
 from dadbench.errors import DadbenchError
 from dadbench.learners.base import Learner
-from dadbench.metrics import normalized_error_pct
-from dadbench.regressors import NormalEquationRidge
-from dadbench.rollout import make_targets
+from dadbench.model.metrics import normalized_error_pct
+from dadbench.model.regressors import NormalEquationRidge
+from dadbench.model.rollout import make_targets
 
 
 def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
@@ -182,7 +182,7 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
               starts: str = "every", stride: int = 1, horizon: int | None = None):
     """The normal-equation terms of the pairs :func:`dad_pairs` returns, without building
     the pairs: the fast path of one DaD iteration on a normal-equation base regressor
-    (:class:`~dadbench.regressors.NormalEquationRidge`, target ``next`` or ``delta``).
+    (:class:`~dadbench.model.regressors.NormalEquationRidge`, target ``next`` or ``delta``).
 
     The rollout is done here, step by step over blocks of start rows, on the regressor's
     own feature map: the features of each predicted state ``[x_hat_{s+j}, u_{s+j}]`` are
@@ -197,8 +197,8 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     G, B, yy, n : Phi^T Phi, Phi^T Y, sum ||Y||^2 and the number of pairs
     info : dict, as :func:`dad_pairs`
     """
-    from dadbench.regressors import _CHUNK
-    from dadbench.rollout import in_bounds, model_input
+    from dadbench.model.regressors import _CHUNK
+    from dadbench.model.rollout import in_bounds, model_input
 
     reg = model.regressor
     K, T, d = train.shape

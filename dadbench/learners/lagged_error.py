@@ -10,7 +10,7 @@ For a model with a fixed feature map ``phi`` (RFF or linear ridge) and weights `
 
 where ``x_hat_{s+h|s}`` is the model simulated ``h`` steps from the *true* ``x_s``, ``n``
 the number of (start, h) terms that fall inside the trajectory, and ``lam`` the ridge
-penalty of the single-step fit (the same scaling as :mod:`dadbench.regressors`, so
+penalty of the single-step fit (the same scaling as :mod:`dadbench.model.regressors`, so
 ``H = 1`` is exactly ridge regression).
 
 What is implemented (``target="delta"``, the default, the residual form of the issue)
@@ -20,7 +20,7 @@ The model is ``x_{t+1} = x_t + W^T phi(x_t)``, so ``h`` steps from ``x_s``::
     x_hat_{s+h|s} = x_s + W^T sum_{tau<h} phi(x_hat_{s+tau|s}),     x_hat_{s|s} = x_s.
 
 1. ``W_0``: the single-step ridge solution (tuned by ``tune``).
-2. Simulate every window with the current ``W_k`` (the shared :func:`dadbench.rollout`).
+2. Simulate every window with the current ``W_k`` (the shared :func:`dadbench.model.rollout`).
 3. Hold the simulated states fixed. The prediction is then linear in ``W``:
    ``psi_{s,h} = sum_{tau<h} phi(x_hat_{s+tau|s})``, and the ridge problem
    ``min_W 1/n sum ||(x_{s+h} - x_s) - W^T psi_{s,h}||^2 + lam ||W'||^2`` is solved by
@@ -63,9 +63,9 @@ import numpy as np
 from dadbench.errors import DadbenchError
 from dadbench.learners._windows import window_inputs, windows
 from dadbench.learners.base import Learner
-from dadbench.metrics import normalized_error_pct
-from dadbench.regressors import NormalEquationRidge
-from dadbench.rollout import model_input
+from dadbench.model.metrics import normalized_error_pct
+from dadbench.model.regressors import NormalEquationRidge
+from dadbench.model.rollout import model_input
 
 _ROW_CHUNK = 8192
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 
 from dadbench.learners.base import Learner
-from dadbench.metrics import normalized_error_pct
+from dadbench.model.metrics import normalized_error_pct
 
 
 class SingleStep(Learner):
@@ -20,7 +20,7 @@ class SingleStep(Learner):
     target : {"next", "delta"}
         Predict the next state (eq. 8) or the residual ``x_{t+1} - x_t``.
     tune : {"one-step-cv", "multi-step-val", "none"}
-        How RFF's sigma and lambda are chosen (see :mod:`dadbench.tuning`).
+        How RFF's sigma and lambda are chosen (see :mod:`dadbench.model.tuning`).
     random_state : int
     """
 

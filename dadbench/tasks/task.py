@@ -25,10 +25,10 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from dadbench.channels import CHANNEL_KINDS, Channel
+from dadbench.tasks.channels import CHANNEL_KINDS, Channel
 from dadbench.errors import DadbenchError, unknown_name
 from dadbench.paths import models_dir, tasks_dir
-from dadbench.sources import Source, build_model, make_gym_env, parse_source, source_fingerprint
+from dadbench.tasks.sources import Source, build_model, make_gym_env, parse_source, source_fingerprint
 
 _ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]*-v\d+$")
 
@@ -205,7 +205,7 @@ class Task:
     @cached_property
     def policy(self):
         """The data-collection policy (``[policy]``; ``none``: an autonomous task)."""
-        from dadbench.policies import build_policy
+        from dadbench.tasks.policies import build_policy
 
         return build_policy(self)
 
@@ -220,7 +220,7 @@ class Task:
 
     @cached_property
     def controller(self):
-        from dadbench.controllers import build_controller
+        from dadbench.tasks.controllers import build_controller
 
         return build_controller(self)
 
@@ -280,7 +280,7 @@ class Task:
                 else f"{self.source.kind}:{self.source.name}")
 
     def observe(self, batch) -> np.ndarray:
-        """Map a :class:`~dadbench.channels.SimBatch` to state vectors (N, state_dim)."""
+        """Map a :class:`~dadbench.tasks.channels.SimBatch` to state vectors (N, state_dim)."""
         return np.concatenate([c.extract(batch) for c in self.channels], axis=1)
 
     def validate(self) -> Task:

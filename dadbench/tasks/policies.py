@@ -20,7 +20,7 @@ then fit ``x_{t+1} = f(x_t, u_t)``. Types (the type is code, its parameters are 
     A sine sweep from ``f0`` to ``f1`` Hz over the trajectory (linear in frequency) with a
     random phase per trajectory and input, amplitude ``amplitude`` x the half range.
 ``lqr``
-    The helicopter's controller type (:mod:`dadbench.lqr`) as the data-collection policy,
+    The helicopter's controller type (:mod:`dadbench.tasks.lqr`) as the data-collection policy,
     with its commands recorded as the inputs, plus Gaussian ``excitation`` (std as a
     fraction of the half range) on every command so that the closed loop does not make
     the inputs a linear function of the state (which would leave ``B`` unidentifiable).
@@ -222,13 +222,13 @@ class ChirpPolicy(OpenLoopPolicy):
 
 
 class LQRPolicy:
-    """An LQR (:class:`~dadbench.lqr.LQRController`) with excitation, its commands recorded."""
+    """An LQR (:class:`~dadbench.tasks.lqr.LQRController`) with excitation, its commands recorded."""
 
     type = "lqr"
     closed_loop = True
 
     def __init__(self, task, params: dict[str, Any]):
-        from dadbench.lqr import LQRController
+        from dadbench.tasks.lqr import LQRController
 
         params = dict(params)
         exc = params.pop("excitation", 0.1)

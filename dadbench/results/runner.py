@@ -17,12 +17,12 @@ from typing import Any
 
 import numpy as np
 
-from dadbench.data import load_or_generate, validate_dataset
+from dadbench.data.dataset import load_or_generate, validate_dataset
 from dadbench.errors import DadbenchError
-from dadbench.io import _writable_dir
+from dadbench.fileio import _writable_dir
 from dadbench.learners import SingleStep, get_learner_class, make_learner
-from dadbench.metrics import evaluate
-from dadbench.records import (
+from dadbench.model.metrics import evaluate
+from dadbench.results.records import (
     RECORD_VERSION,
     config_hash,
     git_commit,
@@ -31,8 +31,8 @@ from dadbench.records import (
     package_versions,
     write_record,
 )
-from dadbench.regressors import base_name, make_regressor
-from dadbench.tasks import get_task
+from dadbench.model.regressors import base_name, make_regressor
+from dadbench.tasks.task import get_task
 
 DEFAULT_OUT = Path("results") / "runs"
 

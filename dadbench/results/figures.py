@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dadbench.io import _writable_dir
+from dadbench.fileio import _writable_dir
 
 MAX_CHANNELS = 4
 
@@ -36,7 +36,7 @@ def _plt():
 
 
 def _label(rec: dict) -> str:
-    from dadbench.leaderboard import base_label
+    from dadbench.results.leaderboard import base_label
 
     c = rec["config"]
     return f"{c['learner']} ({base_label(c['base'])})"
@@ -45,7 +45,7 @@ def _label(rec: dict) -> str:
 def _save(fig, path: Path) -> Path:
     import io
 
-    from dadbench.io import atomic_write_bytes
+    from dadbench.fileio import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight",

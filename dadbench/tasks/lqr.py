@@ -42,7 +42,7 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from dadbench.channels import SimBatch
+from dadbench.tasks.channels import SimBatch
 from dadbench.errors import DadbenchError, DivergenceError
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -425,7 +425,7 @@ class LQRController:
 
 
 def _split_init(model, init):
-    from dadbench.simulate import state_offsets
+    from dadbench.sim.simulate import state_offsets
 
     off = state_offsets(model)
     S = mujoco.mjtState

@@ -4,7 +4,7 @@
 viewer with a sensible layout (a blueprint is sent with the data):
 
 * **3D scene.** Each recorded state is mapped back to joint positions through the task's
-  observation channels (:meth:`~dadbench.channels.Channel.write_qpos`: cos/sin to an angle
+  observation channels (:meth:`~dadbench.tasks.channels.Channel.write_qpos`: cos/sin to an angle
   with ``atan2``, quaternions normalized, unobserved joints at ``qpos0``), and
   ``mujoco.mj_kinematics`` gives the body poses. Every body is an entity with a
   time-varying :class:`rerun.Transform3D` (its world pose); its geoms are static children
@@ -305,7 +305,7 @@ class IterationRecorder:
 
 
 class FitCollector:
-    """An ``on_fitted=`` hook for :func:`dadbench.runner.run_experiment`: keeps the run's
+    """An ``on_fitted=`` hook for :func:`dadbench.results.runner.run_experiment`: keeps the run's
     task, dataset, fitted learner and baseline in :attr:`got`."""
 
     def __init__(self):

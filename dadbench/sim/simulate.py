@@ -6,10 +6,10 @@ through their controller type), records every ``dt`` seconds, and adds sensor no
 :func:`simulate_plain` is the obviously-correct reference (a Python ``mj_step`` loop); the
 tests assert that the fast path equals it bit for bit.
 
-Controlled tasks (a ``[policy]``, :mod:`dadbench.policies`) record their inputs ``U``
+Controlled tasks (a ``[policy]``, :mod:`dadbench.tasks.policies`) record their inputs ``U``
 (K, T-1, n_u): open-loop policies are sampled up front and applied through
 ``mujoco.rollout``'s ``control`` argument (held over each interval's substeps), an ``lqr``
-policy runs in the closed loop of :mod:`dadbench.lqr`, and a ``gymnasium:`` source is
+policy runs in the closed loop of :mod:`dadbench.tasks.lqr`, and a ``gymnasium:`` source is
 stepped through its env (:func:`collect_gym`). :func:`replay` re-simulates a dataset from
 its seed with the *recorded* inputs in place of the policy; the tests assert that it
 reproduces the states bit for bit.
@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from dadbench.channels import SimBatch
-from dadbench.data import Dataset, make_splits
+from dadbench.tasks.channels import SimBatch
+from dadbench.data.dataset import Dataset, make_splits
 from dadbench.errors import DadbenchError, DivergenceError
 
 #: Bump when generation changes in a way that alters datasets; part of the cache key.
@@ -66,13 +66,13 @@ def sample_initial_state(task, rng: np.random.Generator, n: int) -> np.ndarray:
     """Draw ``n`` initial full-physics states from the task's uniform ranges.
 
     Draws in the order the TOML lists them: ``qpos`` offsets, ``attitude`` rotations,
-    ``qvel``, then actuator activations ``act`` (see :class:`~dadbench.tasks.InitialStateSpec`).
+    ``qvel``, then actuator activations ``act`` (see :class:`~dadbench.tasks.task.InitialStateSpec`).
 
     Returns
     -------
     (n, nstate) array in ``mjSTATE_FULLPHYSICS`` layout.
     """
-    from dadbench.tasks import init_width
+    from dadbench.tasks.task import init_width
 
     m = task.model
     data = mujoco.MjData(m)
@@ -143,7 +143,7 @@ def _controls(task, forces: np.ndarray | None, inputs: np.ndarray | None):
     """
     parts, spec = [], 0
     if inputs is not None:
-        from dadbench.policies import full_ctrl
+        from dadbench.tasks.policies import full_ctrl
 
         parts.append(np.repeat(full_ctrl(task, inputs), task.substeps, axis=1))
         spec |= mujoco.mjtState.mjSTATE_CTRL
@@ -226,7 +226,7 @@ def collect_gym(task, seeds: np.ndarray, inputs: np.ndarray | None,
     Each trajectory starts from ``env.reset(seed=seeds[k])`` and applies ``inputs[k, t]``
     with ``env.step`` (the env's frame skip), with the process forces, if any, in
     ``data.qfrc_applied`` over the step. The env's ``terminated`` flag does not stop the
-    trajectory (see :mod:`dadbench.sources`); the step at which it first fired is returned.
+    trajectory (see :mod:`dadbench.tasks.sources`); the step at which it first fired is returned.
 
     Returns
     -------

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from dadbench.io import atomic_write_text
+from dadbench.fileio import atomic_write_text
 
 #: Venkatraman et al. (2015), Table 1: normalized error in %, single-step -> DaD.
 PAPER_TABLE1: dict[str, dict[str, float]] = {
@@ -92,7 +92,7 @@ def load_records(runs_dir: str | Path) -> list[dict]:
 def current_records(records: list[dict]) -> tuple[list[dict], int]:
     """Keep the records made with the task spec as it is now; count the others."""
     from dadbench.errors import DadbenchError
-    from dadbench.tasks import get_task
+    from dadbench.tasks.task import get_task
 
     hashes: dict[str, str | None] = {}
     keep, dropped = [], 0
@@ -112,7 +112,7 @@ def current_records(records: list[dict]) -> tuple[list[dict], int]:
 
 def settings_key(config: dict) -> str:
     """Hash of a config without its seed: records that differ only in the seed share it."""
-    from dadbench.records import config_hash
+    from dadbench.results.records import config_hash
 
     return config_hash({k: v for k, v in config.items() if k != "seed"})[:8]
 
@@ -246,7 +246,7 @@ def _learner_cell(r: dict) -> str:
 
 def provenance(command: str | None, records: list[dict], runs_dir: str | Path) -> dict:
     """Who made the leaderboard: command, versions, machine, commits."""
-    from dadbench.records import git_commit, machine_info, now_iso, package_versions
+    from dadbench.results.records import git_commit, machine_info, now_iso, package_versions
 
     vers = package_versions()
     try:
@@ -409,7 +409,7 @@ def write_leaderboard(runs_dir: str | Path = Path("results") / "runs",
     rows = aggregate(records)
     figs: list[dict] = []
     if figures and records:
-        from dadbench.figures import make_figures
+        from dadbench.results.figures import make_figures
 
         figs = make_figures(records, out_dir / "figures", progress=progress)
         for f in figs:

@@ -11,7 +11,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from dadbench.io import atomic_write_json, to_jsonable
+from dadbench.fileio import atomic_write_json, to_jsonable
 
 RECORD_VERSION = 1
 _PACKAGES = ("dadbench", "mujoco", "numpy", "scipy", "scikit-learn", "control", "dm-control",

@@ -32,7 +32,7 @@ class NoController:
         return {"type": "none"}
 
 
-from dadbench.lqr import LQRController  # noqa: E402  (python-control loads on first design)
+from dadbench.tasks.lqr import LQRController  # noqa: E402  (python-control loads on first design)
 
 CONTROLLER_TYPES: dict[str, type] = {"none": NoController, "lqr": LQRController}
 

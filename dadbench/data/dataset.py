@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 
 from dadbench.errors import DadbenchError
-from dadbench.io import atomic_write_json, atomic_write_npz
+from dadbench.fileio import atomic_write_json, atomic_write_npz
 from dadbench.paths import cache_dir
-from dadbench.rollout import as_inputs
+from dadbench.model.rollout import as_inputs
 
 SPLITS = ("train", "val", "test")
 
@@ -301,7 +301,7 @@ class CorruptCache(DadbenchError):
 
 
 def cache_key(task, seed: int, trajectories: int) -> str:
-    from dadbench.simulate import GENERATOR_VERSION
+    from dadbench.sim.simulate import GENERATOR_VERSION
 
     h = hashlib.sha256()
     h.update(task.spec_hash.encode())
@@ -318,7 +318,7 @@ def load_or_generate(task, *, seed: int, trajectories: int | None = None,
     -------
     (dataset, info) where ``info`` says whether it was a cache hit and where it lives.
     """
-    from dadbench.simulate import generate
+    from dadbench.sim.simulate import generate
 
     K = int(trajectories or task.spec.simulation.trajectories)
     folder = cache_dir(cache) / task.id

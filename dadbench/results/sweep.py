@@ -1,7 +1,7 @@
 """Sweeps: a resumable grid of (task, learner, base, seed) cells on processes or Ray.
 
-A *cell* is one :func:`dadbench.runner.run_experiment` call. Its configuration
-(:func:`dadbench.runner.run_config`) is hashed into the record's file name, so a cell
+A *cell* is one :func:`dadbench.results.runner.run_experiment` call. Its configuration
+(:func:`dadbench.results.runner.run_config`) is hashed into the record's file name, so a cell
 is done exactly when ``results/runs/<name>__<hash>.json`` exists and holds that hash.
 Records are written atomically (``os.replace``), therefore:
 
@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from dadbench.errors import DadbenchError
-from dadbench.records import record_filename
+from dadbench.results.records import record_filename
 
 DEFAULT_RUNS = Path("results") / "runs"
 DEFAULT_SEEDS = 5
@@ -105,7 +105,7 @@ def default_task_ids() -> list[str]:
     """The tasks a default sweep covers: every bundled task except the ``-clean``
     variants (``pendulum-clean-v0`` repeats ``pendulum-v0`` without noise); name those
     with ``--tasks`` to include them."""
-    from dadbench.tasks import discover_tasks
+    from dadbench.tasks.task import discover_tasks
 
     return [t for t in discover_tasks() if not t.rsplit("-v", 1)[0].endswith("-clean")]
 
@@ -155,9 +155,9 @@ def check_learner_params(learners: Iterable[str], params: dict) -> None:
 def plan(grids: Grid | Iterable[Grid]) -> list[Cell]:
     """Expand grids into cells, seed-major (duplicates by config hash removed)."""
     from dadbench.learners import get_learner_class
-    from dadbench.records import config_hash
-    from dadbench.runner import run_config
-    from dadbench.tasks import get_task
+    from dadbench.results.records import config_hash
+    from dadbench.results.runner import run_config
+    from dadbench.tasks.task import get_task
 
     if isinstance(grids, Grid):
         grids = [grids]
@@ -242,7 +242,7 @@ def run_cell(cell: Cell, *, out_dir: str | Path | None, cache: str | Path | None
     "traceback": ...}``. With ``out_dir`` the record is written there (atomically) by
     the worker itself, so a finished cell survives whatever happens to the driver.
     """
-    from dadbench.runner import run_experiment
+    from dadbench.results.runner import run_experiment
 
     t0 = time.perf_counter()
     try:
@@ -325,8 +325,8 @@ def _prepare_datasets(cells: list[Cell], cache, progress, *, keep: bool) -> dict
 
     Returns ``{key: (dataset, cache info)}`` when ``keep``, else only fills the cache.
     """
-    from dadbench.data import load_or_generate
-    from dadbench.tasks import get_task
+    from dadbench.data.dataset import load_or_generate
+    from dadbench.tasks.task import get_task
 
     keys: dict[tuple, Cell] = {}
     for c in cells:
@@ -368,7 +368,7 @@ def run_sweep(cells: Sequence[Cell], *, out_dir: str | Path = DEFAULT_RUNS,
     -------
     SweepResult with counts, failures (cell label, error, traceback) and timings.
     """
-    from dadbench.io import _writable_dir
+    from dadbench.fileio import _writable_dir
 
     if executor not in EXECUTORS:
         raise DadbenchError(f"executor must be one of {', '.join(EXECUTORS)}, got "
@@ -514,7 +514,7 @@ def _run_ray(todo, datasets, *, out_dir, jobs, blas_threads, address, command, t
         for cell in todo:
             pending[ray_cell.remote(cell, refs[cell.dataset_key], blas_threads)] = cell
             tracker.started()
-        from dadbench.records import write_record
+        from dadbench.results.records import write_record
 
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
