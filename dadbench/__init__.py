@@ -5,9 +5,8 @@ The pipeline (see README):
     Task --simulate--> Dataset --Learner.fit--> model --rollout/metrics--> RunRecord
 """
 
-__version__ = "0.1.0"
-
-from dadbench.errors import DadbenchError  # noqa: E402
+from dadbench._version import __version__
+from dadbench.errors import DadbenchError
 
 __all__ = ["DadbenchError", "LearnedDynamicsEnv", "__version__"]
 

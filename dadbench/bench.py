@@ -162,7 +162,7 @@ def measure_rates(p: int, *, repeats: int = 5) -> dict[str, float]:
     from scipy.linalg.blas import dsyrk
 
     syrk_best, gemm_best = 0.0, 0.0
-    for rows in sorted({1024, 2048, 4096, int(regressors._CHUNK)}):
+    for rows in sorted({1024, 2048, 4096, int(regressors.GRAM_CHUNK)}):
         P = rng.standard_normal((rows, p))
         Q = P.copy()
         C = np.zeros((p, p), order="F")
@@ -258,7 +258,7 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
              rate_repeats: int = 5) -> dict[str, Any]:
     """Time per DaD iteration (default configuration) against a roofline bound."""
     from dadbench.learners.dad import dad_pairs, dad_terms
-    from dadbench.model.regressors import _CHUNK
+    from dadbench.model.regressors import GRAM_CHUNK
     from dadbench.model.rollout import make_targets
 
     train, val = _dataset(task, K, cache)
@@ -278,7 +278,7 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
     # A rate probe runs at every iteration boundary, outside the timed span; iteration i is
     # compared with the mean of the probes on either side of it. Median over iterations,
     # best of `repeats` fits.
-    probe = _RateProbe(p, _CHUNK)
+    probe = _RateProbe(p, GRAM_CHUNK)
     keys = ("syrk_flops_per_s", "gemm_flops_per_s", "trig32_values_per_s", "solve_seconds")
     per_iter, per_iter_wall, paired, samples = np.inf, np.inf, np.inf, []
     for _ in range(max(1, repeats)):
@@ -306,8 +306,8 @@ def figure_a(task, *, K: int, N: int, repeats: int, cache, n_features=None,
     # unfused path (rollout, then pairs, then features and Gram) for comparison
     Xh, Xn, _ = dad_pairs(model, train, **cfg)
     Yh = make_targets(Xh, Xn, est.target)
-    blocks = [np.hstack([reg.raw_features(Xh[s : s + _CHUNK]), reg.gain * Yh[s : s + _CHUNK]])
-              for s in range(0, len(Xh), _CHUNK)]
+    blocks = [np.hstack([reg.raw_features(Xh[s : s + GRAM_CHUNK]), reg.gain * Yh[s : s + GRAM_CHUNK]])
+              for s in range(0, len(Xh), GRAM_CHUNK)]
 
     def gram_only():
         A = None
@@ -611,11 +611,11 @@ def _generation_row(task, init, *, threads: int, repeats: int, raw_traj: int):
 
 def figure_d(tasks, *, K: int, repeats: int, raw_traj: int) -> dict[str, Any]:
     """Generation throughput (physics steps/s) against raw stepping of the same model."""
-    from dadbench.sim.simulate import _streams, sample_initial_state
+    from dadbench.sim.simulate import sample_initial_state, streams
 
     out = {}
     for task in tasks:
-        init = sample_initial_state(task, _streams(0)[0], int(K))
+        init = sample_initial_state(task, streams(0)[0], int(K))
         res: dict[str, Any] = {"trajectories": int(K),
                                "closed_loop": bool(task.controller.closed_loop)}
         for threads in (1, 2):

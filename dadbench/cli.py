@@ -339,8 +339,8 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
 @_quiet_opt
 def leaderboard(runs_dir, out_dir, no_figures, quiet):
     """Aggregate run records into results/leaderboard.md, .csv and figures."""
-    from dadbench.results.leaderboard import write_leaderboard
     from dadbench.progress import TqdmProgress
+    from dadbench.results.leaderboard import write_leaderboard
 
     if not Path(runs_dir).is_dir():
         raise DadbenchError(f"runs folder {runs_dir!r} does not exist: run 'dadbench sweep' "
@@ -355,12 +355,12 @@ def leaderboard(runs_dir, out_dir, no_figures, quiet):
 
 
 def _check_rrd_path(path: str) -> Path:
-    from dadbench.fileio import _writable_dir
+    from dadbench.fileio import writable_dir
 
     p = Path(path)
     if p.suffix != ".rrd":
         raise DadbenchError(f"recording path {path!r} must end in .rrd: e.g. --out run.rrd")
-    _writable_dir(p.parent if str(p.parent) else Path("."))  # fail before the long work
+    writable_dir(p.parent if str(p.parent) else Path("."))  # fail before the long work
     return p
 
 

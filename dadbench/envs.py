@@ -50,9 +50,9 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from dadbench.tasks.channels import SimBatch
 from dadbench.errors import DadbenchError
 from dadbench.sim.simulate import STATE_SPEC, sample_initial_state
+from dadbench.tasks.channels import SimBatch
 from dadbench.tasks.task import Task, discover_tasks, get_task
 
 #: Namespace of the registered ids.

@@ -35,3 +35,45 @@ def unknown_name(kind: str, name: str, known: Iterable[str]) -> DadbenchError:
     return DadbenchError(
         f"unknown {kind} {name!r}: {hint}known {kind}s are: {', '.join(known)}"
     )
+
+
+class InvalidParameterError(DadbenchError, ValueError):
+    """A learner or regressor parameter outside its declared constraints."""
+
+
+def first_line(exc: BaseException, default: str | None = None) -> str:
+    """The first line of ``str(exc)`` (or ``default``, or the exception's class name)."""
+    lines = str(exc).strip().splitlines()
+    return lines[0] if lines else (default if default is not None else type(exc).__name__)
+
+
+def from_pydantic(exc, *, where: str, prefix: str = "", owner: str | None = None,
+                  count_more: bool = True) -> DadbenchError:
+    """One line for a pydantic ``ValidationError``: the file, the key and the fix.
+
+    Parameters
+    ----------
+    exc : pydantic.ValidationError
+    where : what was being read (a file path), the start of the message
+    prefix : prepended to the key path, e.g. ``"policy."``
+    owner : what the table belongs to, e.g. ``"policy type 'filtered'"``: named in the
+        unknown-key and missing-key messages
+    count_more : append ``(+N more problems)`` when pydantic found several
+    """
+    errs = exc.errors()
+    err = errs[0]
+    loc = prefix + (".".join(str(p) for p in err["loc"]) or "(top level)")
+    of = f" for {owner}" if owner else ""
+    if err["type"] == "extra_forbidden":
+        text = f"{where}: unknown key {loc!r}{of}: remove it or check its spelling"
+    elif err["type"] == "missing":
+        text = f"{where}: missing required key {loc!r}{of}: add it"
+    else:
+        val = err.get("input")
+        shown = f" (got {val!r})" if not isinstance(val, dict | list) else ""
+        msg = err["msg"].removeprefix("Value error, ")
+        fix = "" if ": " in msg else ": fix the value"
+        text = f"{where}: key {loc!r}: {msg}{shown}{fix}"
+    if count_more and len(errs) > 1:
+        text += f" (+{len(errs) - 1} more problems)"
+    return DadbenchError(text)

@@ -18,7 +18,7 @@ import numpy as np
 from dadbench.errors import DadbenchError
 
 
-def _writable_dir(path: Path) -> None:
+def writable_dir(path: Path) -> None:
     """Create ``path`` if needed and prove a file can be written there (a probe file).
 
     ``os.access`` is not enough: root passes it everywhere, and folders like ``/proc``
@@ -47,14 +47,14 @@ def _writable_dir(path: Path) -> None:
 
 @contextlib.contextmanager
 def output_dir(path: str | os.PathLike):
-    """Create ``path`` for writing (see :func:`_writable_dir`) for the ``with`` block; if the
+    """Create ``path`` for writing (see :func:`writable_dir`) for the ``with`` block; if the
     block fails, remove the folders this created, as long as they are still empty."""
     path = Path(path)
     created, p = [], path
     while not p.exists() and p != p.parent:
         created.append(p)
         p = p.parent
-    _writable_dir(path)
+    writable_dir(path)
     try:
         yield path
     except BaseException:
@@ -75,7 +75,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     readers ignore such dot files. The file gets the usual ``0o666 & ~umask`` mode.
     """
     path = Path(path)
-    _writable_dir(path.parent)
+    writable_dir(path.parent)
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as exc:

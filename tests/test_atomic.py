@@ -75,7 +75,7 @@ def test_written_files_have_umask_permissions_not_0600(tmp_path):
 
 
 def test_writable_dir_probe_leaves_nothing(tmp_path):
-    dio._writable_dir(tmp_path / "new" / "deep")
+    dio.writable_dir(tmp_path / "new" / "deep")
     assert list((tmp_path / "new" / "deep").iterdir()) == []
 
 

@@ -9,11 +9,9 @@ from gymnasium.utils.env_checker import check_env
 
 import dadbench
 import dadbench.envs
-from dadbench.tasks.channels import SimBatch
 from dadbench.envs import LearnedDynamicsEnv, TaskEnv, env_id, register_envs
 from dadbench.errors import DadbenchError
 from dadbench.learners import make_learner
-from dadbench.tasks.lqr import closed_loop_plain
 from dadbench.model.rollout import DynamicsModel
 from dadbench.sim.simulate import (
     collect_gym,
@@ -23,6 +21,8 @@ from dadbench.sim.simulate import (
     split_state,
 )
 from dadbench.tasks import discover_tasks, get_task
+from dadbench.tasks.channels import SimBatch
+from dadbench.tasks.lqr import closed_loop_plain
 
 gymnasium.register_envs(dadbench.envs)
 

@@ -94,7 +94,7 @@ def test_raw_features_are_float64_of_float32_trig_and_features_divide_the_gain()
 # -- blocked Gram accumulation and prediction --------------------------------------------
 @pytest.mark.parametrize("cls", [RFFRidge, LinearRidge])
 def test_blocked_gram_equals_one_shot_product(cls, monkeypatch):
-    monkeypatch.setattr(regressors, "_CHUNK", 300)  # many blocks and a ragged last one
+    monkeypatch.setattr(regressors, "GRAM_CHUNK", 300)  # many blocks and a ragged last one
     X, Y = _data(1000)
     reg = cls(n_features=40) if cls is RFFRidge else cls()
     reg._init_map(X)
@@ -186,7 +186,7 @@ def test_fused_dad_iteration_equals_pairs_then_accumulate(target, controlled, cf
     from dadbench.learners.dad import dad_pairs, dad_terms
     from dadbench.model.rollout import make_targets
 
-    monkeypatch.setattr(regressors, "_CHUNK", 50)  # many start blocks, a ragged last one
+    monkeypatch.setattr(regressors, "GRAM_CHUNK", 50)  # many start blocks, a ragged last one
     model, trajs, U = _dad_case(target, controlled)
     reg = model.regressor
     Xh, Xn, info = dad_pairs(model, trajs, inputs=U, **cfg)

@@ -9,9 +9,9 @@ import pytest
 import scipy.linalg
 
 from dadbench.errors import DadbenchError
-from dadbench.tasks.lqr import closed_loop, closed_loop_plain, quat_error
 from dadbench.sim.simulate import generate, sample_initial_state
 from dadbench.tasks import get_task, resolve_task_id
+from dadbench.tasks.lqr import closed_loop, closed_loop_plain, quat_error
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,11 @@
 import numpy as np
 
-from dadbench.model.metrics import channel_nrmse, horizon_rmse, normalized_error_pct, trajectory_nrmse
+from dadbench.model.metrics import (
+    channel_nrmse,
+    horizon_rmse,
+    normalized_error_pct,
+    trajectory_nrmse,
+)
 
 
 def test_normalized_rmse_matches_hand_computation():

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from _cli_helper import run_cli as _run
 
-from dadbench.viz import recording as viz
 from dadbench.data import load_or_generate
 from dadbench.model.metrics import trajectory_nrmse
 from dadbench.tasks import discover_tasks, get_task, load_task
+from dadbench.viz import recording as viz
 
 pytest.importorskip("pyarrow")
 from rerun.chunk import RrdReader  # noqa: E402

@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
+from dadbench.arrays import as_inputs
 from dadbench.errors import DadbenchError
 from dadbench.fileio import atomic_write_json, atomic_write_npz
 from dadbench.paths import cache_dir
-from dadbench.model.rollout import as_inputs
 
 SPLITS = ("train", "val", "test")
 

@@ -29,11 +29,11 @@ from typing import Any, ClassVar
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from dadbench.arrays import as_inputs
 from dadbench.errors import DadbenchError
 from dadbench.model.regressors import make_regressor
 from dadbench.model.rollout import (
     DynamicsModel,
-    as_inputs,
     data_bounds,
     make_targets,
     one_step_pairs,

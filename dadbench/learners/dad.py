@@ -197,7 +197,7 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     G, B, yy, n : Phi^T Phi, Phi^T Y, sum ||Y||^2 and the number of pairs
     info : dict, as :func:`dad_pairs`
     """
-    from dadbench.model.regressors import _CHUNK
+    from dadbench.model.regressors import GRAM_CHUNK
     from dadbench.model.rollout import in_bounds, model_input
 
     reg = model.regressor
@@ -214,10 +214,10 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     flat_k, flat_s = np.divmod(np.arange(K * S), S)
     flat_s = s_idx[flat_s]
     A = np.zeros((q, q), order="F")
-    buf = np.empty((min(_CHUNK, K * S), q))
+    buf = np.empty((min(GRAM_CHUNK, K * S), q))
     yy, n, n_div = 0.0, 0, 0
-    for c0 in range(0, K * S, _CHUNK):
-        k, s = flat_k[c0 : c0 + _CHUNK], flat_s[c0 : c0 + _CHUNK]
+    for c0 in range(0, K * S, GRAM_CHUNK):
+        k, s = flat_k[c0 : c0 + GRAM_CHUNK], flat_s[c0 : c0 + GRAM_CHUNK]
         cur = train[k, s]
         blk = buf[: len(k)]
         reg.raw_features(model_input(cur, None if inputs is None else inputs[k, s]),

@@ -45,6 +45,13 @@ def normalized_error_pct(pred: np.ndarray, truth: np.ndarray) -> float:
     return float(100.0 * np.mean(trajectory_nrmse(pred, truth)))
 
 
+def running_nrmse_pct(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """Running normalized error (T,) of one trajectory (T, d), in %; 0 at t = 0."""
+    err = np.cumsum(np.sum((pred - truth) ** 2, axis=-1)[1:])
+    power = np.cumsum(np.sum(truth**2, axis=-1)[1:])
+    return np.concatenate([[0.0], 100.0 * np.sqrt(err / np.maximum(power, 1e-24))])
+
+
 def channel_nrmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """Per-channel RMSE over all predicted steps, divided by the channel's std: (d,)."""
     diff = (pred[:, 1:] - truth[:, 1:]).reshape(-1, truth.shape[-1])

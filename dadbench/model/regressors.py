@@ -27,7 +27,7 @@ from dadbench.errors import DadbenchError, unknown_name
 #: Rows per block of the Gram accumulation. A (2048, 1001) float64 block is 16 MB, against
 #: 65 MB for 8192 rows: the feature build writes less far-away memory and the symmetric
 #: rank-k update ``P.T @ P`` still runs at full speed (``python -m dadbench.bench``, (a)).
-_CHUNK = 2048
+GRAM_CHUNK = 2048
 #: Rows per block of :meth:`NormalEquationRidge.predict` (features then ``P @ C``).
 _PREDICT_CHUNK = 1024
 #: Rows per block of the RFF projection and float32 trig inside :meth:`RFFRidge.raw_features`.
@@ -96,12 +96,12 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         Y = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
         p = self.n_outputs_features_
         q = p + Y.shape[1]
-        buf = np.empty((min(_CHUNK, len(X)), q))  # one gain * [features | targets] block
+        buf = np.empty((min(GRAM_CHUNK, len(X)), q))  # one gain * [features | targets] block
         A = np.zeros((q, q), order="F")
-        for s in range(0, len(X), _CHUNK):
-            blk = buf[: len(X[s : s + _CHUNK])]
-            self.raw_features(X[s : s + _CHUNK], out=blk[:, :p])
-            np.multiply(Y[s : s + _CHUNK], self.gain, out=blk[:, p:])
+        for s in range(0, len(X), GRAM_CHUNK):
+            blk = buf[: len(X[s : s + GRAM_CHUNK])]
+            self.raw_features(X[s : s + GRAM_CHUNK], out=blk[:, :p])
+            np.multiply(Y[s : s + GRAM_CHUNK], self.gain, out=blk[:, p:])
             A = self.gram_block(blk, A)
         G, B = self.split_gram(A)
         return G, B, float(np.sum(Y * Y))

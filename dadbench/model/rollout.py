@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from dadbench.arrays import as_inputs
 from dadbench.errors import DadbenchError
 
 #: A rollout diverges once a state leaves centre +/- DIVERGENCE_FACTOR * (max - min) of the
@@ -57,22 +58,6 @@ def data_bounds(trajs: np.ndarray, factor: float = DIVERGENCE_FACTOR) -> tuple[n
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     centre, width = (lo + hi) / 2, np.maximum(hi - lo, 1e-6)
     return centre - factor * width, centre + factor * width
-
-
-def as_inputs(inputs, lead: tuple[int, ...] | None = None, *,
-              name: str = "inputs") -> np.ndarray | None:
-    """Normalize exogenous inputs: ``None`` for none (or zero width), else float64.
-
-    ``lead``, if given, is the required leading shape (e.g. ``(N, steps)``).
-    """
-    if inputs is None:
-        return None
-    u = np.asarray(inputs, dtype=np.float64)
-    if u.ndim < 1 or u.shape[-1] == 0:
-        return None
-    if lead is not None and u.shape[:-1] != tuple(lead):
-        raise ValueError(f"{name} must have shape {(*lead, 'n_u')}, got {u.shape}")
-    return u
 
 
 def model_input(X: np.ndarray, U: np.ndarray | None) -> np.ndarray:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dadbench.fileio import _writable_dir
+from dadbench.fileio import writable_dir
 
 MAX_CHANNELS = 4
 
@@ -232,7 +232,7 @@ def make_figures(records: list[dict], out_dir: str | Path, *, progress=None) -> 
     list of ``{"path", "caption", "kind", "task"}``.
     """
     out_dir = Path(out_dir)
-    _writable_dir(out_dir)
+    writable_dir(out_dir)
     figs = []
     by_task = _by_task(records)
     bar = progress.task("figures", total=len(by_task)) if progress and by_task else None

@@ -368,13 +368,13 @@ def run_sweep(cells: Sequence[Cell], *, out_dir: str | Path = DEFAULT_RUNS,
     -------
     SweepResult with counts, failures (cell label, error, traceback) and timings.
     """
-    from dadbench.fileio import _writable_dir
+    from dadbench.fileio import writable_dir
 
     if executor not in EXECUTORS:
         raise DadbenchError(f"executor must be one of {', '.join(EXECUTORS)}, got "
                             f"{executor!r}")
     out_dir = Path(out_dir)
-    _writable_dir(out_dir)
+    writable_dir(out_dir)
     t0 = time.perf_counter()
     result = SweepResult(cells=len(cells))
     todo = [c for c in cells if not is_done(c, out_dir)]

@@ -28,9 +28,9 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from dadbench.tasks.channels import SimBatch
 from dadbench.data.dataset import Dataset, make_splits
 from dadbench.errors import DadbenchError, DivergenceError
+from dadbench.tasks.channels import SimBatch
 
 #: Bump when generation changes in a way that alters datasets; part of the cache key.
 GENERATOR_VERSION = 1
@@ -263,7 +263,7 @@ def collect_gym(task, seeds: np.ndarray, inputs: np.ndarray | None,
                     act=act.reshape(K * T, -1), controller=np.zeros((K * T, 0))), term
 
 
-def _streams(seed: int):
+def streams(seed: int):
     # spawn(5): the first four children are the streams of the earlier spawn(4), so
     # adding the policy stream shifted none of them
     ss = np.random.SeedSequence(int(seed))
@@ -276,7 +276,7 @@ def _simulate(task, K: int, seed: int, *, threads=None, progress=None, inputs=No
     ``inputs``, when given, replaces the policy's inputs (see :func:`replay`).
     """
     T = task.spec.simulation.steps
-    rng_init, rng_proc, _, _, rng_policy = _streams(seed)
+    rng_init, rng_proc, _, _, rng_policy = streams(seed)
     ctrl, policy = task.controller, task.policy
     gym = task.source.kind == "gymnasium"
     meta: dict = {}
@@ -337,7 +337,7 @@ def generate(task, *, seed: int, trajectories: int | None = None, threads: int |
     """
     K = int(trajectories or task.spec.simulation.trajectories)
     T = task.spec.simulation.steps
-    _, _, rng_sensor, rng_split, _ = _streams(seed)
+    _, _, rng_sensor, rng_split, _ = streams(seed)
     batch, U, extra = _simulate(task, K, seed, threads=threads, progress=progress)
     clean = _observe_checked(task, batch, K, T)
     obs = clean.copy()

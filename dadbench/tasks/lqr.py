@@ -42,8 +42,8 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from dadbench.tasks.channels import SimBatch
 from dadbench.errors import DadbenchError, DivergenceError
+from dadbench.tasks.channels import SimBatch
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 _FREE = int(mujoco.mjtJoint.mjJNT_FREE)

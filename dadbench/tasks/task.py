@@ -25,10 +25,16 @@ import mujoco
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from dadbench.tasks.channels import CHANNEL_KINDS, Channel
 from dadbench.errors import DadbenchError, unknown_name
 from dadbench.paths import models_dir, tasks_dir
-from dadbench.tasks.sources import Source, build_model, make_gym_env, parse_source, source_fingerprint
+from dadbench.tasks.channels import CHANNEL_KINDS, Channel
+from dadbench.tasks.sources import (
+    Source,
+    build_model,
+    make_gym_env,
+    parse_source,
+    source_fingerprint,
+)
 
 _ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]*-v\d+$")
 

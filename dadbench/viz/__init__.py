@@ -2,8 +2,8 @@
 
 from dadbench.viz.recording import *  # noqa: F403
 from dadbench.viz.recording import (  # noqa: F401  (names the CLI and tests use)
-    Fitted,
     FitCollector,
+    Fitted,
     IterationRecorder,
     fitted_from_run,
     pick_trajectories,

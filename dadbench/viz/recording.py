@@ -60,6 +60,7 @@ import mujoco
 import numpy as np
 
 from dadbench.errors import DadbenchError
+from dadbench.model.metrics import running_nrmse_pct
 
 TRUTH = "truth"
 #: The truth's colour (opaque); visible on the viewer's light and dark themes.
@@ -313,13 +314,6 @@ class FitCollector:
 
     def __call__(self, **kw) -> None:
         self.got.update(kw)
-
-
-def running_nrmse_pct(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Running normalized error (T,) of one trajectory (T, d), in %; 0 at t = 0."""
-    err = np.cumsum(np.sum((pred - truth) ** 2, axis=-1)[1:])
-    power = np.cumsum(np.sum(truth**2, axis=-1)[1:])
-    return np.concatenate([[0.0], 100.0 * np.sqrt(err / np.maximum(power, 1e-24))])
 
 
 def _color(i: int, alpha: int = 255) -> tuple[int, int, int, int]:

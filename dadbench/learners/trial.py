@@ -1,0 +1,126 @@
+"""Trial fits: check a learner and its base regressor on tiny synthetic data before the
+long work (dataset generation, fitting), so that a bad option fails in about a second."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+
+from dadbench.errors import DadbenchError
+from dadbench.model.regressors import base_name, make_regressor
+
+
+def validate_learner(est, learner: str) -> None:
+    """Check the learner's parameters (one line naming the learner and the fix)."""
+    for check in ("_check_params", "_check_common"):
+        fn = getattr(est, check, None)
+        if callable(fn):
+            try:
+                fn()
+            except (DadbenchError, ValueError, TypeError) as exc:
+                raise DadbenchError(f"learner {learner!r}: {exc}: check the --param and "
+                                    "--iterations values") from None
+
+
+#: Rows of the synthetic trial fit with which :func:`check_base` tests a base regressor.
+TRIAL_ROWS = 256
+
+
+def check_base(base: Any, params: dict | None, *, state_dim: int, n_inputs: int = 0,
+               seed: int = 0) -> None:
+    """Build the base regressor and fit it on a small synthetic problem, in well under a
+    second, so that a bad ``--base`` / ``--base-param`` fails *before* the long work.
+
+    Raises
+    ------
+    DadbenchError
+        Naming the regressor and what it rejected.
+    """
+    name = base_name(base)
+    reg = make_regressor(base, params, random_state=int(seed))
+    rng = np.random.default_rng(0)
+    X = rng.standard_normal((TRIAL_ROWS, state_dim + n_inputs))  # [x, u]
+    Y = 0.9 * X[:, :state_dim] + 0.1 * rng.standard_normal((TRIAL_ROWS, state_dim))
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            reg.fit(X, Y)
+            P = np.asarray(reg.predict(X[:4]), dtype=np.float64)
+    except DadbenchError as exc:
+        raise DadbenchError(f"base regressor {name!r}: {exc}: check the --base-param "
+                            "values") from None
+    except Exception as exc:  # sklearn's InvalidParameterError, TypeError, ValueError, ...
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise DadbenchError(
+            f"base regressor {name!r} with parameters {dict(params or {})} fails a trial fit "
+            f"({type(exc).__name__}: {first}): check --base and the --base-param values"
+        ) from None
+    if P.size != 4 * state_dim:
+        raise DadbenchError(
+            f"base regressor {name!r}: predict returned shape {P.shape} for 4 inputs of "
+            f"dimension {state_dim + n_inputs}, expected (4, {state_dim}): use a "
+            "multi-output regressor"
+        )
+
+
+def trial_trajectories(K: int, T: int, d: int, *, seed: int = 0) -> np.ndarray:
+    """Smooth, stable synthetic trajectories (K, T, d) for trial fits: a damped rotation
+    of each pair of channels plus a little noise."""
+    rng = np.random.default_rng(seed)
+    A = 0.95 * np.eye(d)
+    for i in range(0, d - 1, 2):
+        c, s_ = np.cos(0.3), np.sin(0.3)
+        A[i:i + 2, i:i + 2] = 0.95 * np.array([[c, -s_], [s_, c]])
+    X = np.empty((K, T, d))
+    X[:, 0] = rng.uniform(-1.0, 1.0, size=(K, d))
+    for t in range(1, T):
+        X[:, t] = X[:, t - 1] @ A.T + 0.01 * rng.standard_normal((K, d))
+    return X
+
+
+def trial_inputs(K: int, T: int, n_u: int, *, seed: int = 0) -> np.ndarray | None:
+    """Random synthetic inputs (K, T-1, n_u) for trial fits, or None when n_u = 0."""
+    if n_u == 0:
+        return None
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, size=(K, T - 1, n_u))
+
+
+def check_learner(est, name: str, *, steps: int, state_dim: int, n_inputs: int = 0) -> None:
+    """Fit a copy of the learner, with at most one iteration, on small synthetic
+    trajectories (:func:`trial_trajectories`), so that a parameter only the fit reads
+    (``starts``, say) fails before the long work. Well under a second for the built-in
+    learners."""
+    from sklearn.base import clone
+
+    trial = clone(est)
+    ps = trial.get_params(deep=False)
+    fast = {k: 1 for k in ("iterations", "max_iter")
+            if isinstance(ps.get(k), int | np.integer) and ps[k] > 1}
+    if "tune" in ps:  # its value is checked above; the grid search is the slow part
+        fast["tune"] = "none"
+    if ps.get("base") == "rff":  # the user's RFF parameters were checked by check_base
+        bp = dict(ps.get("base_params") or {})
+        bp["n_features"] = 16
+        fast["base_params"] = bp
+    trial.set_params(**fast)
+    T = max(3, min(int(steps), 30))
+    train = trial_trajectories(8, T, state_dim, seed=1)
+    val = trial_trajectories(4, T, state_dim, seed=2)
+    inputs = {}
+    if n_inputs:
+        inputs = {"train_inputs": trial_inputs(8, T, n_inputs, seed=3),
+                  "val_inputs": trial_inputs(4, T, n_inputs, seed=4)}
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            trial.fit(train, val, **inputs)
+    except DadbenchError as exc:
+        raise DadbenchError(f"learner {name!r}: {exc}: check the --param values") from None
+    except Exception as exc:
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise DadbenchError(
+            f"learner {name!r} fails a trial fit on synthetic trajectories "
+            f"({type(exc).__name__}: {first}): check the --param values"
+        ) from None
