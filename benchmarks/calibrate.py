@@ -22,9 +22,9 @@ import tempfile
 import tomllib
 from pathlib import Path
 
+from dadbench.data.generate import generate
 from dadbench.learners import make_learner
 from dadbench.model.metrics import evaluate
-from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task, resolve_task_id
 
 

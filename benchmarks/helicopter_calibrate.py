@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dadbench.data.generate import generate
 from dadbench.learners import make_learner
 from dadbench.model.metrics import evaluate
-from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task, resolve_task_id
 
 sys.path.insert(0, str(Path(__file__).parent))

@@ -16,9 +16,10 @@ import time
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from dadbench.sim.simulate import generate, sample_initial_state
+from dadbench.data.generate import generate
+from dadbench.sim.closed_loop import closed_loop, closed_loop_plain
+from dadbench.sim.simulate import sample_initial_state
 from dadbench.tasks import get_task
-from dadbench.tasks.lqr import closed_loop, closed_loop_plain
 
 
 def main(argv=None):

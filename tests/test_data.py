@@ -5,8 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from dadbench.data import load_dataset, load_or_generate, save_dataset
-from dadbench.sim.simulate import generate
+from dadbench.data import generate, load_dataset, load_or_generate, save_dataset
 from dadbench.tasks import get_task
 
 

@@ -9,20 +9,15 @@ from gymnasium.utils.env_checker import check_env
 
 import dadbench
 import dadbench.envs
+from dadbench.data import generate
 from dadbench.envs import LearnedDynamicsEnv, TaskEnv, env_id, register_envs
 from dadbench.errors import DadbenchError
 from dadbench.learners import make_learner
 from dadbench.model.rollout import DynamicsModel
-from dadbench.sim.simulate import (
-    collect_gym,
-    generate,
-    sample_initial_state,
-    simulate_plain,
-    split_state,
-)
+from dadbench.sim.closed_loop import closed_loop, closed_loop_plain
+from dadbench.sim.simulate import collect_gym, sample_initial_state, simulate_plain
 from dadbench.tasks import discover_tasks, get_task
-from dadbench.tasks.channels import SimBatch
-from dadbench.tasks.lqr import closed_loop_plain
+from dadbench.tasks.mjstate import SimBatch, split_state
 
 gymnasium.register_envs(dadbench.envs)
 
@@ -169,8 +164,6 @@ def test_helicopter_reset_draws_converging_starts(heli):
     obs, _ = env.reset(seed=11)
     assert np.all(obs[17:] == 0)
     s = env.physics_state()
-    from dadbench.tasks.lqr import closed_loop
-
     _, final = closed_loop(heli.controller, s[None], 200, threads=1, record_until=0)
     assert heli.controller.converged(final)[0]
 

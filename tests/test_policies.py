@@ -3,17 +3,18 @@
 import numpy as np
 import pytest
 
-from dadbench.data import Dataset, load_dataset, save_dataset, validate_dataset
-from dadbench.errors import DadbenchError
-from dadbench.sim.simulate import (
+from dadbench.data import (
+    Dataset,
     generate,
+    load_dataset,
     replay,
-    sample_initial_state,
-    simulate_plain,
-    split_state,
-    streams,
+    save_dataset,
+    validate_dataset,
 )
+from dadbench.errors import DadbenchError
+from dadbench.sim.simulate import sample_initial_state, simulate_plain, streams
 from dadbench.tasks import get_task
+from dadbench.tasks.mjstate import split_state
 
 DMC = """
 id = "dmc-policy-v0"
@@ -151,7 +152,7 @@ def test_lqr_policy_records_the_commands_that_drive_the_closed_loop(tmp_path):
 @pytest.mark.parametrize("policy, words", [
     ('type = "bang"', ["policy type 'bang'", "known policy types"]),
     ('type = "uniform"\nscale = 2', ["unknown key 'policy.scale'", "remove it"]),
-    ('type = "filtered"', ["missing key 'policy.cutoff'", "add it"]),
+    ('type = "filtered"', ["missing required key 'policy.cutoff'", "add it"]),
     ('type = "filtered"\ncutoff = 30.0', ["Nyquist", "lower it"]),
     ('type = "uniform"\nactuators = ["nope"]', ["actuator 'nope'", "slide"]),
     ('type = "uniform"\namplitude = 2.0', ["policy.amplitude", "fix the value"]),

@@ -24,7 +24,7 @@ def test_rollout_fast_path_equals_plain_loop(tid, threads):
     task = get_task(tid)
     rng_init, rng_proc, _, _, rng_pol = streams(5)
     init = sample_initial_state(task, rng_init, 6)
-    forces = process_forces(task, rng_proc, 6)
+    forces = process_forces(task, rng_proc, 6, task.spec.simulation.steps - 1)
     U = (task.policy.sample(rng_pol, 6, task.spec.simulation.steps - 1)
          if task.n_inputs else None)
     fast = simulate_open_loop(task, init, forces, inputs=U, threads=threads)
@@ -37,8 +37,8 @@ def test_process_noise_path_equals_plain_loop():
     task = get_task("cartpole-clean")
     rng = np.random.default_rng(0)
     init = sample_initial_state(task, rng, 4)
-    T, sub = task.spec.simulation.steps, task.substeps
-    forces = np.repeat(rng.normal(size=(4, T - 1, task.model.nv)), sub, axis=1)
+    T = task.spec.simulation.steps
+    forces = rng.normal(size=(4, T - 1, task.model.nv))  # one per interval, held
     fast = simulate_open_loop(task, init, forces, threads=2)
     plain = simulate_plain(task, init, forces)
     np.testing.assert_array_equal(fast, plain)

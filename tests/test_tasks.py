@@ -1,11 +1,16 @@
-"""Task tests, parametrized over every discovered task: a new TOML file is tested for free."""
+"""Task tests (dadbench.tasks), parametrized over every discovered task: a new TOML file is
+tested for free."""
 
 import numpy as np
 import pytest
 
+from dadbench.data import generate
 from dadbench.errors import DadbenchError
-from dadbench.sim.simulate import generate
 from dadbench.tasks import discover_tasks, get_task, load_task, resolve_task_id
+from dadbench.tasks.channels import CHANNELS
+from dadbench.tasks.controllers import CONTROLLERS
+from dadbench.tasks.policies import POLICIES
+from dadbench.tasks.sources import SOURCES
 
 TASKS = sorted(discover_tasks())
 
@@ -123,3 +128,25 @@ def test_dt_not_multiple_of_timestep(tmp_path):
     p = _write(tmp_path, BASE.format(model=_model()).replace("dt = 0.1", "dt = 0.015"))
     with pytest.raises(DadbenchError, match="whole multiple"):
         get_task(str(p))
+
+
+def test_extension_registries_name_their_members_consistently():
+    """Channel kinds, controller and policy types, and source kinds are one registry shape;
+    each member's own name attribute is its registered name."""
+    for reg, attr in ((CHANNELS, "kind"), (CONTROLLERS, "type"), (POLICIES, "type")):
+        for name in reg:
+            assert getattr(reg.get(name), attr) == name
+            assert reg.describe()[name]
+    assert {"cos_sin", "free_quat", "act", "controller"} <= set(CHANNELS)
+    assert CONTROLLERS.names() == ["none", "lqr"]
+    assert POLICIES.names() == ["none", "zero", "uniform", "filtered", "chirp", "lqr"]
+    assert SOURCES.names() == ["dm_control", "gymnasium"]
+
+
+@pytest.mark.parametrize("tid", TASKS)
+def test_describe_is_the_one_task_description(tid):
+    d = get_task(tid).describe()
+    for key in ("id", "description", "state_dim", "channels", "n_inputs", "inputs", "source",
+                "policy", "dt", "trajectories", "steps", "spec_hash"):
+        assert key in d
+    assert d["id"] == tid and d["state_dim"] == len(d["channels"])

@@ -1,16 +1,17 @@
 """Stage 3, datasets: seeded trajectory datasets, their files and their cache."""
 
+from dadbench.data.cache import cache_key, load_or_generate
 from dadbench.data.dataset import (
     SPLITS,
     CorruptCache,
     Dataset,
-    cache_key,
     load_dataset,
-    load_or_generate,
     make_splits,
     save_dataset,
     validate_dataset,
 )
+from dadbench.data.generate import GENERATOR_VERSION, generate, replay
 
-__all__ = ["SPLITS", "CorruptCache", "Dataset", "cache_key", "load_dataset",
-           "load_or_generate", "make_splits", "save_dataset", "validate_dataset"]
+__all__ = ["GENERATOR_VERSION", "SPLITS", "CorruptCache", "Dataset", "cache_key",
+           "generate", "load_dataset", "load_or_generate", "make_splits", "replay",
+           "save_dataset", "validate_dataset"]

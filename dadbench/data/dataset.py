@@ -1,4 +1,4 @@
-"""Datasets and their on-disk cache.
+"""Datasets and their files (a leaf below generation: no simulator here).
 
 A :class:`Dataset` holds clean simulator states and the observations the learner sees
 (noisy where the task adds sensor noise), both of shape (K, T, d), plus the split by
@@ -8,16 +8,13 @@ interval from ``x_t`` to ``x_{t+1}``. An autonomous dataset has ``inputs = None`
 
 Files are open formats that load without dadbench: an uncompressed ``.npz`` (read with
 ``allow_pickle=False``) and a JSON sidecar with the metadata and the npz's SHA-256. The
-cache key is a content hash of the model XML, the task spec, the seed, the trajectory
-count and the generator version. A cache file whose checksum does not match is
-regenerated with a warning.
+cache is :mod:`dadbench.data.cache`.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import warnings
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,9 +23,8 @@ from typing import Any
 import numpy as np
 
 from dadbench.arrays import as_inputs
-from dadbench.errors import DadbenchError
+from dadbench.errors import DadbenchError, first_line
 from dadbench.fileio import atomic_write_json, atomic_write_npz
-from dadbench.paths import cache_dir
 
 SPLITS = ("train", "val", "test")
 
@@ -201,7 +197,7 @@ def load_dataset(path: str | Path, *, verify: bool = True,
                 f"{path}: holds object arrays, which need pickle; dadbench never loads "
                 "pickle (it can run code): save plain numeric arrays"
             ) from None
-        first = (str(exc).strip().splitlines() or [""])[0]
+        first = first_line(exc, "")
         raise CorruptCache(f"{path}: cannot be read as npz (ValueError: {first})",
                            "regenerate it with 'dadbench generate'") from None
     except Exception as exc:  # zipfile.BadZipFile, OSError, EOFError, ...
@@ -298,47 +294,3 @@ class CorruptCache(DadbenchError):
     def __init__(self, problem: str, fix: str = "regenerate it"):
         super().__init__(f"{problem}: {fix}")
         self.problem = problem
-
-
-def cache_key(task, seed: int, trajectories: int) -> str:
-    from dadbench.sim.simulate import GENERATOR_VERSION
-
-    h = hashlib.sha256()
-    h.update(task.spec_hash.encode())
-    h.update(f"|seed={int(seed)}|K={int(trajectories)}|gen={GENERATOR_VERSION}".encode())
-    return h.hexdigest()[:20]
-
-
-def load_or_generate(task, *, seed: int, trajectories: int | None = None,
-                     cache: str | Path | None = None, use_cache: bool = True,
-                     progress=None) -> tuple[Dataset, dict[str, Any]]:
-    """Return the task's dataset for ``seed``, from the cache when it is there.
-
-    Returns
-    -------
-    (dataset, info) where ``info`` says whether it was a cache hit and where it lives.
-    """
-    from dadbench.sim.simulate import generate
-
-    K = int(trajectories or task.spec.simulation.trajectories)
-    folder = cache_dir(cache) / task.id
-    path = folder / f"{cache_key(task, seed, K)}.npz"
-    info = {"cache_path": str(path), "cache_hit": False}
-    if use_cache and path.is_file():
-        try:
-            ds = load_dataset(path, require_sidecar=True)
-            validate_dataset(ds, source=str(path), state_dim=task.state_dim,
-                             n_inputs=task.n_inputs)
-            info["cache_hit"] = True
-            return ds, info
-        except DadbenchError as exc:  # the cache is disposable: any bad file is rebuilt
-            warnings.warn(f"dataset cache file is corrupt ({getattr(exc, 'problem', exc)}); "
-                          "regenerating it", stacklevel=2)
-            info["cache_regenerated"] = True
-    ds = generate(task, seed=seed, trajectories=K, progress=progress)
-    if use_cache:
-        try:
-            save_dataset(ds, path)
-        except DadbenchError as exc:
-            warnings.warn(f"could not write the dataset cache ({exc}); continuing", stacklevel=2)
-    return ds, info

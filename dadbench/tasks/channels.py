@@ -20,31 +20,19 @@ Kinds
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import ClassVar
 
 import mujoco
 import numpy as np
 
 from dadbench.errors import DadbenchError
+from dadbench.registry import Registry
+from dadbench.tasks.mjstate import FREE, HINGE, JOINT_NAMES, SLIDE, SimBatch
 
+__all__ = ["CHANNELS", "Channel", "SimBatch"]
 
-@dataclass
-class SimBatch:
-    """A batch of simulator states, each array with a leading batch axis ``N``.
-
-    Attributes
-    ----------
-    qpos : (N, nq)
-    qvel : (N, nv)
-    act : (N, na)
-    controller : (N, nc) controller state (``nc`` may be 0)
-    """
-
-    qpos: np.ndarray
-    qvel: np.ndarray
-    act: np.ndarray
-    controller: np.ndarray
+#: Channel kinds by name (``kind`` in an ``[[observation]]`` table).
+CHANNELS: Registry[type[Channel]] = Registry("channel kind")
 
 
 class Channel:
@@ -72,8 +60,8 @@ class Channel:
             if self.joint_types and jtype not in self.joint_types:
                 raise DadbenchError(
                     f"{where}: channel kind {self.kind!r} needs a "
-                    f"{'/'.join(_JNT_NAMES[t] for t in self.joint_types)} joint, but "
-                    f"{joint!r} is a {_JNT_NAMES[jtype]} joint"
+                    f"{'/'.join(JOINT_NAMES[t] for t in self.joint_types)} joint, but "
+                    f"{joint!r} is a {JOINT_NAMES[jtype]} joint"
                 )
             self.qadr = int(model.jnt_qposadr[jid])
             self.vadr = int(model.jnt_dofadr[jid])
@@ -92,15 +80,10 @@ class Channel:
         """Write the joint positions implied by channel values ``x`` (N, dim) into ``qpos``."""
 
 
-_JNT_NAMES = {0: "free", 1: "ball", 2: "slide", 3: "hinge"}
-_HINGE = int(mujoco.mjtJoint.mjJNT_HINGE)
-_SLIDE = int(mujoco.mjtJoint.mjJNT_SLIDE)
-_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
-
-
+@CHANNELS.register("cos_sin", description="cos and sin of a hinge angle")
 class CosSin(Channel):
     kind = "cos_sin"
-    joint_types = (_HINGE,)
+    joint_types = (HINGE,)
     dim = 2
 
     def names(self):
@@ -114,9 +97,10 @@ class CosSin(Channel):
         qpos[:, self.qadr] = np.arctan2(x[:, 1], x[:, 0])
 
 
+@CHANNELS.register("joint_pos", description="position of a hinge or slide joint")
 class JointPos(Channel):
     kind = "joint_pos"
-    joint_types = (_HINGE, _SLIDE)
+    joint_types = (HINGE, SLIDE)
 
     def names(self):
         return [f"pos({self.joint})"]
@@ -128,9 +112,10 @@ class JointPos(Channel):
         qpos[:, self.qadr] = x[:, 0]
 
 
+@CHANNELS.register("joint_vel", description="velocity of a hinge or slide joint")
 class JointVel(Channel):
     kind = "joint_vel"
-    joint_types = (_HINGE, _SLIDE)
+    joint_types = (HINGE, SLIDE)
 
     def names(self):
         return [f"vel({self.joint})"]
@@ -139,9 +124,10 @@ class JointVel(Channel):
         return s.qvel[:, self.vadr : self.vadr + 1].copy()
 
 
+@CHANNELS.register("free_pos", description="position of a free joint")
 class FreePos(Channel):
     kind = "free_pos"
-    joint_types = (_FREE,)
+    joint_types = (FREE,)
     dim = 3
 
     def names(self):
@@ -154,9 +140,10 @@ class FreePos(Channel):
         qpos[:, self.qadr : self.qadr + 3] = x
 
 
+@CHANNELS.register("free_quat", description="orientation quaternion (w, x, y, z) of a free joint")
 class FreeQuat(Channel):
     kind = "free_quat"
-    joint_types = (_FREE,)
+    joint_types = (FREE,)
     dim = 4
 
     def names(self):
@@ -171,9 +158,10 @@ class FreeQuat(Channel):
         qpos[:, self.qadr + 3 : self.qadr + 7] = x / n
 
 
+@CHANNELS.register("free_linvel", description="linear velocity of a free joint")
 class FreeLinVel(Channel):
     kind = "free_linvel"
-    joint_types = (_FREE,)
+    joint_types = (FREE,)
     dim = 3
 
     def names(self):
@@ -183,9 +171,10 @@ class FreeLinVel(Channel):
         return s.qvel[:, self.vadr : self.vadr + 3].copy()
 
 
+@CHANNELS.register("free_angvel", description="angular velocity of a free joint (body frame)")
 class FreeAngVel(Channel):
     kind = "free_angvel"
-    joint_types = (_FREE,)
+    joint_types = (FREE,)
     dim = 3
 
     def names(self):
@@ -195,6 +184,7 @@ class FreeAngVel(Channel):
         return s.qvel[:, self.vadr + 3 : self.vadr + 6].copy()
 
 
+@CHANNELS.register("act", description="all actuator activations")
 class Act(Channel):
     kind = "act"
     needs_joint = False
@@ -210,6 +200,7 @@ class Act(Channel):
         return s.act.copy()
 
 
+@CHANNELS.register("controller", description="the controller's internal state")
 class ControllerState(Channel):
     kind = "controller"
     needs_joint = False
@@ -223,10 +214,3 @@ class ControllerState(Channel):
 
     def extract(self, s):
         return s.controller.copy()
-
-
-CHANNEL_KINDS: dict[str, type[Channel]] = {
-    c.kind: c
-    for c in (CosSin, JointPos, JointVel, FreePos, FreeQuat, FreeLinVel, FreeAngVel, Act,
-              ControllerState)
-}

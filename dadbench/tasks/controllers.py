@@ -2,44 +2,88 @@
 
 ``type = "none"`` (the default) leaves the system uncontrolled, as the paper's pendulum
 and cartpole are. A controller type is code; its parameters are data in the TOML file.
-New types register in :data:`CONTROLLER_TYPES`.
+A closed-loop type implements :class:`Controller` and registers in :data:`CONTROLLERS`
+(``lqr``: :mod:`dadbench.tasks.lqr`); the simulator (:mod:`dadbench.sim.closed_loop`) and
+the Gymnasium env talk to it only through that protocol.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
-from dadbench.errors import unknown_name
+import numpy as np
+
+from dadbench.registry import Registry
+from dadbench.tasks.spec import NoneKind
+
+if TYPE_CHECKING:
+    from dadbench.tasks.task import Task
+
+#: Controller types by name (``type`` in the ``[controller]`` table).
+CONTROLLERS: Registry = Registry("controller type")
 
 
-class NoController:
-    """The uncontrolled system: no controller state, no closed loop."""
+class Controller(Protocol):
+    """What the simulator needs of a controller.
 
-    type = "none"
-    state_dim = 0
-    closed_loop = False
+    Attributes
+    ----------
+    task : the task it belongs to
+    type : the registered name
+    closed_loop : False for ``none``; the other members matter only when True
+    state_dim : width ``nc`` of the controller's own state (e.g. integrators)
+    ctrl_ids : (n_c,) the actuators it drives
+    nsub : MuJoCo steps per control period
+    record_every : control periods per recorded interval
+    check_periods : periods a start is simulated before :meth:`converged` judges it
+    check_horizon : the shortest such check, in seconds (for messages)
+    max_rounds : redraw rounds for starts that do not converge
+    """
 
-    def __init__(self, task, params: dict[str, Any]):
-        if params:
-            from dadbench.errors import DadbenchError
-
-            raise DadbenchError(
-                f"{task.path}: unknown key 'controller.{next(iter(params))}' for controller "
-                "type 'none': remove it"
-            )
+    task: Task
+    type: str
+    closed_loop: bool
+    state_dim: int
+    ctrl_ids: np.ndarray
+    nsub: int
+    record_every: int
+    check_periods: int
+    check_horizon: float
+    max_rounds: int
 
     def metadata(self) -> dict[str, Any]:
-        return {"type": "none"}
+        """The design as plain, JSON-able values."""
+
+    def act_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The range (lo, hi) of an additive offset to the commands (an env's action)."""
+
+    def reset_state(self, n: int) -> np.ndarray:
+        """The controller state (n, state_dim) at the start of a trajectory."""
+
+    def law(self, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray, z: np.ndarray,
+            offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Commands (n, n_c) for the coming period and the controller state after it."""
+
+    def converged(self, final: dict[str, np.ndarray]) -> np.ndarray:
+        """(n,) bool: which final states (``qpos``, ``qvel``, ``act``, ``z``) count as
+        converged."""
+
+    def criterion(self) -> str:
+        """The convergence check in words (dataset metadata)."""
 
 
-from dadbench.tasks.lqr import LQRController  # noqa: E402  (python-control loads on first design)
+@CONTROLLERS.register("none", description="uncontrolled (the default)")
+class NoController(NoneKind):
+    """The uncontrolled system: no controller state, no closed loop."""
 
-CONTROLLER_TYPES: dict[str, type] = {"none": NoController, "lqr": LQRController}
+    key = "controller"
+    state_dim = 0
+
+    def reset_state(self, n: int) -> np.ndarray:
+        return np.zeros((n, 0))
 
 
-def build_controller(task):
+def build_controller(task: Task) -> Controller:
+    """The controller of ``task``'s ``[controller]`` table."""
     params = dict(task.spec.controller)
-    ctype = params.pop("type", "none")
-    if ctype not in CONTROLLER_TYPES:
-        raise unknown_name("controller type", str(ctype), CONTROLLER_TYPES)
-    return CONTROLLER_TYPES[ctype](task, params)
+    return CONTROLLERS.build(str(params.pop("type", "none")), task, params)

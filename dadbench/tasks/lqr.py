@@ -22,32 +22,28 @@ linear design is unchanged) and needs only products and sums: the law is then th
 bits for one trajectory and for a batch. The gain product is an explicit, fixed-order sum
 (no BLAS), for the same reason.
 
-Fast path: :func:`closed_loop` steps all trajectories in MuJoCo's C threads with
-``mujoco.batch.Batch`` and applies the vectorized law between control periods.
-:func:`closed_loop_plain` is the reference: one ``MjData`` and ``mj_step`` at a time; the
-tests assert both give the same bits.
-
-Starts that do not converge to the trim within ``check_horizon`` seconds (noise-free) are
-rejected and redrawn from the task's initial-state distribution; the rejection rate goes
-into the dataset metadata.
+This module is the definition (spec, trim, design, law). Stepping the closed loop is
+:mod:`dadbench.sim.closed_loop`: starts that do not converge to the trim within
+``check_horizon`` seconds (noise-free) are rejected there and redrawn from the task's
+initial-state distribution; the rejection rate goes into the dataset metadata.
 """
 
 from __future__ import annotations
 
-import os
 from functools import cached_property
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
-from dadbench.errors import DadbenchError, DivergenceError
-from dadbench.tasks.channels import SimBatch
+from dadbench.errors import DadbenchError
+from dadbench.tasks.controllers import CONTROLLERS
+from dadbench.tasks.mjstate import BALL, FREE
+from dadbench.tasks.spec import validate_table
 
-STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
-_FREE = int(mujoco.mjtJoint.mjJNT_FREE)
-_BALL = int(mujoco.mjtJoint.mjJNT_BALL)
+if TYPE_CHECKING:
+    from dadbench.tasks.task import Task
 
 
 class LQRSpec(BaseModel):
@@ -98,27 +94,21 @@ def quat_error(q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
 # --------------------------------------------------------------------------------------
 
 
+@CONTROLLERS.register("lqr", description="discrete LQR with integral action around a trim")
 class LQRController:
-    """``type = "lqr"``: discrete LQR with integral action around a trim (see module doc)."""
+    """``type = "lqr"``: discrete LQR with integral action around a trim (see module doc).
+
+    ``key`` is the table it is read from: ``"controller"``, or ``"policy"`` when an
+    ``lqr`` policy drives the data collection.
+    """
 
     type = "lqr"
     closed_loop = True
 
-    def __init__(self, task, params: dict[str, Any], *, key: str = "controller"):
+    def __init__(self, task: Task, params: dict[str, Any], *, key: str = "controller"):
         kind = "policy" if key == "policy" else "controller"
-        try:
-            self.spec = LQRSpec.model_validate(params)
-        except ValidationError as exc:
-            err = exc.errors()[0]
-            loc = ".".join(str(p) for p in err["loc"])
-            if err["type"] == "extra_forbidden":
-                raise DadbenchError(f"{task.path}: unknown key '{key}.{loc}' for "
-                                    f"{kind} type 'lqr': remove it") from None
-            if err["type"] == "missing":
-                raise DadbenchError(f"{task.path}: missing required key '{key}.{loc}' "
-                                    f"for {kind} type 'lqr': add it") from None
-            raise DadbenchError(f"{task.path}: key '{key}.{loc}': {err['msg']}: fix "
-                                "the value") from None
+        self.spec = validate_table(LQRSpec, params, task=task, key=key,
+                                   owner=f"{kind} type 'lqr'")
         self.task = task
         self.key = key
         self.state_dim = len(self.spec.integrate)
@@ -194,7 +184,7 @@ class LQRController:
     def _trim_qpos(self, tilt):
         m = self.task.model
         q = m.qpos0.copy()
-        free = [j for j in self._joints if j[0] == _FREE]
+        free = [j for j in self._joints if j[0] == FREE]
         if free and self.spec.trim_attitude:
             adr = free[0][1] + 3
             qr = np.array([np.cos(tilt[0] / 2), np.sin(tilt[0] / 2), 0.0, 0.0])
@@ -207,7 +197,7 @@ class LQRController:
         """Hover trim: ``qpos`` and the commands ``ctrl`` of the controlled actuators."""
         m = self.task.model
         d = mujoco.MjData(m)
-        free = any(j[0] == _FREE for j in self._joints) and self.spec.trim_attitude
+        free = any(j[0] == FREE for j in self._joints) and self.spec.trim_attitude
         nu = len(self.ctrl_ids)
         x = np.zeros(nu + (2 if free else 0))
 
@@ -281,11 +271,11 @@ class LQRController:
         n = qpos.shape[0]
         dq = np.empty((n, m.nv))
         for jt, qa, va in self._joints:
-            if jt == _FREE:
+            if jt == FREE:
                 dq[:, va : va + 3] = qpos[:, qa : qa + 3] - t["qpos"][qa : qa + 3]
                 dq[:, va + 3 : va + 6] = quat_error(qpos[:, qa + 3 : qa + 7],
                                                     t["qpos"][qa + 3 : qa + 7])
-            elif jt == _BALL:
+            elif jt == BALL:
                 dq[:, va : va + 3] = quat_error(qpos[:, qa : qa + 4], t["qpos"][qa : qa + 4])
             else:
                 dq[:, va] = qpos[:, qa] - t["qpos"][qa]
@@ -312,9 +302,38 @@ class LQRController:
         return max(nrec, int(np.ceil(self.spec.check_horizon / self.spec.period)))
 
     def integrate(self, z: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """The integrators after one period: ``z + period * e[:, integrate]``."""
         return z + self.spec.period * e[:, self.spec.integrate]
 
-    # ---- simulation ----------------------------------------------------------------
+    def law(self, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray, z: np.ndarray,
+            offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Commands (N, nu) for the coming period and the integrators after it."""
+        e = self.error(qpos, qvel, act)
+        return self.command(e, z, offset), self.integrate(z, e)
+
+    def act_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """An additive command offset's range: +-half of each actuator's ctrlrange."""
+        half = (self.u_hi - self.u_lo) / 2
+        return -half, half
+
+    def reset_state(self, n: int) -> np.ndarray:
+        """Integrators at the start of a trajectory: zero, (n, state_dim)."""
+        return np.zeros((n, self.state_dim))
+
+    @property
+    def max_rounds(self) -> int:
+        return self.spec.max_rounds
+
+    @property
+    def check_horizon(self) -> float:
+        return self.spec.check_horizon
+
+    def criterion(self) -> str:
+        """The convergence check in words, for the dataset's metadata."""
+        return (f"noise-free tangent error norm < {self.spec.check_tol} after "
+                f"{self.check_periods * self.spec.period:g} s")
+
+    # ---- what the simulator reports ------------------------------------------------
     def metadata(self) -> dict[str, Any]:
         """The design as plain lists (JSON-able)."""
         ds, t = self.design, self.trim
@@ -338,201 +357,10 @@ class LQRController:
             "check_horizon": self.spec.check_horizon, "check_tol": self.spec.check_tol,
         }
 
-    def process_forces(self, rng: np.random.Generator, n: int, nctrl: int):
-        """Random generalized forces (n, nctrl, nv), one draw per control period, or None."""
-        std = self.task.spec.noise.process
-        if std == 0:
-            return None
-        return rng.normal(0.0, std, size=(n, nctrl, self.task.model.nv))
-
-    def simulate(self, initial_state: np.ndarray, rng: np.random.Generator, *,
-                 resample=None, threads: int | None = None, progress=None,
-                 offsets: np.ndarray | None = None):
-        """Closed-loop trajectories from ``initial_state``, redrawing starts that diverge.
-
-        Parameters
-        ----------
-        initial_state : (K, nstate) full-physics states.
-        rng : process-noise stream.
-        resample : callable ``n -> (n, nstate)`` drawing fresh starts, or None (then a
-            non-converging start is an error).
-        offsets : (K, (T-1) * periods_per_record, nu), optional
-            Added to every command (an lqr policy's excitation); the convergence check of
-            the starts is run without them, as without process noise.
-
-        Returns
-        -------
-        SimBatch flattened over (K*T) in (k, t) order, the metadata dict, and the applied
-        commands (K, (T-1) * periods_per_record, nu).
-        """
-        T = self.task.spec.simulation.steps
-        K = initial_state.shape[0]
-        nrec = (T - 1) * self.record_every
-        ncheck = self.check_periods
-        noisy = self.task.spec.noise.process > 0
-        states = initial_state.copy()
-        out = None
-        todo = np.arange(K)
-        drawn, rejected = K, 0
-        bar = progress.task("simulating closed loop", K) if progress else None
-        for _ in range(self.spec.max_rounds):
-            rec, final = closed_loop(self, states[todo], ncheck, threads=threads,
-                                     record_until=nrec)
-            ok = self.converged(final)
-            if out is None:
-                out = {k: np.empty((K,) + v.shape[1:]) for k, v in rec.items()}
-            for k, v in rec.items():
-                out[k][todo[ok]] = v[ok]
-            if bar:
-                bar.advance(int(ok.sum()))
-            bad = todo[~ok]
-            if bad.size == 0:
-                break
-            rejected += bad.size
-            if resample is None:
-                raise DivergenceError(
-                    f"task {self.task.id}: {bad.size} of {K} starts do not converge to the "
-                    f"trim within {self.spec.check_horizon} s: shrink the initial-state ranges")
-            states[bad] = resample(bad.size)
-            drawn += bad.size
-            todo = bad
-        else:
-            raise DivergenceError(
-                f"task {self.task.id}: {todo.size} starts still diverge after "
-                f"{self.spec.max_rounds} redraws: shrink the initial-state ranges")
-        if bar:
-            bar.close()
-        if noisy or offsets is not None:  # record with the noise from the accepted starts
-            forces = self.process_forces(rng, K, nrec) if noisy else None
-            out, _ = closed_loop(self, states, nrec, forces=forces, threads=threads,
-                                 offsets=offsets)
-        meta = self.metadata()
-        meta["starts"] = {"drawn": int(drawn), "rejected": int(rejected),
-                          "rejection_rate": rejected / drawn,
-                          "criterion": f"noise-free tangent error norm < {self.spec.check_tol}"
-                                       f" after {ncheck * self.spec.period:g} s"}
-        commands = out.pop("u")
-        flat = {k: v.reshape(K * T, -1) for k, v in out.items()}
-        return SimBatch(qpos=flat["qpos"], qvel=flat["qvel"], act=flat["act"],
-                        controller=flat["z"]), meta, commands
-
     def converged(self, final: dict[str, np.ndarray]) -> np.ndarray:
+        """(n,) bool: finite, and the tangent error norm below ``check_tol``."""
         e = self.error(final["qpos"], final["qvel"], final["act"])
         fin = np.all(np.isfinite(e), axis=1) & np.all(np.isfinite(final["z"]), axis=1)
         with np.errstate(invalid="ignore"):
             return fin & (np.linalg.norm(np.where(np.isfinite(e), e, np.inf), axis=1)
                           < self.spec.check_tol)
-
-
-def _split_init(model, init):
-    from dadbench.sim.simulate import state_offsets
-
-    off = state_offsets(model)
-    S = mujoco.mjtState
-    return (init[:, off[S.mjSTATE_QPOS]], init[:, off[S.mjSTATE_QVEL]],
-            init[:, off[S.mjSTATE_ACT]])
-
-
-def closed_loop(ctrl: LQRController, initial_state: np.ndarray, nctrl: int, *,
-                forces: np.ndarray | None = None, threads: int | None = None,
-                record_until: int | None = None, offsets: np.ndarray | None = None):
-    """Fast path: ``nctrl`` control periods of every start in ``mujoco.batch``.
-
-    Parameters
-    ----------
-    initial_state : (n, nstate) full-physics states.
-    nctrl : control periods to simulate.
-    forces : (n, nctrl, nv) generalized forces held over each period, or None.
-    record_until : record the states at control steps 0, r, 2r, ... up to this one
-        (default ``nctrl``), r = periods per recorded interval.
-    offsets : (n, nctrl, nu) added to the commands before saturation, or None.
-
-    Returns
-    -------
-    rec : dict of (n, T, ...) arrays ``qpos``, ``qvel``, ``act``, ``z`` (integrators), and
-        ``u`` (n, record_until, nu): the applied command of each control period.
-    final : dict of (n, ...) arrays, the state after ``nctrl`` periods.
-    """
-    from mujoco import batch as mj_batch
-
-    m = ctrl.task.model
-    n = initial_state.shape[0]
-    r = ctrl.record_every
-    record_until = nctrl if record_until is None else record_until
-    nthread = max(1, min(threads or os.cpu_count() or 1, n))
-    b = mj_batch.Batch(m, nsim=n, nthread=nthread)
-    qpos, qvel, act, cbuf = b.bind("qpos"), b.bind("qvel"), b.bind("act"), b.bind("ctrl")
-    qfrc = b.bind("qfrc_applied") if forces is not None else None
-    q0, v0, a0 = _split_init(m, initial_state)
-    qpos[:], qvel[:] = q0, v0
-    if m.na:
-        act[:] = a0
-    cbuf[:] = 0.0
-    z = np.zeros((n, ctrl.state_dim))
-    T = record_until // r + 1
-    rec = {"qpos": np.empty((n, T, m.nq)), "qvel": np.empty((n, T, m.nv)),
-           "act": np.empty((n, T, m.na)), "z": np.empty((n, T, ctrl.state_dim))}
-    U = np.empty((n, record_until, len(ctrl.ctrl_ids)))
-    with np.errstate(all="ignore"):
-        for k in range(nctrl + 1):
-            if k <= record_until and k % r == 0:
-                i = k // r
-                rec["qpos"][:, i], rec["qvel"][:, i] = qpos, qvel
-                rec["act"][:, i], rec["z"][:, i] = act, z
-            if k == nctrl:
-                break
-            e = ctrl.error(qpos, qvel, act)
-            u = ctrl.command(e, z, None if offsets is None else offsets[:, k])
-            if k < record_until:
-                U[:, k] = u
-            cbuf[:, ctrl.ctrl_ids] = u
-            if qfrc is not None:
-                qfrc[:] = forces[:, k]
-            b.step(nstep=ctrl.nsub)
-            z = ctrl.integrate(z, e)
-    final = {"qpos": np.array(qpos), "qvel": np.array(qvel), "act": np.array(act), "z": z}
-    rec["u"] = U
-    return rec, final
-
-
-def closed_loop_plain(ctrl: LQRController, initial_state: np.ndarray, nctrl: int, *,
-                      forces: np.ndarray | None = None, record_until: int | None = None,
-                      offsets: np.ndarray | None = None):
-    """Reference for :func:`closed_loop`: one trajectory and one ``mj_step`` at a time."""
-    m = ctrl.task.model
-    d = mujoco.MjData(m)
-    n = initial_state.shape[0]
-    r = ctrl.record_every
-    record_until = nctrl if record_until is None else record_until
-    T = record_until // r + 1
-    rec = {"qpos": np.empty((n, T, m.nq)), "qvel": np.empty((n, T, m.nv)),
-           "act": np.empty((n, T, m.na)), "z": np.empty((n, T, ctrl.state_dim))}
-    final = {"qpos": np.empty((n, m.nq)), "qvel": np.empty((n, m.nv)),
-             "act": np.empty((n, m.na)), "z": np.empty((n, ctrl.state_dim))}
-    rec["u"] = np.empty((n, record_until, len(ctrl.ctrl_ids)))
-    with np.errstate(all="ignore"):
-        for j in range(n):
-            mujoco.mj_resetData(m, d)
-            mujoco.mj_setState(m, d, initial_state[j], STATE_SPEC)
-            z = np.zeros((1, ctrl.state_dim))
-            for k in range(nctrl + 1):
-                x = (d.qpos[None].copy(), d.qvel[None].copy(), d.act[None].copy())
-                if k <= record_until and k % r == 0:
-                    for key, v in zip(("qpos", "qvel", "act", "z"), (*x, z), strict=True):
-                        rec[key][j, k // r] = v[0]
-                if k == nctrl:
-                    break
-                e = ctrl.error(*x)
-                u = ctrl.command(e, z, None if offsets is None else offsets[j : j + 1, k])[0]
-                if k < record_until:
-                    rec["u"][j, k] = u
-                d.ctrl[ctrl.ctrl_ids] = u
-                if forces is not None:
-                    d.qfrc_applied[:] = forces[j, k]
-                for _ in range(ctrl.nsub):
-                    mujoco.mj_step(m, d)
-                z = ctrl.integrate(z, e)
-            for key, v in zip(("qpos", "qvel", "act", "z"),
-                              (d.qpos, d.qvel, d.act, z[0]), strict=True):
-                final[key][j] = v
-    return rec, final

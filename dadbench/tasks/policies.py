@@ -28,17 +28,46 @@ then fit ``x_{t+1} = f(x_t, u_t)``. Types (the type is code, its parameters are 
 ``actuators`` (all types but ``none``) lists the driven actuators by name, default all;
 the others are held at 0. Recorded inputs are exactly what MuJoCo applied (clipped to
 the ``ctrlrange`` by the policy, so MuJoCo's own clamp changes nothing). New types
-register in :data:`POLICY_TYPES`.
+register in :data:`POLICIES`.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from dadbench.errors import DadbenchError, unknown_name
+from dadbench.registry import Registry
+from dadbench.tasks.lqr import LQRController
+from dadbench.tasks.spec import NoneKind, validate_table
+
+if TYPE_CHECKING:
+    from dadbench.tasks.task import Task
+
+#: Policy types by name (``type`` in the ``[policy]`` table).
+POLICIES: Registry = Registry("policy type")
+
+
+class Policy(Protocol):
+    """What every policy type has.
+
+    Attributes
+    ----------
+    type : the registered name
+    closed_loop : True when the inputs depend on the state (``lqr``)
+    n_inputs : width ``n_u`` of the recorded inputs (0: autonomous)
+    input_names : the driven actuators' names
+    """
+
+    type: str
+    closed_loop: bool
+    n_inputs: int
+    input_names: tuple[str, ...]
+
+    def metadata(self) -> dict[str, Any]:
+        """Type and parameters as plain values."""
 
 
 class _Spec(BaseModel):
@@ -63,36 +92,13 @@ class ChirpSpec(_AmpSpec):
     f1: float = Field(gt=0, description="end frequency [Hz]")
 
 
-def _fmt_err(task, exc: ValidationError, ptype: str) -> DadbenchError:
-    err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"])
-    if err["type"] == "extra_forbidden":
-        return DadbenchError(f"{task.path}: unknown key 'policy.{loc}' for policy type "
-                             f"{ptype!r}: remove it or check its spelling")
-    if err["type"] == "missing":
-        return DadbenchError(f"{task.path}: missing key 'policy.{loc}' for policy type "
-                             f"{ptype!r}: add it")
-    msg = err["msg"].removeprefix("Value error, ")
-    return DadbenchError(f"{task.path}: key 'policy.{loc}': {msg} (got "
-                         f"{err.get('input')!r}): fix the value")
-
-
-class NoPolicy:
+@POLICIES.register("none", description="autonomous: no inputs (the default)")
+class NoPolicy(NoneKind):
     """Autonomous: no exogenous inputs."""
 
-    type = "none"
-    closed_loop = False
+    key = "policy"
     n_inputs = 0
     input_names: tuple[str, ...] = ()
-
-    def __init__(self, task, params: dict[str, Any]):
-        if params:
-            raise DadbenchError(f"{task.path}: unknown key 'policy.{next(iter(params))}' for "
-                                "policy type 'none': remove it")
-        self.task = task
-
-    def metadata(self) -> dict[str, Any]:
-        return {"type": "none"}
 
 
 class OpenLoopPolicy:
@@ -101,12 +107,10 @@ class OpenLoopPolicy:
     closed_loop = False
     Spec: type[_Spec] = _Spec
 
-    def __init__(self, task, params: dict[str, Any]):
+    def __init__(self, task: Task, params: dict[str, Any]):
         self.task = task
-        try:
-            self.spec = self.Spec.model_validate(params)
-        except ValidationError as exc:
-            raise _fmt_err(task, exc, self.type) from None
+        self.spec = validate_table(self.Spec, params, task=task, key="policy",
+                                   owner=f"policy type {self.type!r}")
         m = task.model
         names = [m.actuator(i).name for i in range(m.nu)]
         if m.nu == 0:
@@ -162,6 +166,7 @@ class OpenLoopPolicy:
                 "ctrlrange": [self.lo.tolist(), self.hi.tolist()]}
 
 
+@POLICIES.register("zero", description="every input 0, recorded")
 class ZeroPolicy(OpenLoopPolicy):
     type = "zero"
 
@@ -169,6 +174,7 @@ class ZeroPolicy(OpenLoopPolicy):
         return np.zeros((n, steps, self.n_inputs))
 
 
+@POLICIES.register("uniform", description="independent uniform draws in the ctrlrange")
 class UniformPolicy(OpenLoopPolicy):
     type = "uniform"
     Spec = _AmpSpec
@@ -178,11 +184,12 @@ class UniformPolicy(OpenLoopPolicy):
         return rng.uniform(self.centre - a, self.centre + a, size=(n, steps, self.n_inputs))
 
 
+@POLICIES.register("filtered", description="band-limited (Butterworth-filtered) noise")
 class FilteredPolicy(OpenLoopPolicy):
     type = "filtered"
     Spec = FilteredSpec
 
-    def __init__(self, task, params):
+    def __init__(self, task: Task, params: dict[str, Any]):
         super().__init__(task, params)
         nyq = 0.5 / task.spec.simulation.dt
         if self.spec.cutoff >= nyq:
@@ -207,6 +214,7 @@ class FilteredPolicy(OpenLoopPolicy):
         return self.centre + self.spec.amplitude * self.half * y
 
 
+@POLICIES.register("chirp", description="a sine sweep from f0 to f1 Hz")
 class ChirpPolicy(OpenLoopPolicy):
     type = "chirp"
     Spec = ChirpSpec
@@ -221,15 +229,14 @@ class ChirpPolicy(OpenLoopPolicy):
         return self.centre + self.spec.amplitude * self.half * np.sin(phase[None, :, None] + phi)
 
 
+@POLICIES.register("lqr", description="the lqr controller with excitation, commands recorded")
 class LQRPolicy:
     """An LQR (:class:`~dadbench.tasks.lqr.LQRController`) with excitation, its commands recorded."""
 
     type = "lqr"
     closed_loop = True
 
-    def __init__(self, task, params: dict[str, Any]):
-        from dadbench.tasks.lqr import LQRController
-
+    def __init__(self, task: Task, params: dict[str, Any]):
         params = dict(params)
         exc = params.pop("excitation", 0.1)
         if isinstance(exc, bool) or not isinstance(exc, int | float) or exc < 0:
@@ -261,26 +268,19 @@ class LQRPolicy:
                 "inputs": list(self.input_names)}
 
 
-POLICY_TYPES: dict[str, type] = {
-    "none": NoPolicy, "zero": ZeroPolicy, "uniform": UniformPolicy,
-    "filtered": FilteredPolicy, "chirp": ChirpPolicy, "lqr": LQRPolicy,
-}
-
-
-def build_policy(task):
+def build_policy(task: Task) -> Policy:
+    """The data-collection policy of ``task``'s ``[policy]`` table."""
     params = dict(task.spec.policy)
-    ptype = params.pop("type", "none")
-    if ptype not in POLICY_TYPES:
+    ptype = str(params.pop("type", "none"))
+    if ptype not in POLICIES:
         raise DadbenchError(f"{task.path}: key 'policy.type': "
-                            f"{unknown_name('policy type', str(ptype), POLICY_TYPES)}")
-    return POLICY_TYPES[ptype](task, params)
+                            f"{unknown_name('policy type', ptype, POLICIES)}")
+    return POLICIES.build(ptype, task, params)
 
 
-def full_ctrl(task, U: np.ndarray) -> np.ndarray:
+def full_ctrl(task: Task, U: np.ndarray) -> np.ndarray:
     """Expand inputs (..., n_u) to MuJoCo's whole ``ctrl`` vector (..., nu), others 0."""
     pol = task.policy
     out = np.zeros((*U.shape[:-1], task.model.nu))
     out[..., pol.actuator_ids] = U
     return out
-
-

@@ -26,9 +26,11 @@ from pathlib import Path
 
 import mujoco
 
-from dadbench.errors import DadbenchError, unknown_name
+from dadbench.errors import DadbenchError, first_line, unknown_name
+from dadbench.registry import Registry
 
-SOURCE_KINDS = ("dm_control", "gymnasium")
+#: Source kinds a task's ``source = "<kind>:<name>"`` can name, each with its fingerprint.
+SOURCES: Registry = Registry("source kind")
 
 
 @dataclass(frozen=True)
@@ -43,8 +45,8 @@ def parse_source(text: str, *, where: str) -> Source:
     if not sep or not name:
         raise DadbenchError(f"{where}: key 'source' = {text!r} must look like "
                             "'dm_control:<domain>' or 'gymnasium:<EnvId>': fix the value")
-    if kind not in SOURCE_KINDS:
-        raise DadbenchError(f"{where}: key 'source': {unknown_name('source kind', kind, SOURCE_KINDS)}")
+    if kind not in SOURCES:
+        raise DadbenchError(f"{where}: key 'source': {unknown_name('source kind', kind, SOURCES)}")
     return Source(kind, name)
 
 
@@ -80,7 +82,7 @@ def make_gym_env(env_id: str, *, where: str):
     try:
         env = gymnasium.make(env_id)
     except Exception as exc:
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        first = first_line(exc)
         raise DadbenchError(f"{where}: gymnasium.make({env_id!r}) failed ({first}): install "
                             "the env's dependencies (pip install 'gymnasium[mujoco]')") from None
     if not isinstance(getattr(env.unwrapped, "model", None), mujoco.MjModel):
@@ -89,26 +91,32 @@ def make_gym_env(env_id: str, *, where: str):
     return env
 
 
+@SOURCES.register("dm_control", description="a dm_control.suite domain's model")
+def _dm_control_fingerprint(name: str, *, where: str) -> bytes:
+    xml, assets = dm_control_xml(name, where=where)
+    h = hashlib.sha256(xml if isinstance(xml, bytes) else xml.encode())
+    for k in sorted(assets):
+        h.update(k.encode() + b"\0" + bytes(assets[k]))
+    return f"dm_control:{name}:".encode() + h.hexdigest().encode()
+
+
+@SOURCES.register("gymnasium", description="a Gymnasium MuJoCo env, stepped through itself")
+def _gymnasium_fingerprint(name: str, *, where: str) -> bytes:
+    import gymnasium
+
+    env = make_gym_env(name, where=where)
+    try:
+        path = getattr(env.unwrapped, "fullpath", None)
+        body = Path(path).read_bytes() if path and os.path.isfile(path) else b""
+    finally:
+        env.close()
+    return (f"gymnasium:{name}:{gymnasium.__version__}:".encode()
+            + hashlib.sha256(body).hexdigest().encode())
+
+
 def source_fingerprint(src: Source, *, where: str) -> bytes:
     """Bytes that identify the source's model, for the task's spec hash."""
-    if src.kind == "dm_control":
-        xml, assets = dm_control_xml(src.name, where=where)
-        h = hashlib.sha256(xml if isinstance(xml, bytes) else xml.encode())
-        for k in sorted(assets):
-            h.update(k.encode() + b"\0" + bytes(assets[k]))
-        return f"dm_control:{src.name}:".encode() + h.hexdigest().encode()
-    if src.kind == "gymnasium":
-        import gymnasium
-
-        env = make_gym_env(src.name, where=where)
-        try:
-            path = getattr(env.unwrapped, "fullpath", None)
-            body = Path(path).read_bytes() if path and os.path.isfile(path) else b""
-        finally:
-            env.close()
-        return (f"gymnasium:{src.name}:{gymnasium.__version__}:".encode()
-                + hashlib.sha256(body).hexdigest().encode())
-    raise ValueError(src.kind)
+    return SOURCES.get(src.kind)(src.name, where=where)
 
 
 def build_model(src: Source, *, where: str) -> mujoco.MjModel:

@@ -13,21 +13,24 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
-import re
 import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
 import mujoco
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import ValidationError
 
-from dadbench.errors import DadbenchError, unknown_name
+from dadbench.errors import DadbenchError, from_pydantic, unknown_name
 from dadbench.paths import models_dir, tasks_dir
-from dadbench.tasks.channels import CHANNEL_KINDS, Channel
+from dadbench.tasks.channels import CHANNELS, Channel
+from dadbench.tasks.controllers import Controller, build_controller
+from dadbench.tasks.ids import task_name, task_version
+from dadbench.tasks.lqr import LQRController  # noqa: F401  (registers controller type 'lqr')
+from dadbench.tasks.mjstate import JOINT_NAMES, SimBatch, init_width
+from dadbench.tasks.policies import Policy, build_policy
 from dadbench.tasks.sources import (
     Source,
     build_model,
@@ -35,127 +38,9 @@ from dadbench.tasks.sources import (
     parse_source,
     source_fingerprint,
 )
+from dadbench.tasks.spec import TaskSpec
 
-_ID_RE = re.compile(r"^[a-z0-9][a-z0-9_.-]*-v\d+$")
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
-class SimulationSpec(_Strict):
-    dt: float = Field(gt=0, description="seconds between recorded states")
-    trajectories: int = Field(1000, gt=0)
-    steps: int = Field(30, ge=3, description="recorded states per trajectory (T)")
-
-
-class SplitSpec(_Strict):
-    train: float = Field(0.8, gt=0, lt=1)
-    val: float = Field(0.1, gt=0, lt=1)
-    test: float = Field(0.1, gt=0, lt=1)
-
-    @model_validator(mode="after")
-    def _sums_to_one(self):
-        total = self.train + self.val + self.test
-        if abs(total - 1.0) > 1e-9:
-            raise ValueError(
-                f"train + val + test must sum to 1, got {total:g}: adjust the fractions"
-            )
-        return self
-
-
-_Range = Annotated[tuple[float, float], Field(strict=False)]
-
-
-#: One range for every component of a joint, or one range per component.
-_Ranges = _Range | list[_Range]
-
-
-class InitialStateSpec(_Strict):
-    """Uniform offsets ``[lo, hi]`` per joint; unlisted joints start at ``qpos0`` / rest.
-
-    A value is one range for every component of the joint or a list of one range per
-    component. For a free joint ``qpos`` offsets its position (3 components) and
-    ``attitude`` its orientation; ``qvel`` covers its 6 velocities.
-    ``attitude`` (free and ball joints): a rotation vector (rad, body frame, 3 components)
-    drawn uniformly and composed with the joint's ``qpos0`` orientation.
-    ``act`` (by actuator name): the initial activation of an actuator with dynamics.
-    """
-
-    qpos: dict[str, _Ranges] = Field(default_factory=dict)
-    qvel: dict[str, _Ranges] = Field(default_factory=dict)
-    attitude: dict[str, _Ranges] = Field(default_factory=dict)
-    act: dict[str, _Ranges] = Field(default_factory=dict)
-
-    @model_validator(mode="after")
-    def _ordered(self):
-        for part in ("qpos", "qvel", "attitude", "act"):
-            for joint, rng in getattr(self, part).items():
-                for lo, hi in (rng if isinstance(rng, list) else [rng]):
-                    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
-                        raise ValueError(
-                            f"{part}.{joint}: range [{lo}, {hi}] must be finite with lo <= hi"
-                        )
-        return self
-
-
-class ChannelSpec(_Strict):
-    kind: str
-    joint: str | None = None
-
-
-class NoiseSpec(_Strict):
-    sensor: float = Field(
-        0.0, ge=0, description="observation noise std, as a fraction of each channel's std"
-    )
-    process: float = Field(
-        0.0, ge=0, description="std of random generalized forces, held over each interval"
-    )
-
-
-class TaskSpec(_Strict):
-    id: str
-    model: str | None = None
-    source: str | None = None
-    description: str = ""
-    simulation: SimulationSpec
-    split: SplitSpec = SplitSpec()
-    initial_state: InitialStateSpec = InitialStateSpec()
-    observation: list[ChannelSpec] = Field(min_length=1)
-    noise: NoiseSpec = NoiseSpec()
-    controller: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
-    policy: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
-
-    @model_validator(mode="after")
-    def _check_id(self):
-        if not _ID_RE.match(self.id):
-            raise ValueError(
-                f"id {self.id!r} must look like 'name-v0' (lowercase, with a version suffix)"
-            )
-        if (self.model is None) == (self.source is None):
-            raise ValueError("give exactly one of 'model' (an MJCF file) and 'source' "
-                             "('dm_control:<domain>' or 'gymnasium:<EnvId>')")
-        return self
-
-
-def _format_validation_error(path: Path, exc: ValidationError) -> DadbenchError:
-    err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"]) or "(top level)"
-    msg = err["msg"]
-    if err["type"] == "extra_forbidden":
-        text = f"{path}: unknown key {loc!r}: remove it or check its spelling"
-    elif err["type"] == "missing":
-        text = f"{path}: missing required key {loc!r}: add it"
-    else:
-        val = err.get("input")
-        shown = f" (got {val!r})" if not isinstance(val, dict | list) else ""
-        msg = msg.removeprefix("Value error, ")
-        fix = "" if ": " in msg else ": fix the value"
-        text = f"{path}: key {loc!r}: {msg}{shown}{fix}"
-    if len(exc.errors()) > 1:
-        text += f" (+{len(exc.errors()) - 1} more problems)"
-    return DadbenchError(text)
-
+__all__ = ["Task", "TaskSpec", "discover_tasks", "get_task", "load_task", "resolve_task_id"]
 
 @dataclass
 class Task:
@@ -173,7 +58,7 @@ class Task:
 
     @property
     def name(self) -> str:
-        return self.spec.id.rsplit("-v", 1)[0]
+        return task_name(self.spec.id)
 
     @cached_property
     def model(self) -> mujoco.MjModel:
@@ -209,10 +94,8 @@ class Task:
         return make_gym_env(self.source.name, where=str(self.path))
 
     @cached_property
-    def policy(self):
+    def policy(self) -> Policy:
         """The data-collection policy (``[policy]``; ``none``: an autonomous task)."""
-        from dadbench.tasks.policies import build_policy
-
         return build_policy(self)
 
     @property
@@ -225,9 +108,8 @@ class Task:
         return list(self.policy.input_names)
 
     @cached_property
-    def controller(self):
-        from dadbench.tasks.controllers import build_controller
-
+    def controller(self) -> Controller:
+        """The closed loop's controller (``[controller]``; ``none``: uncontrolled)."""
         return build_controller(self)
 
     @cached_property
@@ -236,11 +118,10 @@ class Task:
         nc = self.controller.state_dim
         for i, ch in enumerate(self.spec.observation):
             where = f"{self.path}: observation[{i}]"
-            if ch.kind not in CHANNEL_KINDS:
-                err = unknown_name("channel kind", ch.kind, CHANNEL_KINDS)
-                raise DadbenchError(f"{where}: {err}")
-            out.append(CHANNEL_KINDS[ch.kind](self.model, ch.joint, where=where,
-                                              controller_dim=nc))
+            if ch.kind not in CHANNELS:
+                raise DadbenchError(f"{where}: {unknown_name('channel kind', ch.kind, CHANNELS)}")
+            out.append(CHANNELS.get(ch.kind)(self.model, ch.joint, where=where,
+                                             controller_dim=nc))
         return out
 
     @cached_property
@@ -285,8 +166,8 @@ class Task:
         return (f"mjcf:{self.model_path.name}" if self.source.kind == "mjcf"
                 else f"{self.source.kind}:{self.source.name}")
 
-    def observe(self, batch) -> np.ndarray:
-        """Map a :class:`~dadbench.tasks.channels.SimBatch` to state vectors (N, state_dim)."""
+    def observe(self, batch: SimBatch) -> np.ndarray:
+        """Map a :class:`~dadbench.tasks.mjstate.SimBatch` to state vectors (N, state_dim)."""
         return np.concatenate([c.extract(batch) for c in self.channels], axis=1)
 
     def validate(self) -> Task:
@@ -323,7 +204,7 @@ class Task:
                 if width == 0:
                     raise DadbenchError(
                         f"{self.path}: key 'initial_state.{part}.{j}': not defined for a "
-                        f"{('free', 'ball', 'slide', 'hinge')[int(m.jnt_type[jid])]} joint: "
+                        f"{JOINT_NAMES[int(m.jnt_type[jid])]} joint: "
                         "use 'attitude' for orientations, 'qpos' for positions and angles"
                     )
                 if isinstance(rng, list) and len(rng) != width:
@@ -347,6 +228,7 @@ class Task:
         return self
 
     def describe(self) -> dict[str, Any]:
+        """The task in one dict (plain values): what ``dadbench list`` shows."""
         return {
             "id": self.id,
             "description": self.spec.description,
@@ -363,17 +245,6 @@ class Task:
         }
 
 
-def init_width(m: mujoco.MjModel, jid: int, part: str) -> int:
-    """Components of joint ``jid`` that an ``initial_state.<part>`` range covers (0: none)."""
-    jt = int(m.jnt_type[jid])
-    free, ball = int(mujoco.mjtJoint.mjJNT_FREE), int(mujoco.mjtJoint.mjJNT_BALL)
-    if part == "qpos":
-        return {free: 3, ball: 0}.get(jt, 1)
-    if part == "qvel":
-        return {free: 6, ball: 3}.get(jt, 1)
-    return 3 if jt in (free, ball) else 0  # attitude
-
-
 def load_task(path: str | Path) -> Task:
     """Load and validate a task TOML file."""
     path = Path(path)
@@ -386,7 +257,7 @@ def load_task(path: str | Path) -> Task:
     try:
         spec = TaskSpec.model_validate(raw)
     except ValidationError as exc:
-        raise _format_validation_error(path, exc) from None
+        raise from_pydantic(exc, where=str(path)) from None
     if spec.source is not None:
         src = parse_source(spec.source, where=str(path))
         return Task(spec=spec, path=path, model_path=None, source=src,
@@ -418,10 +289,6 @@ def discover_tasks(folder: Path | None = None) -> dict[str, Path]:
     return out
 
 
-def _version(tid: str) -> int:
-    return int(tid.rsplit("-v", 1)[1]) if "-v" in tid else 0
-
-
 def resolve_task_id(ref: str) -> Path:
     """Resolve ``ref`` (id, bare name or path) to a task file."""
     if ref.endswith(".toml") or "/" in ref or "\\" in ref:
@@ -429,7 +296,7 @@ def resolve_task_id(ref: str) -> Path:
     known = discover_tasks()
     if ref in known:
         return known[ref]
-    versions = sorted((t for t in known if t.rsplit("-v", 1)[0] == ref), key=_version)
+    versions = sorted((t for t in known if task_name(t) == ref), key=task_version)
     if versions:
         return known[versions[-1]]
     raise unknown_name("task", ref, known)

@@ -1,4 +1,5 @@
-"""The helicopter task and the ``lqr`` controller type (small K, a few seconds)."""
+"""The ``lqr`` controller type (dadbench.tasks.lqr) on the helicopter task, and its closed
+loop (dadbench.sim.closed_loop); small K, a few seconds."""
 
 import json
 
@@ -8,10 +9,14 @@ import numpy as np
 import pytest
 import scipy.linalg
 
+from dadbench.data import generate
 from dadbench.errors import DadbenchError
-from dadbench.sim.simulate import generate, sample_initial_state
+from dadbench.sim.closed_loop import closed_loop, closed_loop_plain, draw_converged
+from dadbench.sim.simulate import process_forces, sample_initial_state, streams
 from dadbench.tasks import get_task, resolve_task_id
-from dadbench.tasks.lqr import closed_loop, closed_loop_plain, quat_error
+from dadbench.tasks.controllers import Controller
+from dadbench.tasks.lqr import quat_error
+from dadbench.tasks.mjstate import SimBatch
 
 
 @pytest.fixture(scope="module")
@@ -195,3 +200,44 @@ def test_bad_controller_keys_are_named(task, tmp_path):
         p.write_text(text.replace(old, new, 1))
         with pytest.raises(DadbenchError, match=pat):
             _ = get_task(str(p)).controller.design
+
+
+def test_lqr_implements_the_controller_protocol(task):
+    c = task.controller
+    members = set(Controller.__annotations__) | {n for n in vars(Controller)
+                                                  if not n.startswith("_")}
+    assert {"law", "act_bounds", "reset_state", "converged", "nsub"} <= members
+    for name in members:
+        assert hasattr(c, name), name
+    lo, hi = c.act_bounds()
+    np.testing.assert_array_equal(lo, -hi)
+    m = task.model
+    t = c.trim
+    z = c.reset_state(1)
+    assert z.shape == (1, c.state_dim) and not z.any()
+    u, z1 = c.law(t["qpos"][None], np.zeros((1, m.nv)), t["act"][None], z)
+    np.testing.assert_allclose(u[0], t["ctrl"], atol=1e-12)  # at the trim: the trim command
+    np.testing.assert_array_equal(z1, z)
+
+
+def test_noisy_closed_loop_dataset_is_accepted_starts_then_one_force_draw():
+    """generate = draw_converged on the start stream, then the closed loop with the one
+    process-force draw (one per control period) on the process stream: the plain
+    reference loop reproduces the dataset's clean states bit for bit."""
+    task = get_task("helicopter-v0")
+    c = task.controller
+    K, T = 5, task.spec.simulation.steps
+    ds = generate(task, seed=2, trajectories=K)
+    rng_init, rng_proc, _, _, _ = streams(2)
+    first = sample_initial_state(task, rng_init, K)
+    starts, _, drawn, rejected = draw_converged(
+        c, first, lambda n: sample_initial_state(task, rng_init, n), where="t")
+    assert ds.meta["controller"]["starts"]["drawn"] == drawn and rejected == drawn - K
+    nrec = (T - 1) * c.record_every
+    forces = process_forces(task, rng_proc, K, nrec)
+    assert forces.shape == (K, nrec, task.model.nv)
+    rec, _ = closed_loop_plain(c, starts, nrec, forces=forces)
+    every = {k: v.reshape(K * T, -1) for k, v in rec.items() if k != "u"}
+    batch = SimBatch(qpos=every["qpos"], qvel=every["qvel"], act=every["act"],
+                     controller=every["z"])
+    np.testing.assert_array_equal(task.observe(batch).reshape(K, T, -1), ds.states)

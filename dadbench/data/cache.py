@@ -1,0 +1,62 @@
+"""The dataset cache: one file per (task spec, seed, trajectory count, generator).
+
+The cache key is a content hash of the model XML, the task spec, the seed, the
+trajectory count and the generator version. A cache file whose checksum does not match
+is regenerated with a warning.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import warnings
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from dadbench.data.dataset import Dataset, load_dataset, save_dataset, validate_dataset
+from dadbench.data.generate import GENERATOR_VERSION, generate
+from dadbench.errors import DadbenchError
+from dadbench.paths import cache_dir
+
+if TYPE_CHECKING:
+    from dadbench.tasks.task import Task
+
+
+def cache_key(task: Task, seed: int, trajectories: int) -> str:
+    """The cache file name of a dataset: spec hash, seed, count and generator version."""
+    h = hashlib.sha256()
+    h.update(task.spec_hash.encode())
+    h.update(f"|seed={int(seed)}|K={int(trajectories)}|gen={GENERATOR_VERSION}".encode())
+    return h.hexdigest()[:20]
+
+
+def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
+                     cache: str | Path | None = None, use_cache: bool = True,
+                     progress=None) -> tuple[Dataset, dict[str, Any]]:
+    """Return the task's dataset for ``seed``, from the cache when it is there.
+
+    Returns
+    -------
+    (dataset, info) where ``info`` says whether it was a cache hit and where it lives.
+    """
+    K = int(trajectories or task.spec.simulation.trajectories)
+    folder = cache_dir(cache) / task.id
+    path = folder / f"{cache_key(task, seed, K)}.npz"
+    info = {"cache_path": str(path), "cache_hit": False}
+    if use_cache and path.is_file():
+        try:
+            ds = load_dataset(path, require_sidecar=True)
+            validate_dataset(ds, source=str(path), state_dim=task.state_dim,
+                             n_inputs=task.n_inputs)
+            info["cache_hit"] = True
+            return ds, info
+        except DadbenchError as exc:  # the cache is disposable: any bad file is rebuilt
+            warnings.warn(f"dataset cache file is corrupt ({getattr(exc, 'problem', exc)}); "
+                          "regenerating it", stacklevel=2)
+            info["cache_regenerated"] = True
+    ds = generate(task, seed=seed, trajectories=K, progress=progress)
+    if use_cache:
+        try:
+            save_dataset(ds, path)
+        except DadbenchError as exc:
+            warnings.warn(f"could not write the dataset cache ({exc}); continuing", stacklevel=2)
+    return ds, info

@@ -1,0 +1,116 @@
+"""Datasets from the simulator: observe, check, add sensor noise, split.
+
+:func:`generate` simulates a task (:func:`~dadbench.sim.trajectories.simulate_task`),
+maps the states through the task's observation channels, refuses a diverged simulation,
+adds sensor noise and draws the split. :func:`replay` re-simulates a dataset from its seed
+with the *recorded* inputs in place of the policy; the tests assert that it reproduces
+the states bit for bit.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from dadbench.data.dataset import Dataset, make_splits
+from dadbench.errors import DadbenchError, DivergenceError
+from dadbench.sim.simulate import streams
+from dadbench.sim.trajectories import simulate_task
+from dadbench.tasks.mjstate import SimBatch
+
+if TYPE_CHECKING:
+    from dadbench.tasks.task import Task
+
+#: Bump when generation changes in a way that alters datasets; part of the cache key.
+GENERATOR_VERSION = 1
+
+
+def generate(task: Task, *, seed: int, trajectories: int | None = None, threads: int | None = None,
+             progress=None) -> Dataset:
+    """Generate a task's dataset.
+
+    Parameters
+    ----------
+    task : Task
+    seed : int
+        Seeds every random draw (initial states, process and sensor noise, split, policy).
+    trajectories : int, optional
+        Overrides the task's trajectory count ``K``.
+
+    Returns
+    -------
+    Dataset with ``states`` and ``obs`` of shape (K, T, d), and ``inputs`` (K, T-1, n_u)
+    for a controlled task (``None`` for an autonomous one).
+    """
+    K = int(trajectories or task.spec.simulation.trajectories)
+    T = task.spec.simulation.steps
+    _, _, rng_sensor, rng_split, _ = streams(seed)
+    batch, U, extra = simulate_task(task, K, seed, threads=threads, progress=progress)
+    clean = observe_checked(task, batch, K, T)
+    obs = clean.copy()
+    sensor = task.spec.noise.sensor
+    if sensor > 0:
+        scale = clean.reshape(-1, clean.shape[-1]).std(axis=0)
+        obs = clean + rng_sensor.normal(size=clean.shape) * (sensor * scale)
+    splits = make_splits(K, task.spec.split, rng_split)
+    meta = {
+        "task_id": task.id,
+        "spec_hash": task.spec_hash,
+        "seed": int(seed),
+        "trajectories": K,
+        "steps": T,
+        "dt": task.spec.simulation.dt,
+        "channels": task.channel_names,
+        "generator_version": GENERATOR_VERSION,
+        "mujoco_version": mujoco.__version__,
+        "sensor_noise": sensor,
+        "process_noise": task.spec.noise.process,
+        "controller": extra.pop("controller", task.controller.metadata()),
+    }
+    if task.source.kind != "mjcf":
+        meta["source"] = task.source_text
+    if U is not None:
+        meta["inputs"] = task.input_names
+        meta["policy"] = task.policy.metadata()
+    meta.update(extra)
+    return Dataset(states=clean, obs=obs, splits=splits, meta=meta, inputs=U)
+
+
+def observe_checked(task: Task, batch: SimBatch, K: int, T: int) -> np.ndarray:
+    """The task's state vectors (K, T, d) of ``batch``; non-finite or huge values are a
+    :class:`~dadbench.errors.DivergenceError`."""
+    clean = task.observe(batch).reshape(K, T, -1)
+    # MuJoCo calls a value beyond mjMAXVAL (1e10) unstable; auto-reset is off (Task.model)
+    sane = np.isfinite(clean) & (np.abs(clean) < mujoco.mjMAXVAL)
+    if not np.all(sane):
+        bad = int(np.sum(~np.all(sane, axis=(1, 2))))
+        raise DivergenceError(
+            f"task {task.id}: the simulation became unstable (NaN, inf or beyond 1e10) in "
+            f"{bad} of {K} trajectories: lower the initial-state ranges or the time step in "
+            "the task file"
+        )
+    return clean
+
+
+def replay(task: Task, dataset: Dataset) -> np.ndarray:
+    """Re-simulate ``dataset``'s clean states (K, T, d) from its seed, applying its
+    *recorded* inputs instead of the policy (the true simulator, not a model).
+
+    For a dataset made by :func:`generate` this reproduces ``dataset.states`` bit for bit;
+    an input array edited by hand gives that input's true response.
+    """
+    seed = dataset.meta.get("seed")
+    if seed is None:
+        raise DadbenchError("the dataset has no 'seed' in its metadata: replay needs a "
+                            "dataset made by dadbench")
+    K, T = dataset.states.shape[:2]
+    if T != task.spec.simulation.steps:
+        raise DadbenchError(f"the dataset has {T} states per trajectory, task {task.id} "
+                            f"{task.spec.simulation.steps}: replay it with its own task")
+    if dataset.n_inputs != task.n_inputs:
+        raise DadbenchError(f"the dataset has {dataset.n_inputs} inputs, task {task.id} "
+                            f"{task.n_inputs}: replay it with its own task")
+    batch, _, _ = simulate_task(task, K, int(seed), inputs=dataset.inputs)
+    return observe_checked(task, batch, K, T)

@@ -1,0 +1,68 @@
+"""The stepping core: one recorded interval or one control period of the true system.
+
+Every Python-level simulation loop (the plain references :func:`simulate_plain
+<dadbench.sim.simulate.simulate_plain>` and :func:`closed_loop_plain
+<dadbench.sim.closed_loop.closed_loop_plain>`, :func:`collect_gym
+<dadbench.sim.simulate.collect_gym>` and :class:`~dadbench.envs.TaskEnv`) steps through
+these functions, so the env and the reference that the fast paths are tested against
+are one code path.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from dadbench.tasks.controllers import Controller
+
+
+def step_interval(model: mujoco.MjModel, data: mujoco.MjData, substeps: int, *,
+                  ids: np.ndarray | None = None, u: np.ndarray | None = None,
+                  qfrc: np.ndarray | None = None) -> None:
+    """Step ``substeps`` MuJoCo steps with the commands and process forces held.
+
+    Parameters
+    ----------
+    ids, u : the driven actuators and their commands (n_u,); the other actuators are
+        set to 0. Without ``u``, ``data.ctrl`` is left as it is.
+    qfrc : (nv,) generalized forces held in ``qfrc_applied``, or None (left as it is).
+    """
+    if u is not None:
+        data.ctrl[:] = 0.0
+        data.ctrl[ids] = u
+    if qfrc is not None:
+        data.qfrc_applied[:] = qfrc
+    for _ in range(substeps):
+        mujoco.mj_step(model, data)
+
+
+def closed_loop_step(ctrl: Controller, model: mujoco.MjModel, data: mujoco.MjData,
+                     z: np.ndarray, *, offset: np.ndarray | None = None,
+                     qfrc: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """One control period: the law on the current state, then its commands held.
+
+    Parameters
+    ----------
+    z : (1, state_dim) controller state before the period.
+    offset : (1, n_c) added to the commands before saturation, or None.
+    qfrc : (nv,) generalized forces held over the period, or None.
+
+    Returns
+    -------
+    The applied commands (n_c,) and the controller state after the period (1, state_dim).
+    """
+    x = (data.qpos[None].copy(), data.qvel[None].copy(), data.act[None].copy())
+    u, z = ctrl.law(*x, z, offset)
+    step_interval(model, data, ctrl.nsub, ids=ctrl.ctrl_ids, u=u[0], qfrc=qfrc)
+    return u[0], z
+
+
+def gym_step(env, action: np.ndarray, qfrc: np.ndarray | None = None) -> bool:
+    """One ``env.step`` of a Gymnasium env, with ``qfrc`` held in ``qfrc_applied``.
+
+    The action is cast to the env's action dtype first. Returns ``terminated``.
+    """
+    if qfrc is not None:
+        env.unwrapped.data.qfrc_applied[:] = qfrc
+    _, _, terminated, _, _ = env.step(np.asarray(action).astype(env.action_space.dtype))
+    return bool(terminated)

@@ -1,0 +1,151 @@
+"""The task file's schema: strict pydantic tables, one per TOML table.
+
+Unknown keys, missing keys and bad values are refused with one line naming the file
+and the key (:func:`~dadbench.errors.from_pydantic`). :func:`validate_table` checks a
+controller's or policy's own table the same way, and :class:`NoneKind` is the shared
+base of the ``type = "none"`` controller and policy.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Annotated, Any, TypeVar
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from dadbench.errors import DadbenchError, from_pydantic
+from dadbench.tasks.ids import ID_RE
+
+if TYPE_CHECKING:
+    from dadbench.tasks.task import Task
+
+M = TypeVar("M", bound=BaseModel)
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+class SimulationSpec(Strict):
+    dt: float = Field(gt=0, description="seconds between recorded states")
+    trajectories: int = Field(1000, gt=0)
+    steps: int = Field(30, ge=3, description="recorded states per trajectory (T)")
+
+
+class SplitSpec(Strict):
+    train: float = Field(0.8, gt=0, lt=1)
+    val: float = Field(0.1, gt=0, lt=1)
+    test: float = Field(0.1, gt=0, lt=1)
+
+    @model_validator(mode="after")
+    def _sums_to_one(self):
+        total = self.train + self.val + self.test
+        if abs(total - 1.0) > 1e-9:
+            raise ValueError(
+                f"train + val + test must sum to 1, got {total:g}: adjust the fractions"
+            )
+        return self
+
+
+_Range = Annotated[tuple[float, float], Field(strict=False)]
+
+
+#: One range for every component of a joint, or one range per component.
+_Ranges = _Range | list[_Range]
+
+
+class InitialStateSpec(Strict):
+    """Uniform offsets ``[lo, hi]`` per joint; unlisted joints start at ``qpos0`` / rest.
+
+    A value is one range for every component of the joint or a list of one range per
+    component. For a free joint ``qpos`` offsets its position (3 components) and
+    ``attitude`` its orientation; ``qvel`` covers its 6 velocities.
+    ``attitude`` (free and ball joints): a rotation vector (rad, body frame, 3 components)
+    drawn uniformly and composed with the joint's ``qpos0`` orientation.
+    ``act`` (by actuator name): the initial activation of an actuator with dynamics.
+    """
+
+    qpos: dict[str, _Ranges] = Field(default_factory=dict)
+    qvel: dict[str, _Ranges] = Field(default_factory=dict)
+    attitude: dict[str, _Ranges] = Field(default_factory=dict)
+    act: dict[str, _Ranges] = Field(default_factory=dict)
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        for part in ("qpos", "qvel", "attitude", "act"):
+            for joint, rng in getattr(self, part).items():
+                for lo, hi in (rng if isinstance(rng, list) else [rng]):
+                    if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+                        raise ValueError(
+                            f"{part}.{joint}: range [{lo}, {hi}] must be finite with lo <= hi"
+                        )
+        return self
+
+
+class ChannelSpec(Strict):
+    kind: str
+    joint: str | None = None
+
+
+class NoiseSpec(Strict):
+    sensor: float = Field(
+        0.0, ge=0, description="observation noise std, as a fraction of each channel's std"
+    )
+    process: float = Field(
+        0.0, ge=0, description="std of random generalized forces, held over each interval"
+    )
+
+
+class TaskSpec(Strict):
+    id: str
+    model: str | None = None
+    source: str | None = None
+    description: str = ""
+    simulation: SimulationSpec
+    split: SplitSpec = SplitSpec()
+    initial_state: InitialStateSpec = InitialStateSpec()
+    observation: list[ChannelSpec] = Field(min_length=1)
+    noise: NoiseSpec = NoiseSpec()
+    controller: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
+    policy: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
+
+    @model_validator(mode="after")
+    def _check_id(self):
+        if not ID_RE.match(self.id):
+            raise ValueError(
+                f"id {self.id!r} must look like 'name-v0' (lowercase, with a version suffix)"
+            )
+        if (self.model is None) == (self.source is None):
+            raise ValueError("give exactly one of 'model' (an MJCF file) and 'source' "
+                             "('dm_control:<domain>' or 'gymnasium:<EnvId>')")
+        return self
+
+
+def validate_table(schema: type[M], params: dict[str, Any], *, task: Task, key: str,
+                   owner: str) -> M:
+    """``schema.model_validate(params)``, a failure as one line naming ``key.<field>``."""
+    try:
+        return schema.model_validate(params)
+    except ValidationError as exc:
+        raise from_pydantic(exc, where=str(task.path), prefix=f"{key}.", owner=owner,
+                            count_more=False) from None
+
+
+class NoneKind:
+    """``type = "none"``: nothing to build; any parameter in its table is an error.
+
+    Subclasses set :attr:`key`, the table (``"controller"`` or ``"policy"``).
+    """
+
+    type = "none"
+    key = ""
+    closed_loop = False
+
+    def __init__(self, task: Task, params: dict[str, Any]):
+        if params:
+            raise DadbenchError(f"{task.path}: unknown key '{self.key}.{next(iter(params))}' "
+                                f"for {self.key} type 'none': remove it")
+        self.task = task
+
+    def metadata(self) -> dict[str, Any]:
+        return {"type": "none"}
