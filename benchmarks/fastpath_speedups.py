@@ -32,7 +32,7 @@ def plain_features(reg, X):
 
 
 def plain_accumulate(reg, X, Y, chunk=8192):
-    p = reg.n_outputs_features_
+    p = reg.n_features_out_
     G, B = np.zeros((p, p)), np.zeros((p, Y.shape[1]))
     for s in range(0, len(X), chunk):
         P = plain_features(reg, X[s : s + chunk])

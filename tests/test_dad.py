@@ -3,11 +3,13 @@
 import numpy as np
 import pytest
 
+from dadbench.data import generate
+from dadbench.errors import DadbenchError
 from dadbench.learners import DaD, SingleStep
 from dadbench.learners.dad import dad_pairs
+from dadbench.learners.windows import plan
 from dadbench.model.metrics import normalized_error_pct
 from dadbench.model.rollout import DynamicsModel
-from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 
@@ -106,3 +108,20 @@ def test_dad_over_nonincremental_sklearn_regressor(pend):
               base_params={"n_neighbors": 3}, max_aggregate=1500).fit(train, val)
     assert all(h["aggregate_size"] <= 1500 for h in dad.history_[1:])
     assert np.all(np.isfinite(dad.simulate(val).states))
+
+
+def test_one_planner_dad_needs_one_step_of_truth_more_than_windows():
+    s, H = plan(10)
+    np.testing.assert_array_equal(s, np.arange(9))
+    assert H == 9
+    s, H = plan(10, lag=1)
+    np.testing.assert_array_equal(s, np.arange(8))
+    assert H == 8
+    s, H = plan(10, stride=3, horizon=20, lag=1)
+    np.testing.assert_array_equal(s, [0, 3, 6])
+    assert H == 8
+    s, H = plan(10, starts="first", horizon=3)
+    np.testing.assert_array_equal(s, [0])
+    assert H == 3
+    with pytest.raises(DadbenchError, match="starts must be 'first' or 'every'"):
+        plan(10, starts="middle")

@@ -1,4 +1,4 @@
-"""Divergence is data, not a crash (issue 7, part 2).
+"""Divergence is data, not a crash.
 
 A learned model built to blow up (``Times10``: x_{t+1} = 10 x_t) must be stopped at the
 bound, flagged with its divergence step, scored by the documented finite rule (the row
@@ -25,6 +25,7 @@ from dadbench.model.rollout import (
     DIVERGENCE_FACTOR,
     DynamicsModel,
     data_bounds,
+    held_steps,
     rollout,
     rollout_plain,
 )
@@ -232,3 +233,10 @@ def test_cli_reports_divergence_of_an_imported_blowup_model(tmp_path):
     assert "Traceback" not in res.stderr and "warning" not in res.stderr
     row = json.loads(res.stdout)
     assert row["diverged_fraction"] == 1.0 and np.isfinite(row["test_nrmse_pct"])
+
+
+def test_held_steps_start_at_the_divergence_step():
+    np.testing.assert_array_equal(
+        held_steps(np.array([-1, 1, 3]), 4),
+        [[False] * 4, [True] * 4, [False, False, True, True]])
+    assert held_steps(np.array([[2, -1]]), 2).shape == (1, 2, 2)

@@ -1,4 +1,4 @@
-"""Fast paths equal plain references (issue 6).
+"""Fast paths equal plain references.
 
 Covered elsewhere, not repeated here: float32 trig features against float64 features
 (tests/test_rff.py, atol 1e-6), incremental ridge against a direct solve on the stacked
@@ -22,7 +22,7 @@ Documented tolerances:
 
 import numpy as np
 import pytest
-import scipy.linalg
+from reference import ridge_solve
 
 from dadbench.model import regressors
 from dadbench.model.regressors import LinearRidge, RFFRidge
@@ -42,21 +42,13 @@ def _float64_features(reg, X):
     return np.hstack([trig, np.ones((len(X), 1))])
 
 
-def _solve(reg, P, Y):
-    A = P.T @ P
-    idx = np.arange(A.shape[0] - 1)
-    A[idx, idx] += len(P) * reg.alpha
-    A[-1, -1] += 1e-12 * len(P)
-    return scipy.linalg.solve(A, P.T @ Y, assume_a="pos")
-
-
 # -- float32 trig ------------------------------------------------------------------------
 def test_float32_trig_weights_and_predictions_match_float64():
     X, Y = _data(6000)
     reg = RFFRidge(n_features=300, sigma=2.0, alpha=1e-6, random_state=0).fit(X, Y)
     P64 = _float64_features(reg, X)
     np.testing.assert_array_equal(P64[:, -1], 1.0)
-    C64 = _solve(reg, P64, Y)
+    C64 = ridge_solve(P64, Y, reg.alpha)
     rel_w = np.linalg.norm(reg.coef_ - C64) / np.linalg.norm(C64)
     assert rel_w < 1e-5
     Xt, _ = _data(500, seed=3)
@@ -214,7 +206,7 @@ def test_dad_fit_on_fused_path_equals_plain_path(controlled, monkeypatch):
               val_inputs=None if U is None else U[20:])
     fits = {}
     for fused in (True, False):
-        monkeypatch.setattr(DaD, "_fused", fused)
+        monkeypatch.setattr(DaD, "_solver", "fused" if fused else "pairs")
         fits[fused] = DaD(iterations=3, base_params={"n_features": 40, "sigma": 2.0,
                                                      "alpha": 1e-4}).fit(
             trajs[:20], trajs[20:], **kw)

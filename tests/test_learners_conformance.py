@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from sklearn.base import clone
 
-from dadbench.learners import available_learners
-from dadbench.sim.simulate import generate
+from dadbench.data import generate
+from dadbench.learners import IterativeLearner, available_learners
 from dadbench.tasks import get_task
 
 LEARNERS = sorted(available_learners())
@@ -61,7 +61,7 @@ def _u0(tiny):
     return None if tiny.U_test is None else tiny.U_test[:, 0]
 
 
-def test_registry_has_the_issue_learners():
+def test_registry_has_the_builtin_learners():
     for name in ("single-step", "dad", "lagged-error", "bptt", "dad-first", "single-step-ms"):
         assert name in LEARNERS
 
@@ -175,3 +175,36 @@ def test_fitted_learner_pickles_and_clone_is_unfitted(name, tiny, fitted):
     x0, u0 = tiny.test[:, 0], _u0(tiny)
     np.testing.assert_array_equal(back.predict(x0, u0), est.predict(x0, u0))
     assert not hasattr(clone(est), "model_")
+
+
+@pytest.mark.parametrize("name", BUILTIN)
+def test_defaults_satisfy_the_declared_constraints_and_bad_values_fail(name):
+    from dadbench.errors import InvalidParameterError
+
+    cls = available_learners()[name]
+    est = cls()
+    est._validate_params()
+    assert set(cls._parameter_constraints) <= set(est.get_params()) | {"base_params"}
+    with pytest.raises(InvalidParameterError, match="target must be 'next' or 'delta'"):
+        cls(target="bogus")._validate_params()
+
+
+@pytest.mark.parametrize("name", BUILTIN)
+def test_trial_params_are_parameters_and_keep_the_base(name):
+    cls = available_learners()[name]
+    ps = cls().get_params(deep=False)
+    fast = cls.trial_params(ps)
+    assert set(fast) <= set(ps)
+    cls(**{**ps, **fast})._validate_params()
+    assert fast.get("tune") == "none" and fast["base_params"]["n_features"] == 16
+    assert all(fast[k] == 1 for k in ("iterations", "max_iter") if k in ps)
+
+
+@pytest.mark.parametrize("name", [n for n in BUILTIN if issubclass(
+    available_learners()[n], IterativeLearner)])
+def test_iterative_learners_select_on_validation_with_iterate_0_a_candidate(name, fitted):
+    est = fitted(name)
+    scored = [h["val_nrmse_pct"] for h in est.history_ if h.get("val_nrmse_pct") is not None]
+    best = est.history_[est.best_iteration_]["val_nrmse_pct"]
+    assert best == min(scored) and best <= est.history_[0]["val_nrmse_pct"]
+    assert est.fit_seconds_ > 0

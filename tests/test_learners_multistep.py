@@ -2,13 +2,14 @@
 
 import numpy as np
 import pytest
+from reference import ridge_solve
 
+from dadbench.data import generate
 from dadbench.learners import BPTT, LaggedError, SingleStep
-from dadbench.learners._windows import windows
 from dadbench.learners.bptt import RFFRollout
 from dadbench.learners.lagged_error import lagged_objective, linearised_solve
+from dadbench.learners.windows import windows
 from dadbench.model.rollout import DynamicsModel, data_bounds
-from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 
@@ -52,7 +53,7 @@ def _plain_linearised(reg, train, H, target):
             xs = [train[k, s]]
             for _ in range(H):
                 xs.append(model.predict(xs[-1][None])[0])
-            acc = np.zeros(reg.n_outputs_features_)
+            acc = np.zeros(reg.n_features_out_)
             for h in range(1, H + 1):
                 if s + h > T - 1:
                     break
@@ -60,12 +61,7 @@ def _plain_linearised(reg, train, H, target):
                 acc = acc + f if target == "delta" else f
                 rows.append(acc.copy())
                 tg.append(train[k, s + h] - (train[k, s] if target == "delta" else 0))
-    P, Yt = np.array(rows), np.array(tg)
-    A = P.T @ P
-    idx = np.arange(A.shape[0] - 1)
-    A[idx, idx] += len(P) * lam
-    A[-1, -1] += 1e-12 * len(P)
-    return np.linalg.solve(A, P.T @ Yt)
+    return ridge_solve(np.array(rows), np.array(tg), lam)
 
 
 @pytest.mark.parametrize("target", ["delta", "next"])

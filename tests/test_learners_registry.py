@@ -8,15 +8,17 @@ import numpy as np
 import pytest
 from _cli_helper import run_cli as _cli
 
+from dadbench.data import generate
 from dadbench.errors import DadbenchError
 from dadbench.learners import (
     ENTRY_POINT_GROUP,
     DaD,
     SingleStep,
     available_learners,
+    broken_learners,
     make_learner,
+    register,
 )
-from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 PLUGIN = textwrap.dedent('''
@@ -113,3 +115,14 @@ def test_variants_are_their_parents_with_other_defaults():
 def test_unknown_learner_parameter_is_one_line_error():
     with pytest.raises(DadbenchError, match="has no parameter 'horizn'"):
         make_learner("dad", horizn=3)
+
+
+def test_broken_plugins_are_reported_by_name(plugin_dist):
+    broken = broken_learners()
+    assert set(broken) == {"broken-plugin"} and "ModuleNotFoundError" in broken["broken-plugin"]
+    assert "broken-plugin" in available_learners()  # listed, with its error as description
+
+
+def test_a_registered_name_is_an_id():
+    with pytest.raises(ValueError, match="registered twice"):
+        register(DaD)

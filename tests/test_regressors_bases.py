@@ -7,11 +7,11 @@ import pytest
 from sklearn.multioutput import MultiOutputRegressor
 
 from dadbench.cli import main
+from dadbench.data import generate
 from dadbench.errors import DadbenchError
 from dadbench.learners import DaD
 from dadbench.learners.dad import _Reservoir
 from dadbench.model.regressors import LinearRidge, RFFRidge, base_name, make_regressor
-from dadbench.sim.simulate import generate
 from dadbench.tasks import get_task
 
 

@@ -1,7 +1,7 @@
 """RFF ridge: incremental normal equations equal a direct solve on the stacked data."""
 
 import numpy as np
-import scipy.linalg
+from reference import ridge_solve
 
 from dadbench.model.regressors import LinearRidge, RFFRidge
 
@@ -15,15 +15,6 @@ def _data(n, d=3, seed=0):
     return X, Y
 
 
-def _direct(reg, X, Y):
-    P = reg.features(X)
-    A = P.T @ P
-    idx = np.arange(A.shape[0] - 1)
-    A[idx, idx] += len(X) * reg.alpha
-    A[-1, -1] += 1e-12 * len(X)
-    return scipy.linalg.solve(A, P.T @ Y, assume_a="pos")
-
-
 def test_incremental_equals_direct_solve_on_stacked_data():
     X1, Y1 = _data(3000, seed=1)
     X2, Y2 = _data(20000, seed=2)  # > one chunk, so chunking is exercised
@@ -31,7 +22,7 @@ def test_incremental_equals_direct_solve_on_stacked_data():
     reg = RFFRidge(n_features=200, sigma=1.5, alpha=1e-4, random_state=0).fit(X1, Y1)
     reg.partial_fit(X2, Y2).partial_fit(X3, Y3)
     X, Y = np.vstack([X1, X2, X3]), np.vstack([Y1, Y2, Y3])
-    C = _direct(reg, X, Y)
+    C = ridge_solve(reg.features(X), Y, reg.alpha)
     rel = np.linalg.norm(reg.coef_ - C) / np.linalg.norm(C)
     assert rel < 1e-8
     assert reg.n_samples_ == len(X)

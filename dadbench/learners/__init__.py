@@ -1,8 +1,9 @@
-"""The learner registry: one place maps names to classes.
+"""The learners, and the registry that maps names to them.
 
-Built-in learners register here; third-party packages add theirs through the
-``dadbench.learners`` entry-point group, with no edit to dadbench. In the plugin's
-``pyproject.toml``::
+Every module of this package is imported here, and each registers its learners with
+:func:`~dadbench.learners.base.register`: a new built-in learner is one new file.
+Third-party packages add theirs through the ``dadbench.learners`` entry-point group, with
+no edit to dadbench. In the plugin's ``pyproject.toml``::
 
     [project.entry-points."dadbench.learners"]
     my-learner = "my_pkg.module:MyLearner"
@@ -11,67 +12,70 @@ Built-in learners register here; third-party packages add theirs through the
 ``__init__`` that only stores, ``fit(train, val, *, progress=None)`` returning self with a
 fitted ``model_``); its ``description`` class attribute is what ``dadbench list`` shows.
 A built-in name wins over a plugin of the same name; a plugin that fails to import is
-listed with its error instead of breaking dadbench.
+listed with its error (:func:`broken_learners`) instead of breaking dadbench.
 """
 
 from __future__ import annotations
 
-from importlib.metadata import entry_points
+import importlib
+import pkgutil
 
-from dadbench.errors import DadbenchError, unknown_name
-from dadbench.learners.base import Learner
+from dadbench.errors import DadbenchError
+from dadbench.learners.base import LEARNERS, IterativeLearner, Learner, register
 from dadbench.learners.bptt import BPTT
 from dadbench.learners.dad import DaD
 from dadbench.learners.lagged_error import LaggedError
 from dadbench.learners.single_step import SingleStep
-from dadbench.learners.variants import VARIANTS, make_variant
+from dadbench.learners.variants import make_variant
+from dadbench.registry import Registry
+
+for _mod in pkgutil.iter_modules(__path__):  # each module registers its own learners
+    importlib.import_module(f"{__name__}.{_mod.name}")
 
 ENTRY_POINT_GROUP = "dadbench.learners"
 
-_BUILTIN: dict[str, type[Learner]] = {}
+#: The order ``dadbench list`` and the default sweep show the built-ins in (others follow).
+_LISTING = ("single-step", "dad", "lagged-error", "bptt", "dad-first", "single-step-ms")
 
 
-def register(cls: type[Learner]) -> type[Learner]:
-    """Class decorator / function adding a learner class under ``cls.name``."""
-    if not cls.name:
-        raise ValueError(f"{cls.__name__} has no name")
-    _BUILTIN[cls.name] = cls
-    return cls
-
-
-for _cls in (SingleStep, DaD, LaggedError, BPTT, *VARIANTS):
-    register(_cls)
+def _registry() -> Registry:
+    """The built-ins plus the entry points installed now (read on every call)."""
+    rank = {n: i for i, n in enumerate(_LISTING)}
+    reg: Registry = Registry("learner", group=ENTRY_POINT_GROUP)
+    for name in sorted(LEARNERS.names(), key=lambda n: rank.get(n, len(rank))):
+        reg.register(name, LEARNERS.get(name))
+    return reg
 
 
 def available_learners() -> dict[str, type[Learner]]:
-    """Built-in learners plus those registered through entry points."""
-    out = dict(_BUILTIN)
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name in out:
-            continue
-        try:
-            out[ep.name] = ep.load()
-        except Exception as exc:  # a broken plugin must not break dadbench
-            out[ep.name] = _broken(ep.name, exc)
+    """Built-in learners plus those registered through entry points. A plugin that fails
+    to load is a placeholder class whose ``description`` is ``"(failed to load: ...)"``
+    and whose construction raises; :func:`broken_learners` lists those."""
+    reg = _registry()
+    out = {n: reg.get(n) for n in reg.names()}
+    out.update({n: _broken(n, err) for n, err in reg.broken().items()})
     return out
 
 
-def _broken(name, exc):
+def broken_learners() -> dict[str, str]:
+    """Entry-point learners that failed to load: name to error."""
+    return _registry().broken()
+
+
+def _broken(name: str, err: str) -> type[Learner]:
     class Broken(Learner):
-        description = f"(failed to load: {type(exc).__name__}: {exc})"
+        description = f"(failed to load: {err})"
 
         def __init__(self, **kw):
-            raise DadbenchError(f"learner {name!r} failed to load ({exc}): fix or uninstall it")
+            raise DadbenchError(f"learner {name!r} failed to load ({err}): fix or uninstall it")
 
     Broken.name = name
     return Broken
 
 
 def get_learner_class(name: str) -> type[Learner]:
-    learners = available_learners()
-    if name not in learners:
-        raise unknown_name("learner", name, learners)
-    return learners[name]
+    """The class of learner ``name``; an unknown or broken name is a one-line error."""
+    return _registry().get(name)
 
 
 def make_learner(name: str, **params) -> Learner:
@@ -87,5 +91,6 @@ def make_learner(name: str, **params) -> Learner:
     return cls(**params)
 
 
-__all__ = ["Learner", "SingleStep", "DaD", "LaggedError", "BPTT", "make_variant", "register", "available_learners",
-           "get_learner_class", "make_learner", "ENTRY_POINT_GROUP"]
+__all__ = ["Learner", "IterativeLearner", "SingleStep", "DaD", "LaggedError", "BPTT",
+           "make_variant", "register", "available_learners", "broken_learners",
+           "get_learner_class", "make_learner", "ENTRY_POINT_GROUP", "LEARNERS"]

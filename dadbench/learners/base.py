@@ -1,14 +1,24 @@
-"""The learner contract (scikit-learn conventions) and what all learners share.
+"""The learner contract (scikit-learn conventions) and the skeleton all learners share.
 
 A learner:
 
 * takes keyword-only arguments in ``__init__`` and only stores them;
+* declares what each parameter may be in ``_parameter_constraints`` (scikit-learn's
+  convention: a list of allowed :class:`Constraint` objects, types or ``None`` per
+  parameter), checked by :meth:`Learner._validate_params` at the start of ``fit`` and
+  before a run;
 * ``fit(train, val, *, train_inputs=None, val_inputs=None)`` on trajectory arrays
   (K, T, d), with the exogenous inputs (K, T-1, n_u) of a controlled task (``None`` for
   an autonomous one), returns ``self``;
 * ends fitted attributes in ``_``: ``model_`` (a :class:`~dadbench.model.rollout.DynamicsModel`),
   ``history_`` (per-iteration records), ``tuning_`` (the hyperparameter search);
-* supports ``get_params`` / ``set_params`` / ``sklearn.base.clone``.
+* supports ``get_params`` / ``set_params`` / ``sklearn.base.clone``;
+* overrides :meth:`Learner.trial_params` where its preflight trial fit needs other
+  parameters to stay fast.
+
+An iterative learner subclasses :class:`IterativeLearner`, which owns the rule that
+matters most: the returned model is the iterate with the lowest multi-step error on the
+validation trajectories, iterate 0 (the single-step model) included.
 
 Rollouts go through the one shared batched :func:`dadbench.model.rollout.rollout`; no learner
 writes its own prediction loop.
@@ -23,14 +33,17 @@ learners tune their iterate 0 (the single-step model) and keep those values.
 
 from __future__ import annotations
 
+import copy
 import time
+from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from dadbench.arrays import as_inputs
-from dadbench.errors import DadbenchError
+from dadbench.arrays import check_inputs, check_trajectories
+from dadbench.errors import DadbenchError, InvalidParameterError, first_line
+from dadbench.model.metrics import normalized_error_pct
 from dadbench.model.regressors import make_regressor
 from dadbench.model.rollout import (
     DynamicsModel,
@@ -39,36 +52,50 @@ from dadbench.model.rollout import (
     one_step_pairs,
 )
 from dadbench.model.tuning import TUNE_CRITERIA, tune_rff
+from dadbench.registry import Registry
 
 
-def check_trajectories(trajs, name: str, *, min_steps: int = 3) -> np.ndarray:
-    a = np.asarray(trajs, dtype=np.float64)
-    if a.ndim != 3:
-        raise DadbenchError(f"{name} must have shape (K, T, d), got {a.shape}")
-    if a.shape[1] < min_steps:
-        raise DadbenchError(f"{name} needs at least {min_steps} steps per trajectory, got "
-                            f"{a.shape[1]}")
-    if not np.all(np.isfinite(a)):
-        raise DadbenchError(f"{name} contains NaN or inf: remove those trajectories")
-    return a
+class Constraint:
+    """What a parameter may be: a test and the words for it (``"a positive integer"``).
 
-
-def check_inputs(inputs, trajs: np.ndarray | None, name: str) -> np.ndarray | None:
-    """Validate a split's exogenous inputs against its trajectories (K, T, d).
-
-    Returns ``None`` for an autonomous split (no inputs, or width 0), else the float64
-    array (K, T-1, n_u).
+    Numbers are read with ``int()`` / ``float()``, as the learners read them; a value that
+    cannot be read fails the constraint.
     """
-    if inputs is None or trajs is None:
-        return None
-    u = np.asarray(inputs, dtype=np.float64)
-    K, T = trajs.shape[:2]
-    if u.ndim != 3 or u.shape[:2] != (K, T - 1):
-        raise DadbenchError(f"{name} must have shape (K, T-1, n_u) = ({K}, {T - 1}, n_u) "
-                            f"to match its trajectories, got {u.shape}")
-    if not np.all(np.isfinite(u)):
-        raise DadbenchError(f"{name} contains NaN or inf: remove those trajectories")
-    return as_inputs(u)
+
+    def __init__(self, text: str, test: Callable[[Any], bool]):
+        self.text = text
+        self.test = test
+
+    def is_satisfied_by(self, value) -> bool:
+        return value is not None and bool(self.test(value))
+
+    def __str__(self) -> str:
+        return self.text
+
+
+def one_of(*options: str, text: str | None = None) -> Constraint:
+    """A string among ``options``."""
+    return Constraint(text or " or ".join(repr(o) for o in options),
+                      lambda v: isinstance(v, str) and v in options)
+
+
+POSITIVE_INT = Constraint("a positive integer", lambda v: int(v) >= 1)
+NON_NEGATIVE_INT = Constraint(">= 0", lambda v: int(v) >= 0)
+POSITIVE = Constraint("positive", lambda v: float(v) > 0)
+STARTS = one_of("first", "every")
+
+
+def _satisfied(allowed, value) -> bool:
+    for c in allowed:
+        if c is None:
+            ok = value is None
+        elif isinstance(c, type):
+            ok = isinstance(value, c)
+        else:
+            ok = c.is_satisfied_by(value)
+        if ok:
+            return True
+    return False
 
 
 class Learner(BaseEstimator):
@@ -76,15 +103,51 @@ class Learner(BaseEstimator):
 
     name: ClassVar[str] = ""
     description: ClassVar[str] = ""
+    #: parameter name -> allowed: a list of :class:`Constraint`, types and ``None``
+    _parameter_constraints: ClassVar[dict[str, list]] = {
+        "base_params": [dict, None],
+        "target": [one_of("next", "delta")],
+        "tune": [one_of(*TUNE_CRITERIA, text="one of " + ", ".join(TUNE_CRITERIA))],
+    }
+
+    def _validate_params(self) -> None:
+        """Check every parameter against ``_parameter_constraints``.
+
+        Raises
+        ------
+        InvalidParameterError
+            One line: the parameter, what it may be, the value given (and why it could
+            not be read).
+        """
+        params = self.get_params(deep=False)
+        for pname, allowed in self._parameter_constraints.items():
+            if pname not in params:
+                continue
+            value, why = params[pname], ""
+            try:
+                ok = _satisfied(allowed, value)
+            except (TypeError, ValueError) as exc:
+                ok, why = False, f" ({first_line(exc)})"
+            if not ok:
+                words = " or ".join("None" if c is None else
+                                    f"a {c.__name__}" if isinstance(c, type) else str(c)
+                                    for c in allowed)
+                raise InvalidParameterError(f"{pname} must be {words}, got {value!r}{why}")
+
+    @classmethod
+    def trial_params(cls, params: dict) -> dict:
+        """Parameters of the preflight trial fit (:func:`~dadbench.learners.trial.check_learner`),
+        given the run's: no tuning grid (``tune`` is validated on its own) and a small RFF
+        base (its parameters are checked by ``check_base``). Iterative learners also run
+        one iteration."""
+        fast = {}
+        if "tune" in params:
+            fast["tune"] = "none"
+        if params.get("base") == "rff":
+            fast["base_params"] = {**(params.get("base_params") or {}), "n_features": 16}
+        return fast
 
     # -- shared pieces ------------------------------------------------------------
-    def _check_common(self):
-        if getattr(self, "target", "next") not in ("next", "delta"):
-            raise DadbenchError(f"target must be 'next' or 'delta', got {self.target!r}")
-        if getattr(self, "tune", "none") not in TUNE_CRITERIA:
-            raise DadbenchError(
-                f"tune must be one of {', '.join(TUNE_CRITERIA)}, got {self.tune!r}")
-
     def _base_spec(self) -> tuple[Any, dict]:
         return self.base, dict(self.base_params or {})
 
@@ -106,7 +169,9 @@ class Learner(BaseEstimator):
         return make_regressor(self.base, params, random_state=self.random_state)
 
     def _check_data(self, train, val, train_inputs, val_inputs, *, need_val=False):
-        """Validate the splits and their inputs; returns (train, val, U_train, U_val)."""
+        """Validate the parameters, the splits and their inputs; returns
+        (train, val, U_train, U_val)."""
+        self._validate_params()
         train = check_trajectories(train, "train")
         if val is None and need_val:
             raise DadbenchError(f"{self.name} selects its model on validation trajectories: "
@@ -125,7 +190,6 @@ class Learner(BaseEstimator):
 
         Returns the regressor and the pair arrays (X = [x, u], Y-target) it was fit on.
         """
-        self._check_common()
         self.n_inputs_ = 0 if U_train is None else int(U_train.shape[-1])
         self.bounds_ = data_bounds(train)
         params = self._tuned_base_params(train, val, self.bounds_, U_train, U_val)
@@ -139,6 +203,13 @@ class Learner(BaseEstimator):
     def _wrap(self, reg) -> DynamicsModel:
         return DynamicsModel(reg, target=self.target, bounds=self.bounds_,
                              n_inputs=self.n_inputs_)
+
+    @staticmethod
+    def _score(model, data, inputs=None) -> float | None:
+        """Multi-step error (%) of ``model`` on trajectories ``data``; None without data."""
+        if data is None:
+            return None
+        return normalized_error_pct(model.simulate(data, inputs).states, data)
 
     # -- prediction: everything goes through the shared rollout ----------------------
     @property
@@ -163,3 +234,75 @@ class Learner(BaseEstimator):
 
     def __sklearn_is_fitted__(self):
         return hasattr(self, "model_")
+
+
+#: The built-in learners by name; each module registers its own (:func:`register`).
+LEARNERS: Registry = Registry("learner")
+
+
+def register(cls: type[Learner]) -> type[Learner]:
+    """Class decorator (or function) adding a learner class under ``cls.name``."""
+    if not cls.name:
+        raise ValueError(f"{cls.__name__} has no name")
+    LEARNERS.register(cls.name, cls)
+    return cls
+
+
+class IterativeLearner(Learner):
+    """A learner that improves the single-step model over iterations and returns the
+    iterate with the lowest validation multi-step error, iterate 0 included.
+
+    A subclass's ``fit`` calls :meth:`_start` with iterate 0 (after the single-step
+    fit), :meth:`_offer` with every later iterate it scores, and :meth:`_finish`.
+    Without validation trajectories the last iterate offered is returned.
+
+    Attributes
+    ----------
+    model_ : the selected iterate
+    single_step_model_ : iterate 0
+    best_iteration_ : int
+    history_ : per-iteration dicts (``train_nrmse_pct`` and ``val_nrmse_pct`` in % with
+        each learner's own entries)
+    fit_seconds_ : float, the whole fit
+    """
+
+    @classmethod
+    def trial_params(cls, params: dict) -> dict:
+        fast = super().trial_params(params)
+        for k in ("iterations", "max_iter"):
+            if isinstance(params.get(k), int | np.integer) and params[k] > 1:
+                fast[k] = 1
+        return fast
+
+    def _scores(self, model, train, val, U_train=None, U_val=None) -> dict:
+        """``train_nrmse_pct`` and ``val_nrmse_pct`` of ``model`` (None without val)."""
+        return {"train_nrmse_pct": self._score(model, train, U_train),
+                "val_nrmse_pct": self._score(model, val, U_val)}
+
+    def _start(self, model, record: dict) -> None:
+        """Iterate 0: the history's first record; the first candidate."""
+        self.history_ = [record]
+        self.single_step_model_ = copy.deepcopy(model)
+        self._selection = {"best": self.single_step_model_, "val": record["val_nrmse_pct"],
+                           "it": 0, "last": (model, 0)}
+
+    def _offer(self, it: int, model, val_pct: float | None) -> float | None:
+        """Iterate ``it`` with validation error ``val_pct``; returns the best so far.
+
+        A better iterate is copied, so the caller may keep updating ``model`` in place.
+        """
+        sel = self._selection
+        sel["last"] = (model, it)
+        if val_pct is not None and val_pct < sel["val"]:
+            sel.update(best=copy.deepcopy(model), val=val_pct, it=it)
+        return sel["val"]
+
+    def _finish(self, t0: float) -> None:
+        """Set ``model_`` and ``best_iteration_`` (the selection) and ``fit_seconds_``."""
+        sel = self._selection
+        del self._selection
+        if sel["val"] is None:  # no validation trajectories: the last iterate
+            self.model_, self.best_iteration_ = sel["last"]
+        else:
+            self.model_, self.best_iteration_ = sel["best"], sel["it"]
+        self.fit_seconds_ = time.perf_counter() - t0

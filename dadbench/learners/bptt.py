@@ -38,9 +38,15 @@ import numpy as np
 import scipy.optimize
 
 from dadbench.errors import DadbenchError
-from dadbench.learners._windows import window_inputs, windows
-from dadbench.learners.base import Learner
-from dadbench.model.metrics import normalized_error_pct
+from dadbench.learners.base import (
+    NON_NEGATIVE_INT,
+    POSITIVE_INT,
+    STARTS,
+    IterativeLearner,
+    Learner,
+    register,
+)
+from dadbench.learners.windows import window_inputs, windows
 from dadbench.model.regressors import RFFRidge
 
 _CHUNK = 2048
@@ -56,11 +62,12 @@ class RFFRollout:
     bounds : (lo, hi) or None
         States are clipped to this box (zero gradient outside it).
     trig_dtype : numpy dtype
-        dtype of the cos/sin evaluation (float32 is ~10x faster; float64 for tests).
+        dtype of the cos/sin evaluation (float32 is faster; float64 for tests).
     """
 
     def __init__(self, reg: RFFRidge, *, target: str, bounds=None, trig_dtype=np.float64):
-        self.mu = reg.mean_
+        self.standardize = reg.standardize
+        self.penalty = reg.penalty  # the ridge term of the objective
         self.s = reg.scale_
         self.Om = reg.omega_
         self.m = reg.omega_.shape[1]
@@ -69,9 +76,15 @@ class RFFRollout:
         self.trig_dtype = trig_dtype
 
     def _phi(self, x, u_in=None):
+        """``phi(x)`` (n, p) and its cos and sin parts (n, m), for the backward pass.
+
+        The regressor's standardization, but not its ``raw_features``: the trig dtype is
+        an option here, the projection is one product (``raw_features`` blocks it, which
+        may round differently), and the backward pass needs cos and sin apart.
+        """
         if u_in is not None:  # a controlled model's features are taken at [x, u]
             x = np.concatenate([x, u_in], axis=1)
-        u = (((x - self.mu) / self.s) @ self.Om).astype(self.trig_dtype)
+        u = (self.standardize(x) @ self.Om).astype(self.trig_dtype)
         c = np.cos(u).astype(np.float64)
         sn = np.sin(u).astype(np.float64)
         inv = 1.0 / np.sqrt(self.m)
@@ -159,7 +172,8 @@ class RFFRollout:
         return loss, grad, diag
 
 
-class BPTT(Learner):
+@register
+class BPTT(IterativeLearner):
     """Multi-step squared error of the RFF model, minimized by L-BFGS with analytic
     gradients (backpropagation through time).
 
@@ -178,8 +192,8 @@ class BPTT(Learner):
     float32_trig : bool
         Evaluate cos/sin in float32 (faster; the gradient is then exact to ~1e-7).
 
-    Fitted attributes
-    -----------------
+    Attributes
+    ----------
     model_ : the better of start and optimum on validation
     single_step_model_ : the start
     gradient_norms_ : {"initial": {...}, "final": {...}} (see the module doc)
@@ -187,11 +201,19 @@ class BPTT(Learner):
         entries also carry train/val multi-step errors and the per-step gradient norms
         (``grad_norm_per_step``, ``adjoint_last_per_step``), so run records show them
     optimizer_ : dict (scipy's message, nit, nfev)
+    best_iteration_ : int;  fit_seconds_ : float
     """
 
     name = "bptt"
     description = ("multi-step error by backprop through time: analytic RFF gradients, "
                    "L-BFGS from single-step")
+    _parameter_constraints = {
+        **Learner._parameter_constraints,
+        "horizon": [POSITIVE_INT],
+        "starts": [STARTS],
+        "stride": [POSITIVE_INT],
+        "max_iter": [NON_NEGATIVE_INT],
+    }
 
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
                  horizon=5, starts="every", stride=1, max_iter=30, float32_trig=True,
@@ -212,17 +234,12 @@ class BPTT(Learner):
         n = max(int(mask.sum()), 1)
         loss, grad, diag = self.forward_.loss_grad(W, X0, Y, mask, weight=1.0 / n,
                                                    diagnostics=diagnostics, U=U)
-        lam = self.alpha_
-        loss += lam * float(np.sum(W[:-1] ** 2))
+        loss += self.forward_.penalty(W)
         grad = grad.copy()
-        grad[:-1] += 2.0 * lam * W[:-1]
+        grad[:-1] += 2.0 * self.alpha_ * W[:-1]
         return loss, grad, diag
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
-        if int(self.horizon) < 1:
-            raise DadbenchError(f"horizon must be a positive integer, got {self.horizon}")
-        if int(self.max_iter) < 0:
-            raise DadbenchError(f"max_iter must be >= 0, got {self.max_iter}")
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
         reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)
@@ -240,7 +257,6 @@ class BPTT(Learner):
         shape = W0.shape
         J0, g0, diag0 = self.objective(W0, X0, Y, mask, diagnostics=True, U=Uw)
         scale = 1.0 / max(J0, 1e-300)  # L-BFGS tolerances are absolute: start at J = 1
-        self.history_ = []
 
         last = {}
 
@@ -249,19 +265,13 @@ class BPTT(Learner):
             last.update(x=w.copy(), J=J, g=g)
             return J * scale, (g * scale).ravel()
 
-        def score(m, data, U):
-            return None if data is None else normalized_error_pct(m.simulate(data, U).states,
-                                                                  data)
-
         model0 = self._wrap(reg)
-        self.single_step_model_ = copy.deepcopy(model0)
-        self.history_.append({"iteration": 0, "objective": J0,
-                              "grad_norm": float(np.linalg.norm(g0)),
-                              "grad_norm_per_step": diag0["dW_per_step"],
-                              "adjoint_last_per_step": diag0["adjoint_last"],
-                              "train_nrmse_pct": score(model0, train, U_tr),
-                              "val_nrmse_pct": score(model0, val, U_va),
-                              "fit_seconds": time.perf_counter() - t0})
+        self._start(model0, {"iteration": 0, "objective": J0,
+                             "grad_norm": float(np.linalg.norm(g0)),
+                             "grad_norm_per_step": diag0["dW_per_step"],
+                             "adjoint_last_per_step": diag0["adjoint_last"],
+                             **self._scores(model0, train, val, U_tr, U_va),
+                             "fit_seconds": time.perf_counter() - t0})
         t1 = time.perf_counter()
         bar = progress.task("BPTT (L-BFGS)", total=int(self.max_iter)) if progress else None
 
@@ -291,15 +301,12 @@ class BPTT(Learner):
                            "nfev": int(res.nfev), "objective_start": J0,
                            "objective_end": J1, "seconds": time.perf_counter() - t1}
         self.gradient_norms_ = {"horizon": H, "initial": diag0, "final": diag1}
-        end = {"train_nrmse_pct": score(model1, train, U_tr),
-               "val_nrmse_pct": score(model1, val, U_va)}
+        end = self._scores(model1, train, val, U_tr, U_va)
         if len(self.history_) == 1:
             self.history_.append({"iteration": 1, "objective": J1, "grad_norm": None})
         self.history_[-1].update(end, fit_seconds=time.perf_counter() - t1,
                                  grad_norm_per_step=diag1["dW_per_step"],
                                  adjoint_last_per_step=diag1["adjoint_last"])
-        pick_final = val is None or end["val_nrmse_pct"] < self.history_[0]["val_nrmse_pct"]
-        self.model_ = model1 if pick_final else self.single_step_model_
-        self.best_iteration_ = len(self.history_) - 1 if pick_final else 0
-        self.fit_seconds_ = time.perf_counter() - t0
+        self._offer(len(self.history_) - 1, model1, end["val_nrmse_pct"])
+        self._finish(t0)
         return self

@@ -4,10 +4,10 @@ Each iteration rolls the current model out on the training trajectories, pairs e
 predicted state ``x_hat_t`` with the *true* next state ``x_{t+1}`` (the data
 "demonstrates" the correction), aggregates the pairs with everything seen so far, and
 refits. The returned model is the iterate with the lowest multi-step error on the
-**validation** trajectories; iterate 0, the single-step model, is a candidate, so DaD is
-never worse than single-step on validation.
+**validation** trajectories, iterate 0 (the single-step model) included
+(:class:`~dadbench.learners.base.IterativeLearner`).
 
-Options beyond the plain algorithm (the paper's own remarks, measured in the README):
+Options beyond the plain algorithm (the paper's own remarks):
 
 * ``starts="every"``: start rollouts at every ``stride``-th step of each training
   trajectory, not only at ``x_0`` ("better utilization of the dataset can be achieved by
@@ -19,92 +19,49 @@ Options beyond the plain algorithm (the paper's own remarks, measured in the REA
 
 Non-finite or diverged predictions are never aggregated.
 
-Aggregation and its memory cap
-------------------------------
+Aggregation
+-----------
 Base regressors with ``partial_fit`` and ``incremental = True`` (RFF and linear ridge)
-add only the new rows to their normal equations: memory stays O(features^2) whatever the
-aggregate size, and no cap applies. For these, one iteration is :func:`dad_terms`: the
-rollout runs on the regressor's own feature map, and each predicted state's feature block
-serves both the next prediction and the Gram update, so no pair is ever materialized and
-no state is featurized twice (tested equal to :func:`dad_pairs` + ``partial_fit``, which
-runs when ``truncate`` is set). Every other regressor (trees, forests, k-NN, any
-sklearn regressor) is refit from scratch on the aggregate each iteration, and the
-aggregate is capped at ``max_aggregate`` rows (default 200 000, the authors' own
-subsampling level): the original single-step pairs are always kept, and of the DaD pairs
-a uniform random subset of ``max_aggregate - n_original`` is kept *over all iterations so
-far* (bottom-k sampling, :class:`_Reservoir`), so no iteration's corrections are thinned
-more than another's. Rows are (d_in + d_out) float64, so the cap bounds the aggregate at
-``max_aggregate * (d_in + d_out) * 8`` bytes (16 MB for cartpole); the refit time of the
-base regressor is usually what the cap really limits. ``history_`` records
-``aggregate_size`` (rows used) and ``pairs_seen``.
+add only the new rows to their normal equations, so memory stays O(features^2). On a
+:class:`~dadbench.model.regressors.NormalEquationRidge` without truncation one iteration
+is :func:`dad_terms`, which builds each predicted state's features once, for the next
+prediction and for the Gram update (tested equal to :func:`dad_pairs` + ``partial_fit``).
+Every other regressor is refit on the aggregate each iteration, capped at
+``max_aggregate`` rows: the single-step pairs are always kept, and of the DaD pairs a
+uniform random subset over all iterations so far (:class:`_Reservoir`). ``history_``
+records ``aggregate_size`` (rows used) and ``pairs_seen``.
 
-Defaults, chosen by measurement
--------------------------------
-``results/dad_variants.md`` (``benchmarks/dad_variants.py``: 5 seeds, pendulum-v0,
-cartpole-v0 and helicopter-v0, 200 trajectories per task, RFF base tuned by one-step CV,
-up to 15 iterations; test error %, mean over seeds, change against single-step on the
-same data):
-
-==========================  ==============  ==============  ==============
-variant                      pendulum        cartpole        helicopter
-==========================  ==============  ==============  ==============
-single-step (one-step-cv)    6.36            21.94           51.67
-single-step (multi-step-val) 5.19  (-17 %)   22.05  (+0 %)   41.21  (-20 %)
-naive Alg. 1 (x_0, H=T)      6.36  (-0 %)    21.94  (+0 %)   38.89  (-25 %)
-naive Alg. 1, trunc 3        6.36  (+0 %)    19.03  (-12 %)  36.90  (-28 %)
-every step, H=3  (default)   3.19  (-48 %)   16.86  (-22 %)  32.09  (-38 %)
-every step, H=3, trunc 3     3.96  (-38 %)   16.28  (-24 %)  32.10  (-38 %)
-every step, H=5              4.01  (-40 %)   17.90  (-17 %)  36.74  (-29 %)
-every step, H=10             6.36  (+0 %)    22.08  (+1 %)   40.23  (-22 %)
-every 2nd step, H=5          3.63  (-44 %)   16.00  (-26 %)  31.88  (-38 %)
-every step, H=5, trunc 3     3.88  (-42 %)   16.30  (-24 %)  36.77  (-29 %)
-every step, H=5, residual    4.33  (-37 %)   17.21  (-20 %)  38.18  (-26 %)
-every step, H=5, tune ms     5.46  (-21 %)   21.12  (-2 %)   41.21  (-20 %)
-==========================  ==============  ==============  ==============
-
-* ``starts="every"``: the naive Algorithm 1 (rollouts from ``x_0`` over the whole
-  trajectory) never produced an iterate better than iterate 0 on validation, in any of
-  the 10 pendulum and cartpole runs (its validation-selected model *is* the single-step model); restarting from
-  every step cut the error by 20-50 %. On the LQR-controlled helicopter the naive
-  version does help (-25 %), but restarts with H=3 help more (-38 %).
-* ``horizon=3``: error grows with the horizon on all three tasks (H=3 < H=5 < H=10; at H=10
-  no iterate beat iterate 0 on pendulum, and cartpole lost its gain), matching the
-  failure of the naive whole-trajectory rollout. Stride 2 with H=5 is as good on
-  cartpole and the helicopter and slightly worse on pendulum; the differences between the short-horizon
-  restart variants are within the seed-to-seed spread (std 1.5-4 points).
-* ``iterations=10``: with H=3 the validation-selected iteration was at most 8 in all 15
-  runs (mean 1-4), and DaD's iterations do not depend on N, so N=10 returns exactly the
-  model that 15 iterations returned. Longer horizons kept improving to iteration 15.
-* ``truncate=None``: at H=3, truncating at 3x the median deviation cost 0.8 points on
-  pendulum and gained 0.6 on cartpole; at H=5 it helped a little on both. It rescues the
-  naive rollout on cartpole (-12 %) but not on pendulum. It stays an option.
-* ``target="next"``: residual targets were worse than next-state targets for DaD on all
-  three tasks (and the calibrated tasks' single-step baseline is the next-state model).
-* The multi-step-tuned start ("tune ms") is a stronger single-step model on pendulum,
-  but DaD gains less from it, and on cartpole it selects a sigma that DaD cannot improve:
-  one-step-CV tuning stays the default for DaD, and ``single-step-ms`` is the strong
-  baseline to compare with.
-
-Cost: each iteration adds ``K_train * (T - 2) * min(H, T - 2)`` rows, and the Gram update
-is rows x p^2 (p = 1001 for m = 500): 67k rows per iteration on a 1000-trajectory task
-with H=3. Measured with these defaults on the full 1000-trajectory tasks (seed 0, 2 BLAS
-threads, shared machine): cartpole-v0 fit 44 s (of which 32 s is the one-step-CV grid
-search, about 1 s per DaD iteration), test 13.3 % against single-step 18.7 %;
-pendulum-v0 fit 16 s, test 3.4 % against 7.1 %.
+Defaults
+--------
+Chosen by measurement: ``results/dad_variants.md`` (``benchmarks/dad_variants.py``)
+compares the variants on pendulum, cartpole and the helicopter. Restarts from every step
+with a short horizon (``horizon=3``) beat the naive whole-trajectory rollout; errors grow
+with the horizon; the selected iteration stays well under ``iterations=10``; truncation
+and residual targets do not help on average, so ``truncate=None`` and ``target="next"``.
+Each iteration adds ``K_train * (T - 2) * min(H, T - 2)`` rows.
 """
 
 from __future__ import annotations
 
-import copy
 import time
+from typing import ClassVar
 
 import numpy as np
 
-from dadbench.errors import DadbenchError
-from dadbench.learners.base import Learner
-from dadbench.model.metrics import normalized_error_pct
+from dadbench.learners.base import (
+    NON_NEGATIVE_INT,
+    POSITIVE,
+    POSITIVE_INT,
+    STARTS,
+    Constraint,
+    IterativeLearner,
+    Learner,
+    register,
+)
+from dadbench.learners.windows import plan
+from dadbench.model import regressors
 from dadbench.model.regressors import NormalEquationRidge
-from dadbench.model.rollout import make_targets
+from dadbench.model.rollout import held_steps, in_bounds, make_targets, model_input
 
 
 def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
@@ -124,7 +81,7 @@ def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     info : dict with counts (starts, kept, dropped by divergence / truncation)
     """
     K, T, d = train.shape
-    s_idx, H = _plan(T, starts, stride, horizon)
+    s_idx, H = plan(T, starts=starts, stride=stride, horizon=horizon, lag=1)
     S = len(s_idx)
     j = np.arange(1, H + 1)
     tgt_idx = s_idx[:, None] + j[None, :] + 1  # (S, H) index of the true next state
@@ -140,8 +97,7 @@ def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     pred = ro.states.reshape(K, S, H + 1, d)
     valid = np.broadcast_to(tgt_idx <= T - 1, (K, S, H)).copy()
     div = ro.diverged_at.reshape(K, S)
-    # a diverged row holds its last state from diverged_at on: exclude those steps
-    valid &= ~((div[:, :, None] >= 0) & (j[None, None, :] >= div[:, :, None]))
+    valid &= ~held_steps(div, H)
     # rollouts that lost pairs to divergence (diverged at or before their last pair step)
     last = np.minimum(H, T - 2 - s_idx)  # (S,) the last step j with a true next state
     n_div = int(np.sum((div >= 0) & (div <= last[None, :])))
@@ -167,17 +123,6 @@ def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     return Xh, Xn, info
 
 
-def _plan(T: int, starts: str, stride: int, horizon: int | None) -> tuple[np.ndarray, int]:
-    """Start steps and rollout horizon of one DaD iteration on trajectories of length T."""
-    if starts == "first":
-        s_idx = np.array([0])
-    elif starts == "every":
-        s_idx = np.arange(0, T - 2, max(1, int(stride)))
-    else:
-        raise DadbenchError(f"starts must be 'first' or 'every', got {starts!r}")
-    return s_idx, (T - 2 if horizon is None else min(int(horizon), T - 2))
-
-
 def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
               starts: str = "every", stride: int = 1, horizon: int | None = None):
     """The normal-equation terms of the pairs :func:`dad_pairs` returns, without building
@@ -197,14 +142,12 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     G, B, yy, n : Phi^T Phi, Phi^T Y, sum ||Y||^2 and the number of pairs
     info : dict, as :func:`dad_pairs`
     """
-    from dadbench.model.regressors import GRAM_CHUNK
-    from dadbench.model.rollout import in_bounds, model_input
-
+    chunk = regressors.GRAM_CHUNK  # read at call time (tests change it)
     reg = model.regressor
     K, T, d = train.shape
-    s_idx, H = _plan(T, starts, stride, horizon)
+    s_idx, H = plan(T, starts=starts, stride=stride, horizon=horizon, lag=1)
     S = len(s_idx)
-    p = reg.n_outputs_features_
+    p = reg.n_features_out_
     q = p + d
     if model.target not in ("next", "delta"):
         raise ValueError(f"target must be 'next' or 'delta', got {model.target!r}")
@@ -214,10 +157,10 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     flat_k, flat_s = np.divmod(np.arange(K * S), S)
     flat_s = s_idx[flat_s]
     A = np.zeros((q, q), order="F")
-    buf = np.empty((min(GRAM_CHUNK, K * S), q))
+    buf = np.empty((min(chunk, K * S), q))
     yy, n, n_div = 0.0, 0, 0
-    for c0 in range(0, K * S, GRAM_CHUNK):
-        k, s = flat_k[c0 : c0 + GRAM_CHUNK], flat_s[c0 : c0 + GRAM_CHUNK]
+    for c0 in range(0, K * S, chunk):
+        k, s = flat_k[c0 : c0 + chunk], flat_s[c0 : c0 + chunk]
         cur = train[k, s]
         blk = buf[: len(k)]
         reg.raw_features(model_input(cur, None if inputs is None else inputs[k, s]),
@@ -252,7 +195,8 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     return G, B, yy, n, info
 
 
-class DaD(Learner):
+@register
+class DaD(IterativeLearner):
     """Data as Demonstrator over any base regressor.
 
     Parameters
@@ -261,7 +205,7 @@ class DaD(Learner):
         As for :class:`~dadbench.learners.single_step.SingleStep` (iterate 0 is exactly
         that model).
     iterations : int
-        Number of DaD iterations N (default 10; see "Defaults, chosen by measurement").
+        Number of DaD iterations N.
     starts : {"every", "first"}
         Rollout start points: every ``stride``-th step, or ``x_0`` only (Algorithm 1).
     stride : int
@@ -274,20 +218,33 @@ class DaD(Learner):
         Row cap of the aggregate for non-incremental base regressors (uniform over all
         iterations; the original pairs are always kept).
 
-    Fitted attributes
-    -----------------
+    Attributes
+    ----------
     model_ : the returned (best-on-validation) model
     single_step_model_ : iterate 0
     best_iteration_ : int
     history_ : list of per-iteration dicts (train / val multi-step error in %,
         single-step loss on the aggregate, aggregate size, rows added, seconds)
+    fit_seconds_ : float
     """
 
     name = "dad"
-    #: use :func:`dad_terms` where it applies (tests switch it off to compare)
-    _fused = True
     description = ("Data as Demonstrator (Algorithm 1), restarts from every step, "
                    "horizon 3 (measured defaults)")
+    _parameter_constraints = {
+        **Learner._parameter_constraints,
+        "iterations": [NON_NEGATIVE_INT],
+        "starts": [STARTS],
+        "stride": [POSITIVE_INT],
+        "horizon": [POSITIVE_INT, None],
+        "truncate": [POSITIVE, None],
+        "max_aggregate": [Constraint("positive", lambda v: int(v) >= 1)],
+    }
+    #: How an iteration is computed on a normal-equation base without truncation:
+    #: ``"auto"`` and ``"fused"`` use :func:`dad_terms`, ``"pairs"`` :func:`dad_pairs` +
+    #: ``partial_fit`` (the reference; a class attribute, not a parameter, so that run
+    #: configurations do not change; tests set it to compare the two).
+    _solver: ClassVar[str] = "auto"
 
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
                  iterations=10, starts="every", stride=1, horizon=3, truncate=None,
@@ -304,18 +261,6 @@ class DaD(Learner):
         self.max_aggregate = max_aggregate
         self.random_state = random_state
 
-    def _check_params(self):
-        if int(self.iterations) < 0:
-            raise DadbenchError(f"iterations must be >= 0, got {self.iterations}")
-        if self.horizon is not None and int(self.horizon) < 1:
-            raise DadbenchError(f"horizon must be a positive integer, got {self.horizon}")
-        if int(self.stride) < 1:
-            raise DadbenchError(f"stride must be a positive integer, got {self.stride}")
-        if self.truncate is not None and not float(self.truncate) > 0:
-            raise DadbenchError(f"truncate must be positive, got {self.truncate}")
-        if int(self.max_aggregate) < 1:
-            raise DadbenchError(f"max_aggregate must be positive, got {self.max_aggregate}")
-
     def _aggregate_loss(self, reg, X, Y) -> float:
         if hasattr(reg, "training_loss"):
             return reg.training_loss()
@@ -331,7 +276,6 @@ class DaD(Learner):
         given, is called after iterate 0 and after each DaD iteration with the current
         model (for recordings; it may be updated in place later, so copy what you keep).
         """
-        self._check_params()
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs,
                                                   need_val=True)
         rng = np.random.default_rng(self.random_state + 104729)
@@ -346,9 +290,7 @@ class DaD(Learner):
         def record(it, seconds, info):
             rec = {
                 "iteration": it,
-                "train_nrmse_pct": normalized_error_pct(model.simulate(train, U_tr).states,
-                                                        train),
-                "val_nrmse_pct": normalized_error_pct(model.simulate(val, U_va).states, val),
+                **self._scores(model, train, val, U_tr, U_va),
                 "aggregate_loss": self._aggregate_loss(
                     reg, *((None, None) if incremental else
                            (np.concatenate(agg_X), np.concatenate(agg_Y)))),
@@ -359,29 +301,12 @@ class DaD(Learner):
             rec.update(info)
             return rec
 
-        self.history_ = [record(0, time.perf_counter() - t0, {"added": int(len(X0))})]
+        self._start(model, record(0, time.perf_counter() - t0, {"added": int(len(X0))}))
         if on_iteration is not None:
             on_iteration(0, model)
-        self.single_step_model_ = copy.deepcopy(model)
-        best, best_val, best_it = self.single_step_model_, self.history_[0]["val_nrmse_pct"], 0
         bar = progress.task("DaD iterations", total=int(self.iterations)) if progress else None
-        # the fused fast path (dad_terms) builds each rollout state's features once; it is
-        # tested equal to dad_pairs + partial_fit, which every other case uses
-        fused = (incremental and self._fused and self.truncate is None
+        fused = (incremental and self._solver != "pairs" and self.truncate is None
                  and isinstance(reg, NormalEquationRidge))
-
-        def iteration_done(it, t1, info):
-            nonlocal best, best_val, best_it
-            info["pairs_seen"] = int(len(X0) + pool.seen) if not incremental else None
-            rec = record(it, time.perf_counter() - t1, info)
-            self.history_.append(rec)
-            if on_iteration is not None:
-                on_iteration(it, model)
-            if rec["val_nrmse_pct"] < best_val:
-                best, best_val, best_it = copy.deepcopy(model), rec["val_nrmse_pct"], it
-            if bar:
-                bar.advance(val=f"{rec['val_nrmse_pct']:.2f}%", best=f"{best_val:.2f}%")
-
         for it in range(1, int(self.iterations) + 1):
             t1 = time.perf_counter()
             if fused:
@@ -401,12 +326,17 @@ class DaD(Learner):
                     reg = self._new_regressor(self.base_params_)
                     reg.fit(np.concatenate(agg_X), np.concatenate(agg_Y))
                     model = self._wrap(reg)
-            iteration_done(it, t1, info)
+            info["pairs_seen"] = int(len(X0) + pool.seen) if not incremental else None
+            rec = record(it, time.perf_counter() - t1, info)
+            self.history_.append(rec)
+            if on_iteration is not None:
+                on_iteration(it, model)
+            best_val = self._offer(it, model, rec["val_nrmse_pct"])
+            if bar:
+                bar.advance(val=f"{rec['val_nrmse_pct']:.2f}%", best=f"{best_val:.2f}%")
         if bar:
             bar.close()
-        self.model_ = best
-        self.best_iteration_ = best_it
-        self.fit_seconds_ = time.perf_counter() - t0
+        self._finish(t0)
         return self
 
 

@@ -13,8 +13,8 @@ the number of (start, h) terms that fall inside the trajectory, and ``lam`` the 
 penalty of the single-step fit (the same scaling as :mod:`dadbench.model.regressors`, so
 ``H = 1`` is exactly ridge regression).
 
-What is implemented (``target="delta"``, the default, the residual form of the issue)
------------------------------------------------------------------------------------
+What is implemented (``target="delta"``, the default: the residual form)
+-----------------------------------------------------------------------
 The model is ``x_{t+1} = x_t + W^T phi(x_t)``, so ``h`` steps from ``x_s``::
 
     x_hat_{s+h|s} = x_s + W^T sum_{tau<h} phi(x_hat_{s+tau|s}),     x_hat_{s|s} = x_s.
@@ -46,8 +46,9 @@ Where this departs from Abbeel et al. (2005)
 * A ridge penalty (the single-step fit's ``lam``) is part of ``J``; they use plain least
   squares.
 * The returned model is the iterate with the lowest **validation** multi-step error
-  (iterate 0, the single-step model, included), the same selection rule as DaD, so the
-  comparison is even-handed. The final iterate is ``final_model_``.
+  (iterate 0, the single-step model, included), the same selection rule as DaD
+  (:class:`~dadbench.learners.base.IterativeLearner`), so the comparison is even-handed.
+  The final iterate is ``final_model_``.
 * A window whose simulation leaves the divergence bound holds its last in-bound state
   (the shared rollout's convention); those held steps count in ``J`` but are left out
   of the linearised least-squares fit.
@@ -61,17 +62,20 @@ import time
 import numpy as np
 
 from dadbench.errors import DadbenchError
-from dadbench.learners._windows import window_inputs, windows
-from dadbench.learners.base import Learner
-from dadbench.model.metrics import normalized_error_pct
+from dadbench.learners.base import (
+    NON_NEGATIVE_INT,
+    POSITIVE_INT,
+    STARTS,
+    Constraint,
+    IterativeLearner,
+    Learner,
+    register,
+)
+from dadbench.learners.windows import window_inputs, windows
 from dadbench.model.regressors import NormalEquationRidge
-from dadbench.model.rollout import model_input
+from dadbench.model.rollout import held_steps, model_input
 
 _ROW_CHUNK = 8192
-
-
-def _penalty(reg, W) -> float:
-    return float(reg.alpha) * float(np.sum(W[:-1] ** 2))
 
 
 def lagged_objective(model, X0, Y, mask, H, U=None) -> tuple[float, float, object]:
@@ -81,7 +85,7 @@ def lagged_objective(model, X0, Y, mask, H, U=None) -> tuple[float, float, objec
     ro = model.rollout(X0, H, inputs=U)
     err = np.sum((ro.states[:, 1:] - Y) ** 2, axis=2)
     mse = float(np.sum(err[mask]) / max(int(mask.sum()), 1))
-    return mse + _penalty(model.regressor, model.regressor.coef_), mse, ro
+    return mse + model.regressor.penalty(model.regressor.coef_), mse, ro
 
 
 def linearised_solve(reg, ro, X0, Y, mask, *, target: str, U=None) -> np.ndarray:
@@ -90,11 +94,8 @@ def linearised_solve(reg, ro, X0, Y, mask, *, target: str, U=None) -> np.ndarray
     ``U`` (N, H, n_u): the windows' inputs (features are taken at ``[x_hat, u]``)."""
     N, H1, d = ro.states.shape
     H = H1 - 1
-    keep = mask.copy()
-    div = ro.diverged_at
-    # the shared rollout holds a diverged row's last state: drop those steps here
-    keep &= ~((div[:, None] >= 0) & (np.arange(1, H + 1)[None, :] >= div[:, None]))
-    p = reg.n_outputs_features_
+    keep = mask & ~held_steps(ro.diverged_at, H)
+    p = reg.n_features_out_
     G = np.zeros((p, p))
     B = np.zeros((p, d))
     n = 0
@@ -118,7 +119,8 @@ def linearised_solve(reg, ro, X0, Y, mask, *, target: str, U=None) -> np.ndarray
     return reg.solve(G, B, n)
 
 
-class LaggedError(Learner):
+@register
+class LaggedError(IterativeLearner):
     """Minimize the lagged (multi-step) error by Abbeel et al.'s approximate scheme.
 
     Parameters
@@ -129,7 +131,7 @@ class LaggedError(Learner):
         As for :class:`~dadbench.learners.single_step.SingleStep`; the tuned sigma/lambda
         of the single-step start are kept.
     target : {"delta", "next"}
-        Residual model (the default, the issue's form) or next-state model.
+        Residual model (the default) or next-state model.
     horizon : int
         Lag horizon H (steps simulated from each start).
     starts : {"every", "first"}
@@ -142,18 +144,29 @@ class LaggedError(Learner):
     tol : float
         Stop when an accepted step lowers J by less than this fraction.
 
-    Fitted attributes
-    -----------------
+    Attributes
+    ----------
     model_ : best-on-validation iterate;  final_model_ : last accepted iterate
     single_step_model_ : iterate 0
     objective_ : (n_iter + 1,) J at each accepted iterate (strictly decreasing)
     history_ : per-iteration dicts (J, lagged MSE, step size, halvings, train/val error)
     best_iteration_ : int
+    stop_reason_ : str
+    fit_seconds_ : float
     """
 
     name = "lagged-error"
     description = ("lagged multi-step error (Abbeel et al. 2005): linearise, solve, "
                    "line-search; residual RFF")
+    _parameter_constraints = {
+        **Learner._parameter_constraints,
+        "horizon": [POSITIVE_INT],
+        "starts": [STARTS],
+        "stride": [POSITIVE_INT],
+        "iterations": [NON_NEGATIVE_INT],
+        "max_halvings": [NON_NEGATIVE_INT],
+        "tol": [Constraint("a number", lambda v: isinstance(float(v), float))],
+    }
 
     def __init__(self, *, base="rff", base_params=None, target="delta", tune="one-step-cv",
                  horizon=5, starts="every", stride=1, iterations=10, max_halvings=6,
@@ -170,18 +183,7 @@ class LaggedError(Learner):
         self.tol = tol
         self.random_state = random_state
 
-    def _check_params(self):
-        if int(self.horizon) < 1:
-            raise DadbenchError(f"horizon must be a positive integer, got {self.horizon}")
-        if int(self.iterations) < 0:
-            raise DadbenchError(f"iterations must be >= 0, got {self.iterations}")
-        if int(self.stride) < 1:
-            raise DadbenchError(f"stride must be a positive integer, got {self.stride}")
-        if int(self.max_halvings) < 0:
-            raise DadbenchError(f"max_halvings must be >= 0, got {self.max_halvings}")
-
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
-        self._check_params()
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
         reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)
@@ -194,19 +196,10 @@ class LaggedError(Learner):
         Uw = window_inputs(U_tr, **win)
         model = self._wrap(reg)
         J, mse, ro = lagged_objective(model, X0, Y, mask, H, Uw)
-
-        def score(m, data, U):
-            return None if data is None else normalized_error_pct(m.simulate(data, U).states,
-                                                                  data)
-
-        rec0 = {"iteration": 0, "objective": J, "lagged_mse": mse, "step": None,
-                "halvings": None, "train_nrmse_pct": score(model, train, U_tr),
-                "val_nrmse_pct": score(model, val, U_va),
-                "fit_seconds": time.perf_counter() - t0}
-        self.history_ = [rec0]
+        self._start(model, {"iteration": 0, "objective": J, "lagged_mse": mse, "step": None,
+                            "halvings": None, **self._scores(model, train, val, U_tr, U_va),
+                            "fit_seconds": time.perf_counter() - t0})
         self.objective_ = [J]
-        self.single_step_model_ = copy.deepcopy(model)
-        best, best_val, best_it = self.single_step_model_, rec0["val_nrmse_pct"], 0
         self.stop_reason_ = "iterations"
         bar = progress.task("lagged-error iterations", total=int(self.iterations)) \
             if progress else None
@@ -232,12 +225,10 @@ class LaggedError(Learner):
             reg, model, J = cand, cmodel, Jc
             self.objective_.append(J)
             rec = {"iteration": it, "objective": J, "lagged_mse": msec, "step": a,
-                   "halvings": k, "train_nrmse_pct": score(model, train, U_tr),
-                   "val_nrmse_pct": score(model, val, U_va),
+                   "halvings": k, **self._scores(model, train, val, U_tr, U_va),
                    "fit_seconds": time.perf_counter() - t1}
             self.history_.append(rec)
-            if val is not None and rec["val_nrmse_pct"] < best_val:
-                best, best_val, best_it = copy.deepcopy(model), rec["val_nrmse_pct"], it
+            self._offer(it, model, rec["val_nrmse_pct"])
             if bar:
                 bar.advance(J=f"{J:.3g}", val=f"{rec['val_nrmse_pct']}")
             if rel < float(self.tol):
@@ -246,8 +237,6 @@ class LaggedError(Learner):
         if bar:
             bar.close()
         self.final_model_ = model
-        self.model_ = best if val is not None else model
-        self.best_iteration_ = best_it if val is not None else len(self.objective_) - 1
         self.objective_ = np.asarray(self.objective_)
-        self.fit_seconds_ = time.perf_counter() - t0
+        self._finish(t0)
         return self

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import time
 
-from dadbench.learners.base import Learner
-from dadbench.model.metrics import normalized_error_pct
+from dadbench.learners.base import Learner, register
 
 
+@register
 class SingleStep(Learner):
     """Fit ``x_{t+1} = f(x_t, u_t)`` on all consecutive pairs; no multi-step correction.
 
@@ -22,6 +22,13 @@ class SingleStep(Learner):
     tune : {"one-step-cv", "multi-step-val", "none"}
         How RFF's sigma and lambda are chosen (see :mod:`dadbench.model.tuning`).
     random_state : int
+
+    Attributes
+    ----------
+    model_ : DynamicsModel
+    history_ : [dict], one record: train / val multi-step error in %, seconds
+    tuning_ : dict or None, the sigma / lambda search
+    base_params_ : dict, the base regressor's parameters after tuning
     """
 
     name = "single-step"
@@ -41,9 +48,8 @@ class SingleStep(Learner):
         reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)
         self.model_ = self._wrap(reg)
         rec = {"iteration": 0, "fit_seconds": time.perf_counter() - t0,
-               "train_nrmse_pct": normalized_error_pct(self.simulate(train, U_tr).states,
-                                                       train)}
+               "train_nrmse_pct": self._score(self.model_, train, U_tr)}
         if val is not None:
-            rec["val_nrmse_pct"] = normalized_error_pct(self.simulate(val, U_va).states, val)
+            rec["val_nrmse_pct"] = self._score(self.model_, val, U_va)
         self.history_ = [rec]
         return self

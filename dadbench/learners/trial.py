@@ -7,21 +7,24 @@ import warnings
 from typing import Any
 
 import numpy as np
+from sklearn.base import clone
 
-from dadbench.errors import DadbenchError
+from dadbench.errors import DadbenchError, first_line
+from dadbench.learners.base import Learner
 from dadbench.model.regressors import base_name, make_regressor
 
 
 def validate_learner(est, learner: str) -> None:
-    """Check the learner's parameters (one line naming the learner and the fix)."""
-    for check in ("_check_params", "_check_common"):
-        fn = getattr(est, check, None)
-        if callable(fn):
-            try:
-                fn()
-            except (DadbenchError, ValueError, TypeError) as exc:
-                raise DadbenchError(f"learner {learner!r}: {exc}: check the --param and "
-                                    "--iterations values") from None
+    """Check the learner's declared parameter constraints (:meth:`Learner._validate_params`)
+    with one line naming the learner and the fix. A plugin that does not subclass
+    :class:`Learner` is checked by its trial fit only."""
+    if not isinstance(est, Learner):
+        return
+    try:
+        est._validate_params()
+    except (DadbenchError, ValueError, TypeError) as exc:
+        raise DadbenchError(f"learner {learner!r}: {exc}: check the --param values "
+                            "(and --iterations)") from None
 
 
 #: Rows of the synthetic trial fit with which :func:`check_base` tests a base regressor.
@@ -52,7 +55,7 @@ def check_base(base: Any, params: dict | None, *, state_dim: int, n_inputs: int 
         raise DadbenchError(f"base regressor {name!r}: {exc}: check the --base-param "
                             "values") from None
     except Exception as exc:  # sklearn's InvalidParameterError, TypeError, ValueError, ...
-        first = (str(exc).strip().splitlines() or [""])[0]
+        first = first_line(exc, "")
         raise DadbenchError(
             f"base regressor {name!r} with parameters {dict(params or {})} fails a trial fit "
             f"({type(exc).__name__}: {first}): check --base and the --base-param values"
@@ -88,23 +91,13 @@ def trial_inputs(K: int, T: int, n_u: int, *, seed: int = 0) -> np.ndarray | Non
 
 
 def check_learner(est, name: str, *, steps: int, state_dim: int, n_inputs: int = 0) -> None:
-    """Fit a copy of the learner, with at most one iteration, on small synthetic
-    trajectories (:func:`trial_trajectories`), so that a parameter only the fit reads
-    (``starts``, say) fails before the long work. Well under a second for the built-in
-    learners."""
-    from sklearn.base import clone
-
+    """Fit a copy of the learner, with its :meth:`~Learner.trial_params` (one iteration,
+    no tuning, a small base), on small synthetic trajectories (:func:`trial_trajectories`),
+    so that a parameter only the fit reads fails before the long work. Well under a
+    second for the built-in learners."""
     trial = clone(est)
-    ps = trial.get_params(deep=False)
-    fast = {k: 1 for k in ("iterations", "max_iter")
-            if isinstance(ps.get(k), int | np.integer) and ps[k] > 1}
-    if "tune" in ps:  # its value is checked above; the grid search is the slow part
-        fast["tune"] = "none"
-    if ps.get("base") == "rff":  # the user's RFF parameters were checked by check_base
-        bp = dict(ps.get("base_params") or {})
-        bp["n_features"] = 16
-        fast["base_params"] = bp
-    trial.set_params(**fast)
+    if isinstance(trial, Learner):
+        trial.set_params(**trial.trial_params(trial.get_params(deep=False)))
     T = max(3, min(int(steps), 30))
     train = trial_trajectories(8, T, state_dim, seed=1)
     val = trial_trajectories(4, T, state_dim, seed=2)
@@ -119,7 +112,7 @@ def check_learner(est, name: str, *, steps: int, state_dim: int, n_inputs: int =
     except DadbenchError as exc:
         raise DadbenchError(f"learner {name!r}: {exc}: check the --param values") from None
     except Exception as exc:
-        first = (str(exc).strip().splitlines() or [""])[0]
+        first = first_line(exc, "")
         raise DadbenchError(
             f"learner {name!r} fails a trial fit on synthetic trajectories "
             f"({type(exc).__name__}: {first}): check the --param values"

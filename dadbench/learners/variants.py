@@ -12,7 +12,7 @@ from __future__ import annotations
 import inspect
 import sys
 
-from dadbench.learners.base import Learner
+from dadbench.learners.base import Learner, register
 from dadbench.learners.dad import DaD
 from dadbench.learners.single_step import SingleStep
 
@@ -57,14 +57,14 @@ def make_variant(parent: type[Learner], name: str, description: str, *, qualname
     return cls
 
 
-DaDFirst = make_variant(
+DaDFirst = register(make_variant(
     DaD, "dad-first",
     "naive Algorithm 1: rollouts from x_0 only, over the whole trajectory, no truncation",
-    qualname="DaDFirst", starts="first", horizon=None, truncate=None)
+    qualname="DaDFirst", starts="first", horizon=None, truncate=None))
 
-SingleStepMS = make_variant(
+SingleStepMS = register(make_variant(
     SingleStep, "single-step-ms",
     "single-step baseline tuned on multi-step validation error (the stronger baseline)",
-    qualname="SingleStepMS", tune="multi-step-val")
+    qualname="SingleStepMS", tune="multi-step-val"))
 
 VARIANTS = (DaDFirst, SingleStepMS)

@@ -20,13 +20,16 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 from scipy.linalg.blas import dsyrk as _dsyrk
-from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.base import BaseEstimator, RegressorMixin, clone
+from sklearn.multioutput import MultiOutputRegressor
+from sklearn.utils.validation import check_is_fitted, validate_data
 
-from dadbench.errors import DadbenchError, unknown_name
+from dadbench.errors import DadbenchError, InvalidParameterError, unknown_name
+from dadbench.registry import Registry
 
 #: Rows per block of the Gram accumulation. A (2048, 1001) float64 block is 16 MB, against
 #: 65 MB for 8192 rows: the feature build writes less far-away memory and the symmetric
-#: rank-k update ``P.T @ P`` still runs at full speed (``python -m dadbench.bench``, (a)).
+#: rank-k update ``P.T @ P`` still runs at full speed (``benchmarks/perf``).
 GRAM_CHUNK = 2048
 #: Rows per block of :meth:`NormalEquationRidge.predict` (features then ``P @ C``).
 _PREDICT_CHUNK = 1024
@@ -37,20 +40,41 @@ _TRIG_BLOCK = 256
 class NormalEquationRidge(RegressorMixin, BaseEstimator):
     """Ridge regression on a feature map, solved through accumulated normal equations.
 
-    Subclasses define the feature map (:meth:`_init_map`, :meth:`features`).
+    Subclasses define the feature map (:meth:`_init_map`, :meth:`raw_features`); inputs
+    are standardized per column first (:meth:`standardize`).
 
-    Fitted attributes
-    -----------------
+    Attributes
+    ----------
     coef_ : (p, d_out)   weights, the last row is the intercept
     gram_ : (p, p)       accumulated Phi^T Phi
     moment_ : (p, d_out) accumulated Phi^T Y
     n_samples_ : int     rows accumulated
+    n_features_in_ : int  input columns
+    n_features_out_ : int  features p (the intercept column included)
+    mean_, scale_ : (n_features_in_,)  the standardization
     """
 
     incremental = True
 
     def _init_map(self, X: np.ndarray) -> None:
+        """Set the feature map from the training inputs X (n, d_in)."""
         raise NotImplementedError
+
+    def _init_standardization(self, X: np.ndarray) -> None:
+        """Column means and scales of X (a constant column keeps scale 1)."""
+        self.n_features_in_ = X.shape[1]
+        self.mean_ = X.mean(axis=0)
+        std = X.std(axis=0)
+        self.scale_ = np.where(std > 1e-12, std, 1.0)
+
+    def standardize(self, X) -> np.ndarray:
+        """``(X - mean_) / scale_`` in float64."""
+        return (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        return tags
 
     #: ``raw_features() == gain * features()``: a map may leave a common scale factor out
     #: of its hot loop and fold it into the Gram update (syrk's alpha) and the prediction
@@ -85,7 +109,7 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 
     def split_gram(self, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(Phi^T Phi, Phi^T Y) from the upper triangle of an augmented Gram matrix."""
-        p = self.n_outputs_features_
+        p = self.n_features_out_
         G = np.triu(A[:p, :p])
         G += np.triu(G, 1).T
         return G, np.array(A[:p, p:])
@@ -94,7 +118,7 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         """Normal-equation terms of a block: (Phi^T Phi, Phi^T Y, sum ||Y||^2)."""
         X = np.asarray(X, dtype=np.float64)
         Y = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
-        p = self.n_outputs_features_
+        p = self.n_features_out_
         q = p + Y.shape[1]
         buf = np.empty((min(GRAM_CHUNK, len(X)), q))  # one gain * [features | targets] block
         A = np.zeros((q, q), order="F")
@@ -106,14 +130,18 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         G, B = self.split_gram(A)
         return G, B, float(np.sum(Y * Y))
 
+    def _check_xy(self, X, Y, *, reset: bool):
+        X, Y = validate_data(self, X, Y, reset=reset, multi_output=True, y_numeric=True,
+                             dtype=np.float64, ensure_min_samples=1 if reset else 0)
+        return X, np.asarray(Y, dtype=np.float64)
+
     def fit(self, X, Y):
-        X = np.asarray(X, dtype=np.float64)
-        Y = np.asarray(Y, dtype=np.float64)
-        self._validate_xy(X, Y)
+        """Fit on inputs X (n, d_in) and targets Y (n,) or (n, d_out); returns self."""
+        X, Y = self._check_xy(X, Y, reset=True)
         self._init_map(X)
         self._single_output_ = Y.ndim == 1
         d_out = 1 if Y.ndim == 1 else Y.shape[1]
-        p = self.n_outputs_features_
+        p = self.n_features_out_
         self.gram_ = np.zeros((p, p))
         self.moment_ = np.zeros((p, d_out))
         self.yy_ = 0.0
@@ -124,9 +152,7 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         """Add rows (X, Y) to the normal equations and re-solve."""
         if not hasattr(self, "gram_"):
             return self.fit(X, Y)
-        X = np.asarray(X, dtype=np.float64)
-        Y = np.asarray(Y, dtype=np.float64)
-        self._validate_xy(X, Y)
+        X, Y = self._check_xy(X, Y, reset=False)
         if len(X):
             G, B, yy = self.accumulate(X, Y)
             return self.add_terms(G, B, yy, len(X))
@@ -156,6 +182,10 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         except np.linalg.LinAlgError:
             return scipy.linalg.lstsq(A, B, check_finite=False)[0]
 
+    def penalty(self, W: np.ndarray) -> float:
+        """``alpha * ||W'||^2``, W' = W (p, d_out) without the unpenalised intercept row."""
+        return float(self.alpha) * float(np.sum(W[:-1] ** 2))
+
     def loss_from_terms(self, C, G, B, yy, n) -> float:
         """Mean squared residual sum over outputs, from normal-equation terms only."""
         val = np.einsum("ij,ij->", C, G @ C) - 2.0 * np.einsum("ij,ij->", C, B) + yy
@@ -167,14 +197,16 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
                                     self.n_samples_)
 
     def predict(self, X):
-        X = np.asarray(X, dtype=np.float64)
+        """Predictions (n,) or (n, d_out) for inputs X (n, d_in)."""
+        check_is_fitted(self, "coef_")
+        X = validate_data(self, X, reset=False, dtype=np.float64)
         n = len(X)
         C = self.raw_coef()
         if n <= _PREDICT_CHUNK:
             out = self.raw_features(X) @ C
         else:  # block-wise, so each feature block is still in cache for its product
             out = np.empty((n, C.shape[1]))
-            buf = np.empty((_PREDICT_CHUNK, self.n_outputs_features_))
+            buf = np.empty((_PREDICT_CHUNK, self.n_features_out_))
             for s in range(0, n, _PREDICT_CHUNK):
                 e = min(n, s + _PREDICT_CHUNK)
                 np.matmul(self.raw_features(X[s:e], out=buf[: e - s]), C, out=out[s:e])
@@ -184,19 +216,14 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         """Weights for raw features: ``raw_features(X) @ raw_coef() == features(X) @ coef_``."""
         return self.coef_ if self.gain == 1.0 else self.coef_ * (1.0 / self.gain)
 
-    def _validate_xy(self, X, Y):
-        if X.ndim != 2 or len(X) != len(Y):
-            raise ValueError(f"X must be (n, d) and Y (n, ...) with the same n; got {X.shape}, "
-                             f"{Y.shape}")
-
 
 class RFFRidge(NormalEquationRidge):
     """Ridge regression on random Fourier features of a Gaussian kernel (paper eq. 7-9).
 
     ``phi(x) = [cos(W^T z) / sqrt(m), sin(W^T z) / sqrt(m), 1]`` with ``z`` the
     standardized input and ``W ~ N(0, 1/sigma^2)``, ``m = n_features`` frequencies. The
-    projection is computed in float64, the trig in float32 (about 10x faster on numpy 2.x,
-    ~1e-7 relative difference), and the Gram matrix is accumulated in float64. The hot
+    projection is computed in float64, the trig in float32 (faster, ~1e-7 relative
+    difference; see tests/test_fastpaths.py), and the Gram matrix is accumulated in float64. The hot
     paths use the raw features ``sqrt(m) * phi`` (:attr:`gain`).
 
     Parameters
@@ -220,16 +247,14 @@ class RFFRidge(NormalEquationRidge):
 
     def _init_map(self, X):
         if int(self.n_features) < 1:
-            raise DadbenchError(f"n_features must be positive, got {self.n_features}")
+            raise InvalidParameterError(f"n_features must be positive, got {self.n_features}")
         if not float(self.sigma) > 0:
-            raise DadbenchError(f"sigma must be positive, got {self.sigma}")
-        self.mean_ = X.mean(axis=0)
-        std = X.std(axis=0)
-        self.scale_ = np.where(std > 1e-12, std, 1.0)
+            raise InvalidParameterError(f"sigma must be positive, got {self.sigma}")
+        self._init_standardization(X)
         rng = np.random.default_rng(self.random_state)
         self.omega_unit_ = rng.standard_normal((X.shape[1], int(self.n_features)))
         self.omega_ = self.omega_unit_ / float(self.sigma)
-        self.n_outputs_features_ = 2 * int(self.n_features) + 1
+        self.n_features_out_ = 2 * int(self.n_features) + 1
 
     def set_sigma(self, sigma: float) -> None:
         """Change the bandwidth, keeping standardization and unit frequencies (for tuning)."""
@@ -242,7 +267,7 @@ class RFFRidge(NormalEquationRidge):
 
     def raw_features(self, X, out=None):
         """``[cos(W^T z), sin(W^T z), sqrt(m)]``: the features times ``gain = sqrt(m)``."""
-        Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
+        Z = self.standardize(X)
         m = self.omega_.shape[1]
         if out is None:
             out = np.empty((len(Z), 2 * m + 1))
@@ -266,13 +291,11 @@ class LinearRidge(NormalEquationRidge):
         self.alpha = alpha
 
     def _init_map(self, X):
-        self.mean_ = X.mean(axis=0)
-        std = X.std(axis=0)
-        self.scale_ = np.where(std > 1e-12, std, 1.0)
-        self.n_outputs_features_ = X.shape[1] + 1
+        self._init_standardization(X)
+        self.n_features_out_ = X.shape[1] + 1
 
     def raw_features(self, X, out=None):
-        Z = (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
+        Z = self.standardize(X)
         if out is None:
             return np.hstack([Z, np.ones((len(Z), 1))])
         out[:, :-1] = Z
@@ -280,10 +303,14 @@ class LinearRidge(NormalEquationRidge):
         return out
 
 
+#: The built-in base regressors, by name (``--base``).
+REGRESSORS: Registry = Registry("base regressor")
+REGRESSORS.register("rff", RFFRidge, description="ridge on 500 random Fourier features, "
+                    "Gaussian kernel (paper eq. 7-9)")
+REGRESSORS.register("linear", LinearRidge, description="ridge on the raw state (a linear model)")
+#: ``{name: (class, description)}``, the earlier form of :data:`REGRESSORS` (read-only).
 BUILTIN_REGRESSORS: dict[str, tuple[type, str]] = {
-    "rff": (RFFRidge, "ridge on 500 random Fourier features, Gaussian kernel (paper eq. 7-9)"),
-    "linear": (LinearRidge, "ridge on the raw state (a linear model)"),
-}
+    n: (c, REGRESSORS.describe()[n]) for n, c in REGRESSORS.items()}
 
 
 def _import_object(path: str):
@@ -292,9 +319,8 @@ def _import_object(path: str):
     else:
         mod_name, _, attr = path.rpartition(".")
     if not mod_name or not attr:
-        raise DadbenchError(
-            f"base regressor {path!r} is not an import path: write 'package.module:Class'"
-        )
+        raise DadbenchError(f"base regressor {path!r} is not an import path: write "
+                            "'package.module:Class'")
     try:
         mod = importlib.import_module(mod_name)
     except ImportError as exc:
@@ -334,20 +360,18 @@ def make_regressor(base: Any = "rff", params: dict[str, Any] | None = None, *,
     random_state : int, optional
         Passed when the regressor takes ``random_state`` and it is not in ``params``.
     """
-    from sklearn.base import clone
-
     params = dict(params or {})
     if not isinstance(base, str):
         est = clone(base) if hasattr(base, "get_params") else base
         if params:
             est.set_params(**params)
     else:
-        if base in BUILTIN_REGRESSORS:
-            cls = BUILTIN_REGRESSORS[base][0]
+        if base in REGRESSORS:
+            cls = REGRESSORS.get(base)
         elif ":" in base or "." in base:
             cls = _import_object(base)
         else:
-            raise unknown_name("base regressor", base, [*BUILTIN_REGRESSORS, "module:Class"])
+            raise unknown_name("base regressor", base, [*REGRESSORS.names(), "module:Class"])
         if not callable(cls):
             raise DadbenchError(f"base regressor {base!r} is not a class: name a regressor class")
         try:
@@ -358,21 +382,19 @@ def make_regressor(base: Any = "rff", params: dict[str, Any] | None = None, *,
                 "check the --base-param names"
             ) from None
     if not (callable(getattr(est, "fit", None)) and callable(getattr(est, "predict", None))):
-        raise DadbenchError(
-            f"base regressor {base!r} has no fit/predict methods: name a regressor class"
-        )
+        raise DadbenchError(f"base regressor {base!r} has no fit/predict methods: name a "
+                            "regressor class")
     if random_state is not None and hasattr(est, "get_params"):
         if "random_state" in est.get_params(deep=False) and "random_state" not in params:
             est.set_params(random_state=random_state)
-    if hasattr(est, "get_params") and not isinstance(est, NormalEquationRidge):
-        if not _is_multioutput(est):
-            from sklearn.multioutput import MultiOutputRegressor
-
-            est = MultiOutputRegressor(est)
+    if hasattr(est, "get_params") and not isinstance(est, NormalEquationRidge) \
+            and not _is_multioutput(est):
+        est = MultiOutputRegressor(est)
     return est
 
 
 def base_name(base: Any) -> str:
+    """The name of a base in run records: itself for a string, else ``module:Class``."""
     if isinstance(base, str):
         return base
     return f"{type(base).__module__}:{type(base).__name__}"

@@ -25,8 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dadbench.arrays import as_inputs
-from dadbench.errors import DadbenchError
+from dadbench.arrays import as_inputs, check_input_width
 
 #: A rollout diverges once a state leaves centre +/- DIVERGENCE_FACTOR * (max - min) of the
 #: training data, per channel (or becomes non-finite).
@@ -74,6 +73,17 @@ def in_bounds(X: np.ndarray, bounds: tuple[np.ndarray, np.ndarray] | None) -> np
     if bounds is not None:
         ok &= np.all((X >= bounds[0]) & (X <= bounds[1]), axis=1)
     return ok
+
+
+def held_steps(diverged_at: np.ndarray, steps: int) -> np.ndarray:
+    """Which of steps 1..``steps`` of each rollout only hold its last in-bound state.
+
+    diverged_at : (...) int, from :class:`Rollout`.  Returns (..., steps) bool, True from
+    a diverged rollout's divergence step on: those steps are no predictions, and no
+    learner fits on them.
+    """
+    div = np.asarray(diverged_at)[..., None]
+    return (div >= 0) & (np.arange(1, steps + 1) >= div)
 
 
 def rollout(predict: Callable[..., np.ndarray], x0: np.ndarray, steps: int, *,
@@ -183,27 +193,17 @@ class DynamicsModel:
         self.bounds = bounds
         self.n_inputs = int(n_inputs)
 
-    def _check_u(self, U, lead) -> np.ndarray | None:
-        U = as_inputs(U, lead)
-        width = 0 if U is None else U.shape[-1]
-        if width != self.n_inputs:
-            need = ("no inputs (an autonomous model)" if self.n_inputs == 0 else
-                    f"inputs of width {self.n_inputs} (the actions it was fitted with)")
-            raise DadbenchError(f"this model takes {need}, got width {width}: pass the "
-                                "task's recorded inputs")
-        return U
-
     def predict(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
         """One-step prediction: X (n, d) and U (n, n_u) -> (n, d)."""
         X = np.asarray(X, dtype=np.float64)
-        U = self._check_u(U, X.shape[:-1])
+        U = check_input_width(U, self.n_inputs, X.shape[:-1])
         Y = np.asarray(self.regressor.predict(model_input(X, U)),
                        dtype=np.float64).reshape(X.shape)
         return X + Y if self.target == "delta" else Y
 
     def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> Rollout:
         """Batched rollout from ``x0`` (N, d), replaying ``inputs`` (N, steps, n_u)."""
-        inputs = self._check_u(inputs, (np.shape(x0)[0], steps))
+        inputs = check_input_width(inputs, self.n_inputs, (np.shape(x0)[0], steps))
         return rollout(self.predict, x0, steps, inputs=inputs, bounds=self.bounds, out=out)
 
     def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> Rollout:
