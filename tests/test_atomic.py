@@ -217,8 +217,7 @@ def test_sigkill_during_a_real_run_leaves_a_complete_record_or_none(tmp_path, de
 
 def test_sigkill_during_dataset_generation_then_rerun_regenerates(tmp_path):
     """Kill between the npz and its sidecar: the orphan npz is regenerated next time."""
-    from dadbench.data import cache_key, load_or_generate, save_dataset
-    from dadbench.sim.simulate import generate
+    from dadbench.data import cache_key, generate, load_or_generate, save_dataset
     from dadbench.tasks import get_task
 
     t = get_task("pendulum")

@@ -1,6 +1,7 @@
 """The command line, end to end on tiny data."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -97,6 +98,9 @@ def test_run_pins_blas_threads_during_the_fit(argv, expect, monkeypatch, tmp_pat
 
     import dadbench.results.runner as runner
 
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        # the CLI pins them for its child processes: restore them after the test
+        monkeypatch.setenv(var, os.environ.get(var, "1"))
     seen = []
     real = runner.run_experiment
 
@@ -109,3 +113,21 @@ def test_run_pins_blas_threads_during_the_fit(argv, expect, monkeypatch, tmp_pat
                          "linear", "-q", "--out", str(tmp_path), *argv], capsys)
     assert code == 0, err
     assert seen == [{expect}]
+
+
+def test_run_many_checks_every_learner_before_the_first_fit(tmp_path, monkeypatch):
+    """`dadbench record` runs several learners: a bad one fails before any data is made."""
+    from dadbench.errors import DadbenchError
+    from dadbench.results.runner import run_many
+
+    cache = tmp_path / "cache"
+    seen = []
+    with pytest.raises(DadbenchError, match="unknown learner 'dadd'"):
+        run_many("pendulum", ["single-step", "dadd"], trajectories=12, base="linear",
+                 out_dir=None, cache=cache, ready=seen.append)
+    assert not cache.exists() and seen == []
+    recs = run_many("pendulum", ["single-step", "dad"], trajectories=12, iterations=1,
+                    base="linear", out_dir=None, cache=cache, ready=seen.append)
+    assert [r["config"]["learner"] for r in recs] == ["single-step", "dad"]
+    assert len(seen) == 1 and seen[0].id == "pendulum-v0"
+    assert recs[0]["dataset"]["hash"] == recs[1]["dataset"]["hash"]

@@ -10,14 +10,9 @@ import math
 
 import pytest
 
-from dadbench.results.leaderboard import (
-    PAPER_TABLE1,
-    aggregate,
-    load_records,
-    render_csv,
-    t_interval,
-    write_leaderboard,
-)
+from dadbench.results.leaderboard import PAPER_TABLE1, aggregate, t_interval
+from dadbench.results.records import load_records
+from dadbench.results.report import render_csv, write_leaderboard
 
 
 # ---------------------------------------------------------------- the interval, known values
@@ -104,6 +99,31 @@ def test_records_differing_in_settings_are_separate_rows():
     assert {r["learner_params"] for r in csv_rows} == {"{}", '{"iterations": 3}'}
 
 
+# ----------------------------------------------------------------- the record's readers
+def test_record_readers_and_accessors(tmp_path):
+    from dadbench.results import records
+    from dadbench.results.report import summary_row
+
+    rec = _fake("dad", 3, 5.0, 10.0)
+    rec["config"].update(resolved_params={}, dadbench_version="0")
+    path = tmp_path / records.record_filename(rec["config"])
+    path.write_text(json.dumps(rec))
+    back = records.read_record(path)
+    assert back == rec and records.is_run_record(back)
+    assert records.is_complete(back, rec["config_hash"])
+    assert not records.is_complete(back, "0" * 12) and not records.is_complete([], "x")
+    assert records.is_complete_file(path, rec["config_hash"])
+    assert not records.is_complete_file(tmp_path / "missing.json", rec["config_hash"])
+    assert records.test_metrics(rec)["nrmse_pct"] == 5.0
+    assert records.baseline_metrics(rec)["nrmse_pct"] == 10.0
+    assert records.relative_change(rec) == pytest.approx(-0.5)
+    assert records.task_info(rec) == {}
+    assert records.base_label("sklearn.ensemble:ExtraTreesRegressor") == "ExtraTreesRegressor"
+    assert records.RUNS_DIR == records.RESULTS_DIR / "runs"
+    row = summary_row(rec)
+    assert (row["test_nrmse_pct"], row["relative_change_pct"]) == (5.0, pytest.approx(-50.0))
+
+
 # ------------------------------------------------------- regenerate from real records
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
@@ -179,7 +199,7 @@ def test_leaderboard_cli(runs, tmp_path):
 def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_path):
     """A controlled task goes through run -> record -> leaderboard; the leaderboard says
     which tasks replay inputs, and autonomous records (without the new keys) still load."""
-    from dadbench.results.leaderboard import render_markdown
+    from dadbench.results.report import render_markdown
     from dadbench.results.runner import run_experiment
 
     rec = run_experiment("dmc-cartpole-v0", "single-step", seed=0, trajectories=20,

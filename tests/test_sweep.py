@@ -12,12 +12,12 @@ from pathlib import Path
 
 import pytest
 
+from dadbench.cli_types import parse_seeds
 from dadbench.results.sweep import (
     Grid,
     default_grids,
     default_task_ids,
     is_done,
-    parse_seeds,
     plan,
     run_cell,
     run_sweep,
@@ -65,18 +65,21 @@ def test_plan_is_seed_major_deduplicated_and_hashes_match_the_runner():
     assert dad.config["learner_params"]["iterations"] == 2
 
 
-def test_default_grid_discovers_learners_at_run_time():
-    from dadbench.learners import _BUILTIN, SingleStep, register
+def test_default_grid_discovers_learners_at_run_time(monkeypatch):
+    import dadbench.learners as learners
+    from dadbench.learners import SingleStep
+    from dadbench.registry import Registry
 
     class Newcomer(SingleStep):
         name = "newcomer-test"
         description = "registered by a test"
 
-    register(Newcomer)
-    try:
-        cells = plan(default_grids(tasks=["pendulum"], seeds=[0], **TINY))
-    finally:
-        _BUILTIN.pop("newcomer-test")
+    reg = Registry("learner")  # the built-ins plus the newcomer, for this test only
+    for n, c in learners.LEARNERS.items():
+        reg.register(n, c)
+    reg.register(Newcomer.name, Newcomer)
+    monkeypatch.setattr(learners, "LEARNERS", reg)
+    cells = plan(default_grids(tasks=["pendulum"], seeds=[0], **TINY))
     names = {(c.learner, c.base) for c in cells}
     assert ("newcomer-test", "rff") in names
     assert ("dad", "sklearn.ensemble:ExtraTreesRegressor") in names
@@ -84,6 +87,27 @@ def test_default_grid_discovers_learners_at_run_time():
     tree = [c for c in cells if c.base != "rff" and c.learner == "dad"][0]
     assert tree.config["learner_params"]["max_aggregate"] == 50_000
     assert all(not t.rsplit("-v", 1)[0].endswith("-clean") for t in default_task_ids())
+
+
+def test_make_grids_and_preflight_check_before_any_work(tmp_path):
+    from dadbench.errors import DadbenchError
+    from dadbench.results.sweep import format_status, make_grids, preflight, status
+
+    with pytest.raises(DadbenchError, match="--base-param needs --bases"):
+        make_grids(tasks=["pendulum"], base_params={"n_features": 10})
+    with pytest.raises(DadbenchError, match="no learner in the sweep has a parameter"):
+        make_grids(tasks=["pendulum"], learners=["single-step"], learner_params={"bogus": 1})
+    (g,) = make_grids(tasks=["pendulum"], learners=["dad"], bases=[], seeds=[0, 1], **TINY)
+    assert list(g.bases) == ["rff"] and list(g.seeds) == [0, 1]
+    assert len(make_grids(tasks=["pendulum"], seeds=[0])) == 2  # rff, plus the trees
+    cells = plan(make_grids(tasks=["pendulum"], learners=["single-step"], bases=["linear"],
+                            seeds=[0, 1], base_params={"no_such_param": 1}, **TINY))
+    with pytest.raises(DadbenchError, match="does not accept"):
+        preflight(cells)
+    rows = status(cells, tmp_path)
+    assert [r["done"] for r in rows] == [False, False]
+    assert format_status(rows).splitlines()[-1] == "2 cells, 0 done"
+    assert list(tmp_path.iterdir()) == []
 
 
 # ------------------------------------------------------------------ running / skipping

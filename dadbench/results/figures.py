@@ -16,12 +16,14 @@ Per task:
 
 from __future__ import annotations
 
+import io
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from dadbench.fileio import writable_dir
+from dadbench.fileio import atomic_write_bytes, writable_dir
+from dadbench.results.records import base_label, task_info, test_metrics
 
 MAX_CHANNELS = 4
 
@@ -36,17 +38,11 @@ def _plt():
 
 
 def _label(rec: dict) -> str:
-    from dadbench.results.leaderboard import base_label
-
     c = rec["config"]
     return f"{c['learner']} ({base_label(c['base'])})"
 
 
 def _save(fig, path: Path) -> Path:
-    import io
-
-    from dadbench.fileio import atomic_write_bytes
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110, bbox_inches="tight",
                 metadata={"Software": None})
@@ -106,7 +102,7 @@ def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
                 if len(rs) > 1 and key == "val_nrmse_pct":
                     ax1.fill_between(x, np.nanmin(a, 0), np.nanmax(a, 0), color=col,
                                      alpha=0.12)
-            ax1.axhline(np.mean([r["metrics"]["test"]["nrmse_pct"] for r in rs]), color=col,
+            ax1.axhline(np.mean([test_metrics(r)["nrmse_pct"] for r in rs]), color=col,
                         ls=":", lw=1.6)
             if all("aggregate_loss" in r["history"][0] for r in rs):
                 a = _stack([[h.get("aggregate_loss") for h in r["history"]] for r in rs])
@@ -118,7 +114,7 @@ def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
     ss = [r for (lrn, base), v in groups.items() if lrn == "single-step" and base == "rff"
           for r in v]
     if ss:
-        ax1.axhline(np.mean([r["metrics"]["test"]["nrmse_pct"] for r in ss]), color="k",
+        ax1.axhline(np.mean([test_metrics(r)["nrmse_pct"] for r in ss]), color="k",
                     ls="-.", lw=1.2)
     styles = [Line2D([], [], color="gray", ls="-", label="validation (band: min-max)"),
               Line2D([], [], color="gray", ls="--", label="train"),
@@ -153,7 +149,7 @@ def horizon(task_id: str, recs: list[dict], path: Path) -> Path | None:
     fig, ax = plt.subplots(figsize=(7, 4.2))
     drawn = 0
     for (_, _), rs in _groups(recs).items():
-        hs = [r["metrics"]["test"].get("horizon_rmse") for r in rs]
+        hs = [test_metrics(r).get("horizon_rmse") for r in rs]
         hs = [h for h in hs if h]
         if not hs:
             continue
@@ -188,7 +184,7 @@ def rollout(task_id: str, recs: list[dict], path: Path) -> Path | None:
     chosen = dict(sorted(chosen.items(), key=lambda kv: (kv[0][1] != "rff", kv[0])))
     first = next(iter(chosen.values()))
     truth = np.array(first["example_rollout"]["truth"], dtype=float)
-    names = first.get("task", {}).get("channels") or [f"x{i}" for i in range(truth.shape[1])]
+    names = task_info(first).get("channels") or [f"x{i}" for i in range(truth.shape[1])]
     nch = min(MAX_CHANNELS, truth.shape[1])
     U = first["example_rollout"].get("inputs")  # a controlled task's replayed inputs
     U = None if not U else np.array(U, dtype=float)
@@ -198,7 +194,7 @@ def rollout(task_id: str, recs: list[dict], path: Path) -> Path | None:
                              squeeze=False)
     t = np.arange(truth.shape[0])
     if U is not None:
-        in_names = first.get("task", {}).get("inputs") or [f"u{i}" for i in range(U.shape[1])]
+        in_names = task_info(first).get("inputs") or [f"u{i}" for i in range(U.shape[1])]
         ax = axes[-1, 0]
         for i in range(U.shape[1]):
             ax.step(t, np.r_[U[:, i], U[-1, i]], where="post", lw=1.4,  # u_t held to t+1

@@ -1,24 +1,144 @@
-"""Run records: one JSON file per run, with everything needed to trust and redo it."""
+"""Run records: one JSON file per run, with everything needed to trust and redo it.
+
+This module owns the record's schema (:class:`RunRecord` and its parts), its one writer
+(:func:`build_record`, :func:`write_record`), its readers (:func:`read_record`,
+:func:`load_records`, :func:`is_complete`) and the accessors the rest of the package
+uses instead of string keys (:func:`test_metrics`, :func:`baseline_metrics`, ...).
+It also fixes where results go by default (:data:`RESULTS_DIR`, :data:`RUNS_DIR`).
+
+Records made before tasks could carry inputs have no ``n_inputs``, ``inputs``, ``source``
+or ``policy`` in their ``task`` part; readers default them.
+"""
 
 from __future__ import annotations
 
 import datetime as _dt
 import hashlib
 import json
+import os
 import platform
 import subprocess
+import warnings
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 from dadbench.fileio import atomic_write_json, to_jsonable
+from dadbench.results.layout import RESULTS_DIR, RUNS_DIR
+
+__all__ = ["RECORD_VERSION", "RESULTS_DIR", "RUNS_DIR", "Baseline", "Config", "DatasetInfo",
+           "LearnerInfo", "Metrics", "RunRecord", "SplitMetrics", "Timings", "base_label",
+           "baseline_metrics", "baseline_source", "build_record", "config_hash", "git_commit",
+           "is_complete", "is_complete_file", "is_run_record", "load_records",
+           "machine_info", "now_iso", "package_versions", "read_record", "record_filename",
+           "relative_change", "scored_against", "task_info", "test_metrics", "val_metrics",
+           "write_record"]
 
 RECORD_VERSION = 1
+
 _PACKAGES = ("dadbench", "mujoco", "numpy", "scipy", "scikit-learn", "control", "dm-control",
              "gymnasium", "rerun-sdk", "threadpoolctl")
 
 
+# --------------------------------------------------------------------------------------
+# the schema
+# --------------------------------------------------------------------------------------
+class Config(TypedDict, total=False):
+    """What defines a run (and a sweep cell); hashed into the record's file name.
+
+    ``dataset_hash`` is present only for a run on a user-supplied dataset.
+    """
+
+    task_id: str
+    spec_hash: str
+    learner: str
+    base: str
+    base_params: dict[str, Any]
+    learner_params: dict[str, Any]
+    resolved_params: dict[str, Any]
+    dadbench_version: str
+    seed: int
+    trajectories: int
+    dataset_hash: str
+
+
+#: Scores of one model on one split (:func:`dadbench.model.metrics.evaluate`):
+#: ``nrmse_pct``, ``per_trajectory_pct``, ``channel_nrmse``, ``horizon_rmse``,
+#: ``diverged_fraction``, ``n_trajectories``, ...
+SplitMetrics = dict[str, Any]
+
+
+class Baseline(TypedDict):
+    """The single-step baseline fit on the same data."""
+
+    learner: str
+    source: str  # "itself", "iterate 0" or "separate fit"
+    test: SplitMetrics
+
+
+class Metrics(TypedDict):
+    scored_against: str
+    test: SplitMetrics
+    val: SplitMetrics  # nrmse_pct and diverged_fraction only
+    baseline: Baseline
+    relative_change: float
+
+
+class Timings(TypedDict):
+    dataset_seconds: float
+    fit_seconds: float
+    baseline_seconds: float
+    wall_seconds: float
+
+
+class DatasetInfo(TypedDict, total=False):
+    hash: str
+    shape: list[int]
+    split_sizes: dict[str, int]
+    meta: dict[str, Any]
+    cache_hit: bool | None
+    cache_path: str | None
+    cache_regenerated: bool
+    supplied: str | bool
+
+
+#: The fitted learner: name, ``module:Class``, parameters, the base parameters it used,
+#: its tuning result and best iteration (``None`` where it has none).
+LearnerInfo = TypedDict("LearnerInfo", {
+    "name": str, "class": str, "params": dict[str, Any],
+    "base_params_used": "dict[str, Any] | None", "tuning": "dict[str, Any] | None",
+    "best_iteration": "int | None"})
+
+
+class RunRecord(TypedDict, total=False):
+    """One run's record, as written to ``<RUNS_DIR>/<name>__<hash>.json``.
+
+    ``path`` is added in memory once the record is written (it is not in the file).
+    """
+
+    record_version: int
+    config: Config
+    config_hash: str
+    command: str | None
+    created: str
+    task: dict[str, Any]  # Task.describe()
+    dataset: DatasetInfo
+    learner: LearnerInfo
+    metrics: Metrics
+    history: list[dict[str, Any]]
+    example_rollout: dict[str, Any]
+    timings: Timings
+    versions: dict[str, str | None]
+    git_commit: str | None
+    machine: dict[str, Any]
+    path: str
+
+
+# --------------------------------------------------------------------------------------
+# provenance
+# --------------------------------------------------------------------------------------
 def package_versions() -> dict[str, str | None]:
+    """Installed versions of dadbench and the packages its results depend on."""
     out = {}
     for p in _PACKAGES:
         try:
@@ -29,6 +149,7 @@ def package_versions() -> dict[str, str | None]:
 
 
 def git_commit() -> str | None:
+    """The checkout's commit (``-dirty`` with uncommitted changes), or ``None``."""
     here = Path(__file__).resolve().parent.parent
     try:
         res = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
@@ -43,8 +164,7 @@ def git_commit() -> str | None:
 
 
 def machine_info() -> dict[str, Any]:
-    import os
-
+    """Platform, Python, processor, CPU count and the BLAS libraries in use."""
     info = {"platform": platform.platform(), "python": platform.python_version(),
             "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()}
     try:
@@ -64,15 +184,181 @@ def config_hash(config: dict[str, Any]) -> str:
 
 
 def record_filename(config: dict[str, Any]) -> str:
+    """``<task>__<learner>__<base>__seed<n>__<config hash>.json``."""
     base = str(config.get("base", "rff")).replace(":", "-").replace("/", "-").replace(".", "-")
     return (f"{config['task_id']}__{config['learner']}__{base}__seed{config['seed']}"
             f"__{config_hash(config)}.json")
 
 
 def now_iso() -> str:
+    """The current UTC time, ISO 8601 to the second."""
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
-def write_record(record: dict[str, Any], out_dir: str | Path) -> Path:
+# --------------------------------------------------------------------------------------
+# writing
+# --------------------------------------------------------------------------------------
+def build_record(*, config: Config, est, learner: str, task: dict[str, Any], dataset,
+                 cache_info: dict[str, Any], test: SplitMetrics, val: SplitMetrics,
+                 baseline: SplitMetrics, baseline_source: str, example_rollout: dict,
+                 timings: Timings, command: str | None = None) -> RunRecord:
+    """Assemble a run's record; provenance (versions, commit, machine) is added here.
+
+    Parameters
+    ----------
+    config : from :func:`dadbench.results.runner.run_config`
+    est : the fitted learner
+    learner : its registered name
+    task : ``Task.describe()``
+    dataset : the Dataset it was fit and scored on
+    cache_info : ``cache_hit`` / ``cache_path`` (and ``cache_regenerated`` or ``supplied``)
+    test, val, baseline : scores (:func:`dadbench.model.metrics.evaluate`) of the learner
+        on the clean test states, of the learner on the validation trajectories, and of
+        the single-step baseline on the clean test states
+    baseline_source : "itself", "iterate 0" or "separate fit"
+    """
+    rel = ((test["nrmse_pct"] - baseline["nrmse_pct"]) / baseline["nrmse_pct"]
+           if baseline["nrmse_pct"] > 0 else 0.0)
+    return {
+        "record_version": RECORD_VERSION,
+        "config": config,
+        "config_hash": config_hash(config),
+        "command": command,
+        "created": now_iso(),
+        "task": task,
+        "dataset": {
+            "hash": dataset.hash,
+            "shape": list(dataset.shape),
+            "split_sizes": {k: int(len(v)) for k, v in dataset.splits.items()},
+            "meta": {k: v for k, v in dataset.meta.items() if k != "channels"},
+            **cache_info,
+        },
+        "learner": {
+            "name": learner,
+            "class": f"{type(est).__module__}:{type(est).__name__}",
+            "params": est.get_params(deep=False),
+            "base_params_used": getattr(est, "base_params_", None),
+            "tuning": getattr(est, "tuning_", None),
+            "best_iteration": getattr(est, "best_iteration_", None),
+        },
+        "metrics": {
+            "scored_against": "clean simulator states; rollouts start from the true x_0",
+            "test": test,
+            "val": {k: val[k] for k in ("nrmse_pct", "diverged_fraction")},
+            "baseline": {"learner": "single-step", "source": baseline_source, "test": baseline},
+            "relative_change": rel,
+        },
+        "history": getattr(est, "history_", []),
+        "example_rollout": example_rollout,
+        "timings": timings,
+        "versions": package_versions(),
+        "git_commit": git_commit(),
+        "machine": machine_info(),
+    }
+
+
+def write_record(record: RunRecord, out_dir: str | Path) -> Path:
+    """Write ``record`` atomically into ``out_dir`` under :func:`record_filename`."""
     path = Path(out_dir) / record_filename(record["config"])
     return atomic_write_json(path, record)
+
+
+# --------------------------------------------------------------------------------------
+# reading
+# --------------------------------------------------------------------------------------
+def read_record(path: str | Path) -> Any:
+    """The parsed JSON of one record file.
+
+    Raises
+    ------
+    OSError, ValueError
+        The file cannot be read or is not JSON (a torn or foreign file).
+    """
+    return json.loads(Path(path).read_text())
+
+
+def is_run_record(obj: Any) -> bool:
+    """Whether parsed JSON looks like a run record (it has a config and metrics)."""
+    return isinstance(obj, dict) and "config" in obj and "metrics" in obj
+
+
+def is_complete(record: Any, config_hash: str) -> bool:
+    """Whether ``record`` is finished (it has metrics) and carries ``config_hash``."""
+    return (isinstance(record, dict) and record.get("config_hash") == config_hash
+            and "metrics" in record)
+
+
+def is_complete_file(path: str | Path, config_hash: str) -> bool:
+    """:func:`is_complete` for the record file at ``path`` (missing or torn: ``False``)."""
+    path = Path(path)
+    if not path.is_file():
+        return False
+    try:
+        return is_complete(read_record(path), config_hash)
+    except (OSError, ValueError):
+        return False
+
+
+def load_records(runs_dir: str | Path) -> list[RunRecord]:
+    """Every complete record in ``runs_dir`` (temporary and unreadable files skipped)."""
+    out = []
+    for p in sorted(Path(runs_dir).glob("*.json")):
+        if p.name.startswith("."):
+            continue
+        try:
+            rec = read_record(p)
+        except (OSError, ValueError) as exc:
+            warnings.warn(f"skipping unreadable record {p} ({exc})", stacklevel=2)
+            continue
+        if not is_run_record(rec):
+            warnings.warn(f"skipping {p}: not a dadbench run record", stacklevel=2)
+            continue
+        rec.setdefault("path", str(p))
+        out.append(rec)
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# accessors
+# --------------------------------------------------------------------------------------
+def test_metrics(record: RunRecord) -> SplitMetrics:
+    """The learner's scores on the clean test states."""
+    return record["metrics"]["test"]
+
+
+test_metrics.__test__ = False  # type: ignore[attr-defined]  # not a pytest test
+
+
+def val_metrics(record: RunRecord) -> SplitMetrics:
+    """The learner's validation error and diverged share."""
+    return record["metrics"]["val"]
+
+
+def baseline_metrics(record: RunRecord) -> SplitMetrics:
+    """The single-step baseline's scores on the clean test states."""
+    return record["metrics"]["baseline"]["test"]
+
+
+def baseline_source(record: RunRecord) -> str:
+    """Where the record's own baseline came from ("itself", "iterate 0", "separate fit")."""
+    return record["metrics"]["baseline"]["source"]
+
+
+def relative_change(record: RunRecord) -> float:
+    """(test error - baseline error) / baseline error, as a fraction."""
+    return record["metrics"]["relative_change"]
+
+
+def scored_against(record: RunRecord) -> str:
+    """What the test rollouts were scored against."""
+    return record["metrics"]["scored_against"]
+
+
+def task_info(record: RunRecord) -> dict[str, Any]:
+    """The record's task description (empty for records that lack it)."""
+    return record.get("task", {})
+
+
+def base_label(base: str) -> str:
+    """Short display name: ``sklearn.ensemble:ExtraTreesRegressor`` -> ``ExtraTreesRegressor``."""
+    return base.replace(":", ".").rsplit(".", 1)[-1]

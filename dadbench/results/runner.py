@@ -1,41 +1,34 @@
 """One benchmark run: task -> dataset -> learner -> metrics -> record.
 
-:func:`run_experiment` is the single implementation behind ``dadbench run`` and every
-sweep cell. It fits the requested learner, obtains the single-step baseline *on the same
-data* (DaD's iterate 0 when the learner is DaD, so it is not fit twice), scores both on
-the held-out test trajectories against the clean simulator states, and writes one JSON
-record atomically.
+:func:`run_experiment` is the single implementation behind ``dadbench run``, every sweep
+cell and (through :func:`run_many`) ``dadbench record``. It fits the requested learner,
+obtains the single-step baseline *on the same data* (DaD's iterate 0 when the learner is
+DaD, so it is not fit twice), scores both on the held-out test trajectories against the
+clean simulator states, and writes one JSON record atomically
+(:func:`dadbench.results.records.build_record`).
 """
 
 from __future__ import annotations
 
 import inspect
 import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from dadbench._version import __version__
-from dadbench.data.dataset import load_or_generate, validate_dataset
+from dadbench.data.cache import load_or_generate
+from dadbench.data.dataset import load_dataset, make_splits, validate_dataset
 from dadbench.errors import DadbenchError
 from dadbench.fileio import writable_dir
 from dadbench.learners import SingleStep, get_learner_class, make_learner
 from dadbench.learners.trial import check_base, check_learner, validate_learner
 from dadbench.model.metrics import evaluate
 from dadbench.model.regressors import base_name
-from dadbench.results.records import (
-    RECORD_VERSION,
-    config_hash,
-    git_commit,
-    machine_info,
-    now_iso,
-    package_versions,
-    write_record,
-)
+from dadbench.results.records import RUNS_DIR, RunRecord, build_record, write_record
 from dadbench.tasks.task import get_task
-
-DEFAULT_OUT = Path("results") / "runs"
 
 
 def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = None,
@@ -119,13 +112,26 @@ def check_supplied_dataset(task, dataset, *, source: str = "dataset") -> None:
         )
 
 
+def load_supplied_dataset(path: str | Path | None, *, trajectories: int | None = None):
+    """The dataset file of ``dadbench run --dataset`` (``None`` without one).
+
+    A file fixes the trajectories, so ``trajectories`` must be ``None``.
+    """
+    if path is None:
+        return None
+    if trajectories is not None:
+        raise DadbenchError("--trajectories cannot be combined with --dataset (the "
+                            "dataset fixes the trajectories): drop one of them")
+    return load_dataset(path)
+
+
 def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int | None = None,
                    iterations: int | None = None, base: Any = "rff",
                    base_params: dict | None = None, learner_params: dict | None = None,
-                   out_dir: str | Path | None = DEFAULT_OUT, cache: str | Path | None = None,
+                   out_dir: str | Path | None = RUNS_DIR, cache: str | Path | None = None,
                    progress=None, command: str | None = None, dataset=None,
                    dataset_source: str | None = None, on_iteration=None,
-                   on_fitted=None) -> dict:
+                   on_fitted=None) -> RunRecord:
     """Run one learner on one task and seed; return (and write) its record.
 
     Parameters
@@ -192,16 +198,9 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     est.fit(train, val, progress=progress, **fit_inputs, **hooks)
     t_fit = time.perf_counter() - t0
 
-    # single-step baseline on the same data, with the same base and tuning
     t0 = time.perf_counter()
-    if isinstance(est, SingleStep):
-        baseline_model, baseline_src = est.model_, "itself"
-    elif hasattr(est, "single_step_model_"):
-        baseline_model, baseline_src = est.single_step_model_, "iterate 0"
-    else:
-        ss = SingleStep(base=base, base_params=config["base_params"],
-                        tune=getattr(est, "tune", "one-step-cv"), random_state=int(seed))
-        baseline_model, baseline_src = ss.fit(train, val, **fit_inputs).model_, "separate fit"
+    baseline_model, baseline_src = single_step_baseline(
+        est, train, val, fit_inputs, base=base, base_params=config["base_params"], seed=seed)
     t_base = time.perf_counter() - t0
     if on_fitted is not None:
         on_fitted(task=task, dataset=ds, learner=est, baseline=baseline_model)
@@ -210,48 +209,30 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     m_test = evaluate(est, test_clean, inputs=U_test, channel_names=names)
     m_base = evaluate(baseline_model, test_clean, inputs=U_test, channel_names=names)
     m_val = evaluate(est, val, inputs=U_val, channel_names=names)
-    rel = ((m_test["nrmse_pct"] - m_base["nrmse_pct"]) / m_base["nrmse_pct"]
-           if m_base["nrmse_pct"] > 0 else 0.0)
-    record = {
-        "record_version": RECORD_VERSION,
-        "config": config,
-        "config_hash": config_hash(config),
-        "command": command,
-        "created": now_iso(),
-        "task": task.describe(),
-        "dataset": {
-            "hash": ds.hash,
-            "shape": list(ds.shape),
-            "split_sizes": {k: int(len(v)) for k, v in ds.splits.items()},
-            "meta": {k: v for k, v in ds.meta.items() if k != "channels"},
-            **cache_info,
-        },
-        "learner": {
-            "name": learner,
-            "class": f"{type(est).__module__}:{type(est).__name__}",
-            "params": est.get_params(deep=False),
-            "base_params_used": getattr(est, "base_params_", None),
-            "tuning": getattr(est, "tuning_", None),
-            "best_iteration": getattr(est, "best_iteration_", None),
-        },
-        "metrics": {
-            "scored_against": "clean simulator states; rollouts start from the true x_0",
-            "test": m_test,
-            "val": {k: m_val[k] for k in ("nrmse_pct", "diverged_fraction")},
-            "baseline": {"learner": "single-step", "source": baseline_src, "test": m_base},
-            "relative_change": rel,
-        },
-        "history": getattr(est, "history_", []),
-        "example_rollout": example_rollout(est, baseline_model, test_clean, U_test),
-        "timings": {"dataset_seconds": t_data, "fit_seconds": t_fit,
-                    "baseline_seconds": t_base, "wall_seconds": time.perf_counter() - t_start},
-        "versions": package_versions(),
-        "git_commit": git_commit(),
-        "machine": machine_info(),
-    }
+    example = example_rollout(est, baseline_model, test_clean, U_test)
+    record = build_record(
+        config=config, est=est, learner=learner, task=task.describe(), dataset=ds,
+        cache_info=cache_info, test=m_test, val=m_val, baseline=m_base,
+        baseline_source=baseline_src, example_rollout=example, command=command,
+        timings={"dataset_seconds": t_data, "fit_seconds": t_fit, "baseline_seconds": t_base,
+                 "wall_seconds": time.perf_counter() - t_start})
     if out_dir is not None:
         record["path"] = str(write_record(record, out_dir))
     return record
+
+
+def single_step_baseline(est, train, val, fit_inputs: dict, *, base: Any,
+                         base_params: dict, seed: int):
+    """The single-step model to compare ``est`` with, on the same data, with the same base
+    and tuning, and where it comes from: the learner itself (single-step), its iterate 0
+    (DaD: not fit twice), or a separate fit."""
+    if isinstance(est, SingleStep):
+        return est.model_, "itself"
+    if hasattr(est, "single_step_model_"):
+        return est.single_step_model_, "iterate 0"
+    ss = SingleStep(base=base, base_params=base_params,
+                    tune=getattr(est, "tune", "one-step-cv"), random_state=int(seed))
+    return ss.fit(train, val, **fit_inputs).model_, "separate fit"
 
 
 def example_rollout(model, baseline, test_clean, test_inputs=None, *, index: int = 0) -> dict:
@@ -272,18 +253,47 @@ def example_rollout(model, baseline, test_clean, test_inputs=None, *, index: int
     return out
 
 
-def summary_row(record: dict) -> dict:
-    """The short table row that ``dadbench run`` prints."""
-    m = record["metrics"]
-    return {
-        "task": record["config"]["task_id"],
-        "learner": record["config"]["learner"],
-        "base": record["config"]["base"],
-        "seed": record["config"]["seed"],
-        "test_nrmse_pct": m["test"]["nrmse_pct"],
-        "single_step_nrmse_pct": m["baseline"]["test"]["nrmse_pct"],
-        "relative_change_pct": 100.0 * m["relative_change"],
-        "diverged_fraction": m["test"]["diverged_fraction"],
-        "wall_seconds": record["timings"]["wall_seconds"],
-        "record": record.get("path"),
-    }
+def n_test_trajectories(task, trajectories: int | None = None) -> int:
+    """Size of the test split of ``task``'s dataset with ``trajectories`` trajectories.
+
+    The split sizes follow from the trajectory count alone (not from the seed), so this
+    is known before any data is generated.
+    """
+    K = int(trajectories or task.spec.simulation.trajectories)
+    return len(make_splits(K, task.spec.split, np.random.default_rng(0))["test"])
+
+
+def run_many(task_ref, learners: Sequence[str], *, seed: int = 0,
+             trajectories: int | None = None, iterations: int | None = None,
+             base: Any = "rff", base_params: dict | None = None,
+             learner_params: dict | None = None, hooks: Sequence[Mapping] | None = None,
+             ready=None, **kwargs) -> list[RunRecord]:
+    """Run several learners on one task and seed (the same dataset), one after the other.
+
+    Every learner's options are checked (:func:`preflight`) before the first dataset is
+    generated or the first learner fit.
+
+    Parameters
+    ----------
+    learners : registered learner names (a name may repeat)
+    hooks : optional, one mapping per learner of :func:`run_experiment` hooks
+        (``on_iteration``, ``on_fitted``) for that learner's run
+    ready : callable, optional
+        Called as ``ready(task)`` once every learner passed its checks, before the long
+        work: the caller's own last checks (an output path, say).
+    kwargs : the other :func:`run_experiment` arguments (``out_dir``, ``cache``, ...)
+
+    Returns
+    -------
+    list of records, one per learner, in order.
+    """
+    task = get_task(task_ref)
+    common = {"seed": seed, "trajectories": trajectories, "iterations": iterations,
+              "base": base, "base_params": base_params, "learner_params": learner_params}
+    for name in learners:
+        preflight(task, name, **common)
+    if ready is not None:
+        ready(task)
+    hooks = list(hooks) if hooks is not None else [{}] * len(learners)
+    return [run_experiment(task, name, **common, **kwargs, **dict(h))
+            for name, h in zip(learners, hooks, strict=True)]

@@ -1,0 +1,179 @@
+"""Click parameter types and shared options of the ``dadbench`` command line.
+
+A bad value raises :class:`~dadbench.errors.DadbenchError`, so the CLI prints it as its
+usual one line ``dadbench: error: <problem>: <fix>`` with exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import click
+
+from dadbench.errors import DadbenchError
+from dadbench.results.layout import RUNS_DIR
+
+_NOTHING = object()
+
+
+def parse_value(text: str) -> Any:
+    """A ``NAME=VALUE`` value: JSON when it parses, else true/false/none, else the text."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        low = text.lower()
+        if low in ("true", "false"):
+            return low == "true"
+        if low in ("none", "null"):
+            return None
+        return text
+
+
+class KeyValue(click.ParamType):
+    """``name=value`` -> ``(name, value)``; use with ``multiple=True`` and ``dict(...)``."""
+
+    name = "name=value"
+
+    def __init__(self, option: str):
+        self.option = option
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, tuple):
+            return value
+        if "=" not in value:
+            raise DadbenchError(f"{self.option} {value!r} must look like name=value: write "
+                                f"e.g. {self.option} alpha=0.01")
+        k, v = value.split("=", 1)
+        if not k.strip():
+            raise DadbenchError(f"{self.option} {value!r} has no name before '=': write "
+                                "name=value")
+        return k.strip(), parse_value(v.strip())
+
+
+class CommaList(click.ParamType):
+    """``a,b`` -> ``["a", "b"]``.
+
+    Parameters
+    ----------
+    all_value : optional; when given, ``""`` and ``"all"`` convert to it (``None``: every
+        default member)
+    """
+
+    name = "list"
+
+    def __init__(self, all_value: Any = _NOTHING):
+        self.all_value = all_value
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, list):
+            return value
+        text = str(value)
+        if self.all_value is not _NOTHING and text.strip().lower() in ("", "all"):
+            return self.all_value
+        return [p.strip() for p in text.split(",") if p.strip()]
+
+
+class IndexList(click.ParamType):
+    """``0,3`` -> ``[0, 3]``: test trajectory indices (use with ``multiple=True``)."""
+
+    name = "indices"
+
+    def __init__(self, option: str):
+        self.option = option
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, list):
+            return value
+        out = []
+        for part in str(value).split(","):
+            if part.strip():
+                try:
+                    out.append(int(part))
+                except ValueError:
+                    raise DadbenchError(f"{self.option} {part!r} is not an integer: give "
+                                        "test trajectory indices, e.g. 0,3") from None
+        return out
+
+
+class RrdPath(click.Path):
+    """A file path that must end in ``.rrd`` (a rerun recording)."""
+
+    def __init__(self):
+        super().__init__(dir_okay=False)
+
+    def convert(self, value, param, ctx):
+        value = super().convert(value, param, ctx)
+        if Path(value).suffix != ".rrd":
+            raise DadbenchError(f"recording path {value!r} must end in .rrd: e.g. --out "
+                                "run.rrd")
+        return value
+
+
+def parse_seeds(text: str | int) -> list[int]:
+    """``"5"`` -> seeds 0..4; ``"0,3,7"`` -> those; ``"2-5"`` -> 2..5."""
+    s = str(text).strip()
+    try:
+        if "," in s:
+            return sorted({int(p) for p in s.split(",") if p.strip()})
+        if "-" in s[1:]:
+            a, b = s.split("-", 1)
+            return list(range(int(a), int(b) + 1))
+        n = int(s)
+    except ValueError:
+        raise DadbenchError(f"--seeds {text!r}: give a count (5), a list (0,3,7) or a range "
+                            "(2-5)") from None
+    if n < 1:
+        raise DadbenchError(f"--seeds {text!r}: need at least one seed")
+    return list(range(n))
+
+
+class Seeds(click.ParamType):
+    """``--seeds``: a count, a list or a range (:func:`parse_seeds`)."""
+
+    name = "seeds"
+
+    def convert(self, value, param, ctx):
+        return value if isinstance(value, list) else parse_seeds(value)
+
+
+# --------------------------------------------------------------------------------------
+# options that several commands share
+# --------------------------------------------------------------------------------------
+task_option = click.option(
+    "--task", "-t", required=True,
+    help="Task id (pendulum-v0), name (pendulum) or path to a TOML file.")
+seed_option = click.option("--seed", "-s", type=click.IntRange(min=0), default=0,
+                           show_default=True, help="Seeds the dataset and the learner.")
+trajectories_option = click.option(
+    "--trajectories", "-k", type=click.IntRange(min=3), default=None,
+    help="Override the task's trajectory count (quick runs).")
+base_option = click.option("--base", "-b", default="rff", show_default=True,
+                           help="Base regressor: rff, linear, or module:Class.")
+quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
+#: One BLAS thread by default, as every sweep worker: measured faster on a small shared
+#: machine (benchmarks/blas_speed.py; the numbers are in the README's Performance section).
+blas_option = click.option("--blas-threads", type=click.IntRange(min=1), default=1,
+                           show_default=True,
+                           help="BLAS threads for each fit (1 is fastest on 2 cores, measured).")
+cache_option = click.option("--cache-dir", type=click.Path(file_okay=False), default=None,
+                            help="Dataset cache folder (default: $DADBENCH_CACHE or the user "
+                                 "cache dir).")
+
+
+def iterations_option(help: str = "DaD iterations (learners that iterate)."):
+    return click.option("--iterations", "-n", type=click.IntRange(min=0), default=None,
+                        help=help)
+
+
+def kv_option(flag: str, dest: str, help: str):
+    """A repeatable ``NAME=VALUE`` option (``dict(value)`` in the command)."""
+    return click.option(flag, dest, multiple=True, metavar="NAME=VALUE", type=KeyValue(flag),
+                        help=help)
+
+
+def folder_option(*decls: str, help: str, default: Path = RUNS_DIR):
+    """A folder option whose default is one of the results folders."""
+    return click.option(*decls, type=click.Path(file_okay=False), default=str(default),
+                        show_default=True, help=help)

@@ -1,0 +1,47 @@
+"""What can be benchmarked: the tasks, learners and base regressors (``dadbench list``)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from dadbench.errors import DadbenchError
+from dadbench.learners import available_learners
+from dadbench.model.regressors import REGRESSORS
+from dadbench.tasks import discover_tasks, load_task
+
+#: The part of ``Task.describe()`` that the listing shows, in its order.
+LISTED = ("description", "state_dim", "channels", "n_inputs", "inputs", "source", "policy")
+
+
+def _listed_task(path) -> dict[str, Any]:
+    try:
+        d = load_task(path).validate().describe()
+        return {k: d[k] for k in LISTED}
+    except DadbenchError as exc:  # an invalid task file is listed with its error
+        return {**dict.fromkeys(LISTED), "description": f"(invalid: {exc})", "channels": [],
+                "inputs": []}
+
+
+def catalogue() -> dict[str, dict]:
+    """``{"tasks": {id: description}, "learners": {name: description}, "bases": {...}}``."""
+    return {"tasks": {tid: _listed_task(p) for tid, p in discover_tasks().items()},
+            "learners": {n: c.description for n, c in available_learners().items()},
+            "bases": {**REGRESSORS.describe(),
+                      "module:Class": "any scikit-learn regressor by import path"}}
+
+
+def format_catalogue(cat: dict[str, dict]) -> str:
+    """:func:`catalogue` as text, one entry a line (channels and inputs indented below)."""
+    out = ["Tasks:"]
+    for tid, t in cat["tasks"].items():
+        out.append(f"  {tid:<28} d={t['state_dim']!s:<3} {t['description']}")
+        if t["channels"]:
+            out.append(f"  {'':<28}       channels: {', '.join(t['channels'])}")
+        if t["n_inputs"]:
+            out.append(f"  {'':<28}       inputs (n_u={t['n_inputs']}, policy "
+                       f"{t['policy']}): {', '.join(t['inputs'])}; source {t['source']}")
+    for title, names in (("Learners:", cat["learners"]),
+                         ("Base regressors (--base):", cat["bases"])):
+        out.append(title)
+        out += [f"  {n:<28} {d}" for n, d in names.items()]
+    return "\n".join(out)

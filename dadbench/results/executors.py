@@ -1,0 +1,289 @@
+"""Where sweep cells run: in this process, on a process pool, or as Ray tasks.
+
+:func:`dadbench.results.sweep.run_sweep` picks the executor. Every executor reports each
+finished cell to a :class:`Tracker` and never raises for a failing cell (the failure is
+reported); a worker that dies (killed, out of memory, a segfault) costs only the cells
+it was running, which are rerun at most ``max_crashes`` times.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing as mp
+import signal
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from threadpoolctl import threadpool_limits
+
+from dadbench.errors import DadbenchError, first_line
+from dadbench.results.records import is_complete_file, write_record
+from dadbench.results.runner import run_experiment
+from dadbench.threads import pin_blas
+
+if TYPE_CHECKING:
+    from dadbench.results.sweep import Cell
+
+
+# --------------------------------------------------------------------------------------
+# one cell
+# --------------------------------------------------------------------------------------
+def run_cell(cell: Cell, *, out_dir: str | Path | None, cache: str | Path | None = None,
+             command: str | None = None, dataset=None) -> dict:
+    """Run one cell and return an outcome dict (never raises for a failing cell).
+
+    ``{"status": "ok", "record": ...}`` or ``{"status": "failed", "error": ...,
+    "traceback": ...}``. With ``out_dir`` the record is written there (atomically) by
+    the worker itself, so a finished cell survives whatever happens to the driver.
+    """
+    t0 = time.perf_counter()
+    try:
+        rec = run_experiment(cell.task_ref, cell.learner, out_dir=out_dir, cache=cache,
+                             command=command, dataset=dataset, **cell.run_kwargs())
+        if rec["config_hash"] != cell.config_hash:  # the plan and the run must agree
+            raise RuntimeError(f"record config hash {rec['config_hash']} differs from the "
+                               f"planned {cell.config_hash}")
+        return {"status": "ok", "record": rec, "seconds": time.perf_counter() - t0}
+    except Exception as exc:
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                "traceback": traceback.format_exc(), "seconds": time.perf_counter() - t0}
+
+
+def _pool_cell(cell: Cell, out_dir: str, cache, command) -> dict:
+    res = run_cell(cell, out_dir=out_dir, cache=cache, command=command)
+    if res["status"] == "ok":  # the record is on disk; send back only what the driver needs
+        res = {"status": "ok", "path": res["record"].get("path"), "seconds": res["seconds"]}
+    return res
+
+
+def _cell_done(cell: Cell, out_dir: str | Path) -> bool:
+    return is_complete_file(Path(out_dir) / cell.filename, cell.config_hash)
+
+
+# --------------------------------------------------------------------------------------
+# counting
+# --------------------------------------------------------------------------------------
+@dataclass
+class SweepResult:
+    """What a sweep did: cell counts, failures (cell label, error, traceback), timings."""
+
+    cells: int = 0
+    skipped: int = 0
+    done: int = 0
+    failed: list[dict] = field(default_factory=list)
+    seconds: float = 0.0
+    datasets_seconds: float = 0.0
+
+    @property
+    def ran(self) -> int:
+        return self.done + len(self.failed)
+
+    def as_dict(self) -> dict:
+        return {"cells": self.cells, "skipped": self.skipped, "done": self.done,
+                "failed": len(self.failed), "seconds": self.seconds,
+                "datasets_seconds": self.datasets_seconds,
+                "failures": [{k: f[k] for k in ("cell", "error")} for f in self.failed]}
+
+    def summary(self, out_dir: str | Path) -> str:
+        """One line: what ran, what was skipped or failed, how long it took."""
+        return (f"{self.cells} cells: {self.skipped} already done, {self.done} ran, "
+                f"{len(self.failed)} failed, in {self.seconds:.1f} s (datasets "
+                f"{self.datasets_seconds:.1f} s); records in {out_dir}")
+
+
+class Tracker:
+    """Counts cells done / running / failed on a progress bar (with tqdm's ETA)."""
+
+    def __init__(self, progress, total: int, result: SweepResult):
+        self.progress, self.result, self.running = progress, result, 0
+        self.bar = progress.task("sweep cells", total=total) if progress and total else None
+
+    def _post(self):
+        return {"done": self.result.done, "running": self.running,
+                "failed": len(self.result.failed)}
+
+    def started(self, n: int = 1):
+        self.running += n
+        if self.bar:
+            self.bar.advance(0, **self._post())
+
+    def finished(self, cell: Cell, res: dict):
+        self.running = max(0, self.running - 1)
+        if res["status"] == "ok":
+            self.result.done += 1
+        else:
+            self.result.failed.append({"cell": cell.label, "error": res["error"],
+                                       "traceback": res.get("traceback", "")})
+            if self.progress:
+                self.progress.message(f"cell failed: {cell.label}: {res['error']}")
+        if self.bar:
+            self.bar.advance(1, **self._post())
+
+    def close(self):
+        if self.bar:
+            self.bar.close()
+
+
+# --------------------------------------------------------------------------------------
+# in this process
+# --------------------------------------------------------------------------------------
+def run_serial(todo, *, out_dir, blas_threads, cache, command, tracker) -> None:
+    """One cell after the other, in this process."""
+    with threadpool_limits(limits=blas_threads):
+        for cell in todo:
+            tracker.started()
+            tracker.finished(cell, _pool_cell(cell, str(out_dir), cache, command))
+
+
+# --------------------------------------------------------------------------------------
+# a process pool
+# --------------------------------------------------------------------------------------
+def _set_parent_death_signal() -> None:
+    """Linux: end this worker when the sweep's main process dies (no orphans)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except Exception:  # pragma: no cover - not Linux
+        pass
+
+
+def worker_init(blas_threads: int) -> None:
+    """Process-pool initializer: pin BLAS threads, leave Ctrl-C to the main process."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _set_parent_death_signal()
+    pin_blas(blas_threads)
+
+
+def _kill_workers(pool: cf.ProcessPoolExecutor) -> None:
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        try:
+            p.kill()
+        except Exception:  # pragma: no cover - already gone
+            pass
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_pool(todo, *, out_dir, jobs, blas_threads, cache, command, tracker,
+             max_crashes) -> None:
+    """At most ``jobs`` cells at a time on spawned worker processes."""
+    ctx = mp.get_context("spawn")  # no fork of a process that holds MuJoCo / BLAS threads
+    queue = list(todo)
+    crashes: dict[str, int] = {}
+    while queue:
+        pool = cf.ProcessPoolExecutor(max_workers=min(jobs, len(queue)), mp_context=ctx,
+                                      initializer=worker_init, initargs=(blas_threads,))
+        running: dict[cf.Future, Cell] = {}
+        broken = False
+        try:
+            # keep at most `jobs` cells submitted, so "running" means running
+            while (queue or running) and not broken:
+                while queue and len(running) < jobs:
+                    cell = queue.pop(0)
+                    running[pool.submit(_pool_cell, cell, str(out_dir), cache, command)] = cell
+                    tracker.started()
+                finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+                for fut in finished:
+                    cell = running.pop(fut)
+                    try:
+                        res = fut.result()
+                    except cf.process.BrokenProcessPool:
+                        broken = True
+                        running[fut] = cell  # handled below with the others in flight
+                        continue
+                    tracker.finished(cell, res)
+        except BaseException:
+            _kill_workers(pool)
+            raise
+        if not broken:
+            pool.shutdown(wait=True)
+            break
+        # a worker died (killed, out of memory, segfault): every cell in flight is lost;
+        # rerun those without a record, blaming each at most `max_crashes` times
+        _kill_workers(pool)
+        retry = []
+        for cell in running.values():
+            if _cell_done(cell, out_dir):
+                tracker.finished(cell, {"status": "ok"})
+                continue
+            crashes[cell.config_hash] = crashes.get(cell.config_hash, 0) + 1
+            if crashes[cell.config_hash] >= max_crashes:
+                tracker.finished(cell, {"status": "failed", "error": (
+                    f"its worker process died {crashes[cell.config_hash]} times (killed, out "
+                    "of memory or crashed)")})
+            else:
+                tracker.running = max(0, tracker.running - 1)  # started again on resubmit
+                retry.append(cell)
+        queue = retry + queue
+
+
+# --------------------------------------------------------------------------------------
+# Ray
+# --------------------------------------------------------------------------------------
+def run_ray(todo, datasets: dict[tuple, Any], *, out_dir, jobs, blas_threads, address,
+            command, tracker) -> None:
+    """Ray tasks on the cluster at ``address`` (or a local instance with ``jobs`` CPUs).
+
+    ``datasets`` maps each cell's dataset key to ``(dataset, cache info)``: each goes into
+    the object store once. The driver writes the records (workers may be remote).
+    """
+    try:
+        import ray
+    except ImportError:
+        raise DadbenchError("the ray executor needs Ray: pip install 'dadbench[ray]' (or use "
+                            "--executor local)") from None
+    started_here = False
+    if not ray.is_initialized():
+        # a cluster: dadbench must be installed on every node (records come back here)
+        kw = ({"address": address} if address else
+              {"num_cpus": jobs, "include_dashboard": False})
+        try:
+            ray.init(log_to_driver=False, **kw)
+        except (ConnectionError, ValueError, RuntimeError) as exc:
+            raise DadbenchError(f"cannot start or reach Ray ({type(exc).__name__}: "
+                                f"{first_line(exc, '')}): check --address, or leave it out "
+                                "for a local instance") from None
+        started_here = True
+    try:
+        @ray.remote(num_cpus=1, max_retries=1)
+        def ray_cell(cell, ds_with_info, threads):
+            ds, info = ds_with_info
+            with threadpool_limits(limits=threads):
+                res = run_cell(cell, out_dir=None, command=command, dataset=ds)
+            if res["status"] == "ok":  # the dataset came from the driver's cache
+                res["record"]["dataset"].pop("supplied", None)
+                res["record"]["dataset"].update(info)
+            return res
+
+        refs = {key: ray.put(val) for key, val in datasets.items()}
+        pending = {}
+        for cell in todo:
+            pending[ray_cell.remote(cell, refs[cell.dataset_key], blas_threads)] = cell
+            tracker.started()
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                cell = pending.pop(ref)
+                try:
+                    res = ray.get(ref)
+                except Exception as exc:  # worker died beyond its retries, ...
+                    res = {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+                if res["status"] == "ok":  # the driver writes: workers may be remote
+                    rec = res["record"]
+                    rec["path"] = str(write_record(rec, out_dir))
+                tracker.finished(cell, res)
+    except BaseException:
+        for ref in list(locals().get("pending", {})):
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # pragma: no cover
+                pass
+        raise
+    finally:
+        if started_here:
+            ray.shutdown()
