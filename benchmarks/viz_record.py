@@ -52,8 +52,7 @@ def main():
                                iterations=a.iterations, base_params=FIXED, out_dir=None,
                                on_iteration=rec, on_fitted=got)
             est = got.got["learner"]
-            fitted.append(viz.Fitted(name, est, rec, getattr(est, "best_iteration_", None),
-                                     list(getattr(est, "history_", []))))
+            fitted += viz.fitted_from_run(name, est, None, rec, include_baseline=False)
             rows[name] = {"fit_seconds_with_hook": r["timings"]["fit_seconds"],
                           "iterates_kept": len(rec.models)}
             if rec.models:  # the hook's own cost: the same fit without it

@@ -103,6 +103,36 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     return path
 
 
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike):
+    """Yield a hidden temporary path beside ``path`` for a writer that takes a file name.
+
+    The folder is created (see :func:`writable_dir`). When the ``with`` block succeeds, the
+    temporary file is renamed over ``path``; when it fails, it is removed. The temporary
+    name (``.<name>.<pid>.<random>.tmp``) is not created here: the writer creates it.
+
+    Yields
+    ------
+    Path
+        The temporary file to write.
+    """
+    path = Path(path)
+    writable_dir(path.parent)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
+    try:
+        yield tmp
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+    try:
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise DadbenchError(
+            f"cannot write {str(path)!r} ({exc.strerror or exc}): choose a writable path"
+        ) from None
+
+
 def _read_umask() -> int:
     mask = os.umask(0o022)  # read once at import (os.umask is process-wide, not thread-safe)
     os.umask(mask)

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from _cli_helper import run_cli as _run
 
+from dadbench import viz
 from dadbench.data import load_or_generate
-from dadbench.model.metrics import trajectory_nrmse
+from dadbench.model.metrics import running_nrmse_pct, trajectory_nrmse
 from dadbench.tasks import discover_tasks, get_task, load_task
-from dadbench.viz import recording as viz
+from dadbench.viz import recording, viewer
 
 pytest.importorskip("pyarrow")
 from rerun.chunk import RrdReader  # noqa: E402
@@ -118,6 +119,12 @@ def test_record_roundtrip_every_task(tid, tmp_path, capsys):
     per_it = column(chunks["/traj_0/dad/dad/nrmse"], "Scalars:scalars")
     bars = [b for b in chunks["/traj_0/dad/dad/error_bars"] if "BarChart:values" in b.schema.names]
     assert len(per_it) == 3 and len(bars) == 1
+    iterates = np.stack([column(chunks[f"/traj_0/dad/dad/iterates/{c}"], "Scalars:scalars",
+                                instances=True)[:, 1:] for c in chans], axis=-1)  # T, 3, d
+    truth0 = np.stack([column(chunks[f"/traj_0/series/{c}"], "Scalars:scalars",
+                              instances=True)[:, 0] for c in chans], axis=-1)
+    np.testing.assert_allclose(per_it, 100 * trajectory_nrmse(
+        np.moveaxis(iterates, 1, 0), np.broadcast_to(truth0, (3, *truth0.shape))), rtol=1e-12)
 
     # the logged truth equals the clean test states, and its body poses mj_kinematics
     ds, _ = load_or_generate(task, seed=0, trajectories=30)
@@ -177,7 +184,7 @@ def test_spawn_without_display_writes_file_then_fails_in_one_line(tmp_path, caps
                                                                   monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    monkeypatch.setattr(viz.sys, "platform", "linux")
+    monkeypatch.setattr(viewer.sys, "platform", "linux")
     out = tmp_path / "s.rrd"
     code, _, err = _run(["record", "-t", "pendulum", "-l", "single-step", "-k", "20",
                          "-o", str(out), "--spawn", "-q", *FAST], capsys)
@@ -191,7 +198,7 @@ def test_spawn_without_display_writes_file_then_fails_in_one_line(tmp_path, caps
 def test_spawn_with_a_display_opens_the_viewer_on_the_file(tmp_path, monkeypatch):
     calls = []
     monkeypatch.setenv("DISPLAY", ":0")
-    monkeypatch.setattr(viz.subprocess, "Popen", lambda args, **kw: calls.append(args))
+    monkeypatch.setattr(viewer.subprocess, "Popen", lambda args, **kw: calls.append(args))
     task = get_task("pendulum")
     truth = np.zeros((1, 4, 3))
     truth[..., 0] = 1.0
@@ -316,7 +323,7 @@ def test_running_nrmse_ends_at_the_trajectory_score():
     rng = np.random.default_rng(0)
     truth = rng.normal(size=(1, 12, 3))
     pred = truth + 0.1 * rng.normal(size=truth.shape)
-    r = viz.running_nrmse_pct(pred[0], truth[0])
+    r = running_nrmse_pct(pred[0], truth[0])
     assert r.shape == (12,) and r[0] == 0
     assert r[-1] == pytest.approx(100 * trajectory_nrmse(pred, truth)[0], rel=1e-12)
 
@@ -325,7 +332,7 @@ def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(viz, "_blueprint", boom)
+    monkeypatch.setattr(recording, "blueprint", boom)
     task = get_task("pendulum")
     truth = np.zeros((1, 4, 3))
     truth[..., 0] = 1.0
@@ -345,4 +352,7 @@ def test_write_recording_rejects_mismatched_inputs(tmp_path):
         viz.write_recording(tmp_path / "x.rrd", task, truth, {"truth": truth})
     with pytest.raises(DadbenchError, match="at least one"):
         viz.write_recording(tmp_path / "x.rrd", task, truth, {})
+    with pytest.raises(DadbenchError, match=r"inputs must have shape \(2, 4, 0\)"):
+        viz.write_recording(tmp_path / "x.rrd", task, truth, {"a": truth},
+                            inputs=np.zeros((2, 4, 1)))
     assert not (tmp_path / "x.rrd").exists()

@@ -1,0 +1,116 @@
+"""From fitted models to a recording: roll them out on chosen test trajectories."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+from dadbench.errors import DadbenchError
+from dadbench.viz.hooks import IterationRecorder
+from dadbench.viz.layout import dedupe
+from dadbench.viz.recording import RecordingInfo, write_recording
+
+#: Test trajectories recorded when none are chosen.
+DEFAULT_TRAJECTORIES = 3
+
+
+def pick_trajectories(n_test: int, chosen: Sequence[int] | None) -> list[int]:
+    """Validate indices into the test split (default: the first few).
+
+    Parameters
+    ----------
+    n_test : the test split's size
+    chosen : indices, or ``None`` / empty for the first :data:`DEFAULT_TRAJECTORIES`
+
+    Returns
+    -------
+    The distinct indices, in the order given.
+    """
+    if not chosen:
+        return list(range(min(DEFAULT_TRAJECTORIES, n_test)))
+    out = []
+    for i in chosen:
+        i = int(i)
+        if not 0 <= i < n_test:
+            raise DadbenchError(f"trajectory {i} is not in the test split, which has {n_test} "
+                                f"trajectories: choose indices 0..{n_test - 1}")
+        if i not in out:
+            out.append(i)
+    return out
+
+
+@dataclass
+class Fitted:
+    """A fitted model to record.
+
+    Attributes
+    ----------
+    label : the learner's name in the recording
+    model : anything with ``simulate(trajs, inputs)``
+    iterations : the iterates collected during its fit, optional
+    best : the returned iteration, optional
+    history : the learner's ``history_``, optional
+    """
+
+    label: str
+    model: object
+    iterations: IterationRecorder | None = None
+    best: int | None = None
+    history: list = field(default_factory=list)
+
+
+def record_models(path, task, dataset, fitted: Sequence[Fitted], *,
+                  trajectories: Sequence[int] | None = None, spawn: bool = False,
+                  recording_name: str | None = None) -> RecordingInfo:
+    """Roll fitted models out on chosen test trajectories (clean states) and record them.
+
+    Parameters
+    ----------
+    path : the ``.rrd`` file
+    task : Task
+    dataset : the dataset the models were fitted on (its test split is recorded)
+    fitted : the models
+    trajectories : indices into the test split (see :func:`pick_trajectories`)
+    spawn, recording_name : as in :func:`~dadbench.viz.recording.write_recording`
+
+    Returns
+    -------
+    RecordingInfo
+    """
+    test = dataset.part("test", clean=True)
+    ids = pick_trajectories(len(test), trajectories)
+    truth = test[ids]
+    U = dataset.part_inputs("test")
+    U = None if U is None else U[ids]
+    preds, dad = {}, {}
+    labels = dedupe([f.label for f in fitted], "-")
+    for lab, f in zip(labels, fitted, strict=True):
+        preds[lab] = f.model.simulate(truth, U).states
+        if f.iterations is not None and len(f.iterations.models) > 1:
+            dad[lab] = f.iterations.rollouts(truth, inputs=U, best=f.best, history=f.history)
+    dt = float(dataset.meta.get("dt", task.spec.simulation.dt))
+    return write_recording(path, task, truth, preds, trajectory_ids=ids, dad=dad, dt=dt,
+                           spawn=spawn, recording_name=recording_name, inputs=U)
+
+
+def fitted_from_run(learner_label: str, est, baseline, recorder: IterationRecorder | None,
+                    *, include_baseline: bool = True) -> list[Fitted]:
+    """What ``run --rerun`` records: the learner, and the single-step baseline if distinct.
+
+    Parameters
+    ----------
+    learner_label : the learner's label
+    est : the fitted learner
+    baseline : the run's single-step baseline model
+    recorder : the iterates collected during the fit
+    include_baseline : record the baseline too (when it is not the learner's own model)
+
+    Returns
+    -------
+    list of Fitted, the baseline first
+    """
+    out = [Fitted(learner_label, est, recorder, getattr(est, "best_iteration_", None),
+                  list(getattr(est, "history_", [])))]
+    if include_baseline and baseline is not getattr(est, "model_", None):
+        out.insert(0, Fitted("single-step", baseline))
+    return out
