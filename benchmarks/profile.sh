@@ -1,5 +1,7 @@
 #!/bin/sh
-# Profile one default DaD run (issue 6) with pyinstrument; writes results/bench/profile.txt.
+# Profile one default DaD run (issue 6) with pyinstrument; writes results/bench/profile.txt,
+# beside the figures of the performance harness (`python -m benchmarks.perf`, whose
+# bench.md points here). Run both from the repository root.
 # Usage: sh benchmarks/profile.sh [task]   (default: helicopter; needs the `bench` extra)
 set -e
 TASK="${1:-helicopter}"

@@ -1,28 +1,51 @@
-"""Smoke test of the performance harness on minimal sizes. Timings are never asserted."""
+"""Smoke test of the performance harness ``benchmarks/perf`` on minimal sizes. Timings are
+never asserted.
+
+The harness is not part of the installed package: it is imported from the repository
+root (CI installs dadbench non-editable and runs pytest from the root).
+"""
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 
-from dadbench import bench
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from benchmarks import perf  # noqa: E402
+from benchmarks.perf import end_to_end, incremental, memory, rates, report, scaling  # noqa: E402
+from benchmarks.perf.harness import run_bench  # noqa: E402
+
+
+def _perf_cli(*args, cwd=ROOT):
+    env = {**os.environ, "MUJOCO_GL": "disable",
+           "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH"))
+                                         if p)}
+    return subprocess.run([sys.executable, "-m", "benchmarks.perf", *map(str, args)],
+                          capture_output=True, text=True, env=env, cwd=cwd, check=False)
 
 
 def test_bench_tiny_writes_json_and_markdown(tmp_path):
     out = tmp_path / "bench"
-    res = bench.run_bench(mode="tiny", out=out, only="acdf", task_ref="pendulum",
-                          cache=tmp_path / "cache")
+    res = run_bench(mode="tiny", out=out, only="acdf", task_ref="pendulum",
+                    cache=tmp_path / "cache")
     data = json.loads((out / "bench.json").read_text())
     md = (out / "bench.md").read_text()
     assert data["mode"] == "tiny" and data["figures"].keys() == {"a", "c", "d", "f"}
+    assert data["command"] == "python -m benchmarks.perf --tiny"
     assert data["machine"]["blas_pinned_threads"] == 1
     assert any(t["user_api"] == "blas" for t in data["machine"]["threadpools"])
     for key, fig in data["figures"].items():
         assert "error" not in fig, (key, fig.get("error"))
-        assert isinstance(fig["met"], bool) and fig["target"] == bench.TARGETS[key]
+        assert isinstance(fig["met"], bool) and fig["target"] == perf.TARGETS[perf.FIGURES[key]]
     a = data["figures"]["a"]
     assert a["bound_s"] > 0 and a["ratio_unpaired"] == a["per_iteration_cpu_s"] / a["bound_s"]
-    assert a["ratio"] > 0 and a["probes"] == bench.SIZES["tiny"]["a_repeats"] * (
-        bench.SIZES["tiny"]["a_N"] + 1)  # one rate probe at each iteration boundary
+    assert a["ratio"] > 0 and a["probes"] == perf.SIZES["tiny"]["a_repeats"] * (
+        perf.SIZES["tiny"]["a_N"] + 1)  # one rate probe at each iteration boundary
     assert set(a["bound_parts_s"]) == {"trig", "gram_syrk", "thin_products", "solve"}
     c = data["figures"]["c"]
     assert len(c["incremental_cum_cpu_s"]) == len(c["refit_cum_cpu_s"]) == c["iterations"]
@@ -31,23 +54,47 @@ def test_bench_tiny_writes_json_and_markdown(tmp_path):
     d = data["figures"]["d"]["tasks"]["cartpole-v0"]
     assert d["threads_1"]["generate_steps_per_s"] > 0 and "threads_2" in d
     f = data["figures"]["f"]
-    assert [r["K"] for r in f["runs"]] == list(bench.SIZES["tiny"]["f_K"])
+    assert [r["K"] for r in f["runs"]] == list(perf.SIZES["tiny"]["f_K"])
     assert len(f["marginal_s_per_traj"]) == len(f["runs"]) - 1
     # the markdown table has one row per figure, and names the BLAS thread count
     for key in "abcdef":
         assert f"| {key} |" in md
     assert "pinned to **1 thread(s)**" in md
     assert res["figures"]["a"]["ratio"] == a["ratio"]
-    # --merge reruns one figure and keeps the others, each with its own time stamp
-    again = bench.run_bench(mode="tiny", out=out, only="f", task_ref="pendulum",
-                            cache=tmp_path / "cache", merge=True)
+    # --merge reruns one figure and keeps the others, each with its own time stamp; through
+    # the command line, from another folder (the harness is found through PYTHONPATH)
+    run = _perf_cli("--tiny", "--only", "f", "--task", "pendulum", "--cache",
+                    tmp_path / "cache", "--out", out, "--merge", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert "| f |" in run.stdout  # it prints the markdown
+    again = json.loads((out / "bench.json").read_text())
     assert again["figures"].keys() == {"a", "c", "d", "f"}
     assert again["figures"]["a"]["measured_at"] == a["measured_at"]
     assert again["merged_from"]["figures"] == ["a", "c", "d"]
+    # --render rewrites bench.md from bench.json alone, identically
+    md_again = (out / "bench.md").read_text()
+    run = _perf_cli("--render", out / "bench.json")
+    assert run.returncode == 0, run.stderr
+    assert (out / "bench.md").read_text() == md_again
+
+
+def test_cli_help_runs_from_the_repository_root():
+    run = _perf_cli("--help")
+    assert run.returncode == 0, run.stderr
+    assert "python -m benchmarks.perf" in run.stdout and "--render" in run.stdout
+
+
+def test_one_rate_probe_serves_the_boundary_samples_and_the_best_rates():
+    probe = rates.RateProbe(21, rows=256)
+    boundary = probe.sample(kernels=rates.BOUND_KERNELS)  # between two DaD iterations
+    best = probe.sample(3)  # the rates at their best: every kernel, best of 3
+    assert tuple(boundary) == rates.BOUND_RATES
+    assert set(best) == set(rates.RATE_NAMES.values())
+    assert all(v > 0 for v in (*boundary.values(), *best.values()))
 
 
 def test_child_rss_reports_peak_memory(tmp_path):
-    row = bench._child_rss("pendulum", 8, 1, tmp_path / "cache", 20)
+    row = memory.child_rss("pendulum", 8, 1, tmp_path / "cache", 20)
     assert row["N"] == 1 and row["ru_maxrss_kib"] >= row["ru_maxrss_after_data_kib"] > 0
     assert row["aggregate_rows_total"] > 0
 
@@ -66,13 +113,13 @@ def test_refit_dad_iterates_equal_incremental(tmp_path):
         train, val, on_iteration=lambda it, m: coefs.append(m.regressor.coef_.copy()))
     est = DaD(iterations=3, base_params=params)
     cfg = {k: getattr(est, k) for k in ("starts", "stride", "horizon", "truncate", "target")}
-    ref = bench.refit_dad(train, val, params, 3, **cfg)
+    ref = incremental.refit_dad(train, val, params, 3, **cfg)
     assert len(ref) == len(coefs) == 4
     for a, b in zip(coefs, ref, strict=True):
         assert abs(a - b).max() <= 1e-8 * abs(a).max()
 
 
-def test_c_ceiling_separates_fixed_and_per_row_cost():
+def test_incremental_ceiling_separates_fixed_and_per_row_cost():
     # refit time per iteration exactly f + g * rows, incremental f + g * m: the note
     # recovers g, the new rows' cost g * m and the rest f
     f, g, m0, m = 0.2, 1e-5, 1000, 4000
@@ -82,12 +129,12 @@ def test_c_ceiling_separates_fixed_and_per_row_cost():
     c = {"refit_cum_cpu_s": ref, "incremental_cum_cpu_s": inc, "aggregate_rows": rows,
          "iterations": 10, "refit_rows_processed_total": sum(rows[1:]),
          "incremental_rows_processed_total": rows[-1] - rows[0]}
-    note = bench._c_ceiling(c)
+    note = report.incremental_ceiling(c)
     assert "10.0 us per aggregate row" in note
     assert "0.040 s on its 4000 new rows and 0.200 s on the rest: 5.00x" in note
 
 
-def test_f_linearity_rule_allows_a_constant_but_not_curvature(monkeypatch, tmp_path):
+def test_scaling_linearity_rule_allows_a_constant_but_not_curvature(monkeypatch, tmp_path):
     """(f) is met by t = a + b K with a > 0, and missed by a growing marginal cost."""
     def fake(times):
         it = iter(times)
@@ -103,10 +150,10 @@ def test_f_linearity_rule_allows_a_constant_but_not_curvature(monkeypatch, tmp_p
         def fit(self, *a, **k):
             return self
 
-    monkeypatch.setattr(bench, "_dataset", lambda task, K, cache: (np.zeros((K, 3, 1)),
-                                                                   np.zeros((2, 3, 1))))
-    monkeypatch.setattr(bench, "_params", lambda *a: {})
-    monkeypatch.setattr(bench, "_dad", lambda N, params: Est())
+    monkeypatch.setattr(scaling, "dataset", lambda task, K, cache: (np.zeros((K, 3, 1)),
+                                                                    np.zeros((2, 3, 1))))
+    monkeypatch.setattr(scaling, "tuned_params", lambda *a: {})
+    monkeypatch.setattr(scaling, "make_dad", lambda N, params: Est())
 
     class T:
         id = "t"
@@ -118,14 +165,14 @@ def test_f_linearity_rule_allows_a_constant_but_not_curvature(monkeypatch, tmp_p
         seq = []
         for t in per_iteration:
             seq += [0.0, t]  # the iterate-0 fit, then the N=1 fit
-        monkeypatch.setattr(bench, "_timed", fake(seq))
-        res = bench.figure_f(T(), Ks=Ks, N=1, cache=None)
+        monkeypatch.setattr(scaling, "timed", fake(seq))
+        res = scaling.scaling_figure(T(), Ks=Ks, N=1, cache=None)
         assert res["met"] is met, res
         assert res["loglog_exponent"] < 0.9 if met else res["loglog_exponent"] > 1.1
 
 
 def test_e_runs_fresh_then_cached_and_a_smoke_run_never_meets_the_target():
-    e = bench.figure_e("pendulum", threads=1, K=8)
+    e = end_to_end.end_to_end_figure("pendulum", threads=1, K=8)
     warm = e["cached_dataset_run"]
     assert e["wall_s"] > 0 and warm["wall_s"] > 0
     # the same dataset (from the cache the first run filled) gives the same result

@@ -1,0 +1,76 @@
+"""Performance harness: ``python -m benchmarks.perf [--quick] [--out results/bench]``.
+
+Run from the repository root. Measures the six figures of issue 6 and writes ``bench.json``
+and ``bench.md``, one module per question:
+
+(a) :mod:`.roofline`: one DaD iteration against a roofline built from this machine's own
+    rates (:mod:`.rates`: symmetric rank-k update ``P.T @ P``, GEMM, float32 ``cos`` /
+    ``sin``, Cholesky of the Gram matrix), all measured in the same run;
+(b) :mod:`.memory`: peak RSS of DaD (RFF ridge) at N = 5 and N = 50 iterations, each in a
+    fresh process;
+(c) :mod:`.incremental`: incremental normal equations against refitting features and Gram
+    on the whole aggregate every iteration (the reference code's approach), against N;
+(d) :mod:`.generation`: dataset generation throughput against a raw ``mj_step`` loop, raw
+    ``mujoco.rollout`` and (closed-loop tasks) raw ``mujoco.batch`` stepping of the same
+    model, 1 and 2 threads;
+(e) :mod:`.end_to_end`: wall time of ``dadbench run --task helicopter --learner dad``;
+(f) :mod:`.scaling`: DaD time against the number of trajectories K.
+
+:mod:`.harness` runs them and writes the results, :mod:`.report` renders the markdown.
+
+The machine is shared, so every figure is a *ratio* of two timings taken in the same run.
+Single-threaded compute is timed in process CPU time (``time.process_time``), which other
+processes' load inflates far less than wall time; multi-threaded generation and the
+end-to-end run are timed in wall time (minimum over repeats) and the load average is
+recorded. BLAS threads are pinned (``dadbench.threads``) for every in-process measurement
+and through the environment for subprocesses. Nothing here is part of the test suite:
+timings never gate tests (``tests/test_bench.py`` only smoke-tests ``--tiny`` sizes).
+
+The result files keep the figures under their letters ``a`` ... ``f`` (:data:`FIGURES`
+maps each letter to its question), so older ``bench.json`` files still render.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+#: Figure letter (the key in ``bench.json`` and the row label of ``bench.md``) -> question.
+FIGURES: dict[str, str] = {
+    "a": "roofline",
+    "b": "memory",
+    "c": "incremental",
+    "d": "generation",
+    "e": "end_to_end",
+    "f": "scaling",
+}
+
+#: What each question's figure is held to, keyed by question (see :data:`FIGURES`).
+TARGETS: dict[str, str] = {
+    "roofline": "<= 1.3x the roofline bound",
+    "memory": "flat: RSS(N=50) within 10 % of RSS(N=5)",
+    "incremental": ">= 10x at N = 20, ratio growing with N",
+    "generation": "generation >= 70 % of raw multithreaded stepping",
+    "end_to_end": "<= 60 s on 2 cores",
+    "scaling": "linear in K",
+}
+
+# Sizes of each figure. "full" is the committed run (a few minutes on 2 shared cores);
+# "quick" is the smoke run; "tiny" is what the test suite runs (seconds). The key names
+# are stored in bench.json ("sizes") and stay as they are.
+SIZES: dict[str, dict[str, Any]] = {
+    "full": {"a_K": 200, "a_N": 5, "a_repeats": 2, "b_K": 100, "b_N": (5, 50),
+             "c_K": 100, "c_N": 20, "d_K": 300, "d_repeats": 2, "d_raw_traj": 60,
+             "f_K": (250, 500, 1000, 2000), "f_N": 3, "e": True, "rate_repeats": 5},
+    "quick": {"a_K": 40, "a_N": 3, "a_repeats": 1, "b_K": 20, "b_N": (2, 6),
+              "c_K": 12, "c_N": 4, "d_K": 100, "d_repeats": 1, "d_raw_traj": 20,
+              "f_K": (40, 80), "f_N": 1, "e": True, "e_K": 60, "rate_repeats": 3},
+    "tiny": {"a_K": 12, "a_N": 2, "a_repeats": 1, "b_K": 10, "b_N": (1, 2),
+             "c_K": 8, "c_N": 2, "d_K": 12, "d_repeats": 1, "d_raw_traj": 4,
+             "f_K": (10, 20), "f_N": 1, "e": False, "rate_repeats": 1, "n_features": 50,
+             "d_tasks": ("cartpole",)},
+}
+
+
+def target(letter: str) -> str:
+    """The target of the figure stored under ``letter``."""
+    return TARGETS[FIGURES[letter]]

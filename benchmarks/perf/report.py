@@ -1,0 +1,261 @@
+"""``bench.md``: the results table, one section per figure, and the prose notes
+(:func:`explain`) computed from the measured numbers.
+
+Rendering reads only ``bench.json``'s content, so ``python -m benchmarks.perf --render
+results/bench/bench.json`` re-renders any earlier run.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+
+from . import target
+
+
+def pct(x) -> str:
+    return "-" if x is None else f"{100 * x:+.1f} %"
+
+
+def fmt(x, spec=".3g"):
+    return "-" if x is None else format(x, spec)
+
+
+def markdown(res: dict[str, Any]) -> str:
+    m = res["machine"]
+    lines = [
+        "# dadbench performance figures", "",
+        f"`{res['command']}` ({res['mode']} mode), {res['created']}, "
+        f"git {res.get('git_commit') or '?'}", "",
+        f"Machine: {m.get('cpu_model')}, {m.get('cpus')} CPUs, {m.get('platform')}; "
+        f"numpy {m.get('numpy')}, mujoco {m.get('mujoco')}; BLAS "
+        + ", ".join(f"{t['internal_api']} {t['version']} ({t.get('architecture')})"
+                    for t in m.get("threadpools", []) if t.get("user_api") == "blas")
+        + f", pinned to **{m['blas_pinned_threads']} thread(s)** (threadpoolctl); "
+        f"load average {m.get('loadavg_start')} at start, {res.get('loadavg_end')} at end.",
+        "",
+        *([f"Figures {', '.join(res['merged_from']['figures'])} are kept from the run of "
+           f"{res['merged_from']['created']} (git {res['merged_from']['git_commit']}); each "
+           "figure records when it was measured.", ""] if res.get("merged_from") else []),
+        "Every figure is a ratio of two timings from one run. Single-threaded compute "
+        "is timed in process CPU time; generation and the end-to-end run in wall time.", "",
+        "| # | measurement | result | target | met |", "|---|---|---|---|---|",
+    ]
+    F = res["figures"]
+
+    def row(k, what, result):
+        f = F.get(k)
+        if f is None:
+            lines.append(f"| {k} | {what} | not run | {target(k)} | - |")
+        elif "error" in f:
+            lines.append(f"| {k} | {what} | error: {f['error']} | {target(k)} | no |")
+        else:
+            lines.append(f"| {k} | {what} | {result(f)} | {target(k)} | "
+                         f"{'yes' if f['met'] else '**no**'} |")
+
+    row("a", "DaD iteration vs roofline", lambda f: (
+        f"**{f['ratio']:.2f}x** the bound from rates probed beside each iteration "
+        f"(median; {f['per_iteration_cpu_s']:.3f} s per iteration; against rates measured "
+        f"once at their best, bound {f['bound_s']:.3f} s: {f['ratio_unpaired']:.2f}x; "
+        f"{f['task']}, K={f['trajectories']})"))
+    row("b", "peak RSS, N=5 vs N=50", lambda f: (
+        " vs ".join(f"N={r['N']}: {r['ru_maxrss_kib'] / 1024:.0f} MiB" for r in f["runs"])
+        + f" = **{100 * f['rss_growth']:+.1f} %**; the fit's own traced peak "
+        + " vs ".join(f"{r['fit_traced_peak_kib'] / 1024:.0f} MiB" for r in f["runs"])
+        + f" = **{100 * f['fit_traced_peak_growth']:+.1f} %**"))
+    row("c", "incremental vs refit-everything", lambda f: (
+        f"**{fmt(f['ratio_at_N'], '.1f')}x** at N={f['iterations']} "
+        f"({f['incremental_cum_cpu_s'][-1]:.2f} s vs {f['refit_cum_cpu_s'][-1]:.2f} s; "
+        f"ratio at N=1: {f['ratio_vs_N'][0]:.1f}x)"))
+    row("d", "generation vs raw stepping (2 threads)", lambda f: "; ".join(
+        f"{tid}: **{100 * v['ratio_2_threads']:.0f} %** (per CPU second: "
+        f"{100 * v['ratio_2_threads_cpu']:.0f} %)" for tid, v in f["tasks"].items()))
+    row("e", "end-to-end `dadbench run --learner dad`", lambda f: (
+        f"**{f['wall_s']:.1f} s** wall, {f['cpu_s']:.1f} s CPU, generating the dataset "
+        + (f"(again with the dataset cached: {f['cached_dataset_run']['wall_s']:.1f} s) "
+           if f.get("cached_dataset_run") else "")
+        + f"({f['task']}, {f['blas_threads']} BLAS thread(s))"))
+    row("f", "DaD time vs K", lambda f: (
+        f"R2 of the linear fit **{f['linear_fit']['r2']:.3f}**, quadratic term "
+        f"**{pct(f.get('quadratic_share_at_max_K'))}** of the time at the largest K; "
+        f"log-log exponent {fmt(f['loglog_exponent'], '.2f')} (a {f['linear_fit']['intercept_s']:.3f}"
+        " s constant)"))
+    lines.append("")
+    if "a" in F and "error" not in F["a"]:
+        f = F["a"]
+        r = f["rates"]
+        lines += ["## (a) Roofline", "",
+                  f"Measured rates: syrk `P.T @ P` {r['syrk_flops_per_s'] / 1e9:.1f} GFLOP/s, "
+                  f"GEMM {r['gemm_flops_per_s'] / 1e9:.1f} GFLOP/s, float32 trig "
+                  f"{r['trig32_values_per_s'] / 1e6:.0f} M values/s (float64: "
+                  f"{r['trig64_values_per_s'] / 1e6:.0f} M/s), Cholesky solve ({f['features']}"
+                  f" features) {1e3 * r['solve_seconds']:.1f} ms.", "",
+                  "Rates probed at the iteration boundaries ({} probes), min to max: ".format(
+                      f["probes"]) + ", ".join(
+                      f"{k.replace('_per_s', '/s').replace('_', ' ')} "
+                      + (f"{lo * 1e3:.1f}-{hi * 1e3:.1f} ms" if k == "solve_seconds" else
+                         f"{lo / 1e9:.1f}-{hi / 1e9:.1f} G")
+                      for k, (lo, hi) in f["probe_rate_range"].items()) + ".", "",
+                  f"Rows per iteration: {f['rows']}.", "",
+                  "| part | bound at the best rates (s) |", "|---|---|"]
+        lines += [f"| {k} | {v:.4f} |" for k, v in f["bound_parts_s"].items()]
+        lines += ["", "| stage (measured separately) | CPU s |", "|---|---|"]
+        lines += [f"| {k} | {v:.4f} |" for k, v in f["stages_cpu_s"].items()]
+        lines.append("")
+    if "c" in F and "error" not in F["c"]:
+        f = F["c"]
+        lines += ["## (c) Cumulative DaD time against N", "",
+                  "| N | incremental CPU s | refit CPU s | ratio |", "|---|---|---|---|"]
+        for i, (a, b) in enumerate(zip(f["incremental_cum_cpu_s"], f["refit_cum_cpu_s"],
+                                       strict=False)):
+            lines.append(f"| {i + 1} | {a:.3f} | {b:.3f} | {b / a:.1f} |")
+        lines.append("")
+    if "d" in F and "error" not in F["d"]:
+        lines += ["## (d) Generation throughput (physics steps/s, wall time)", "",
+                  "| task | threads | generate | raw mujoco.rollout | raw mj_step loop | "
+                  "raw mujoco.batch | generate / best raw | same, per CPU second |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for tid, v in F["d"]["tasks"].items():
+            for th in (1, 2):
+                x = v[f"threads_{th}"]
+                lines.append(
+                    f"| {tid} | {th} | {x['generate_steps_per_s']:.3g} | "
+                    f"{x['raw_rollout_steps_per_s']:.3g} | "
+                    f"{x['raw_mj_step_loop_steps_per_s']:.3g} | "
+                    f"{fmt(x.get('raw_batch_steps_per_s'))} | "
+                    f"{100 * x['generate_vs_best_raw']:.0f} % | "
+                    f"{100 * x['generate_vs_best_raw_cpu']:.0f} % |")
+        lines.append("")
+    if "f" in F and "error" not in F["f"]:
+        f = F["f"]
+        lines += ["## (f) DaD time against K", "",
+                  "| K | train trajectories | rows / iteration | CPU s / iteration | "
+                  "per train trajectory (ms) | marginal, from the previous K (ms) |",
+                  "|---|---|---|---|---|---|"]
+        marg = [None, *f.get("marginal_s_per_traj", [None] * (len(f["runs"]) - 1))]
+        for r, pt, mg in zip(f["runs"], f["per_trajectory_s"], marg, strict=True):
+            lines.append(f"| {r['K']} | {r['train_trajectories']} | {r['rows_per_iteration']}"
+                         f" | {r['per_iteration_cpu_s']:.3f} | {1e3 * pt:.2f} | "
+                         f"{'-' if mg is None else f'{1e3 * mg:.2f}'} |")
+        lines.append("")
+    if res.get("notes"):
+        lines += ["## Notes", ""] + [f"- {n}" for n in res["notes"]] + [""]
+    lines += ["Profile of one default run: `results/bench/profile.txt` "
+              "(`sh benchmarks/profile.sh helicopter`).", ""]
+    return "\n".join(lines)
+
+
+def incremental_ceiling(c: dict[str, Any]) -> str:
+    """Why (c) stays below the row ratio. The refit's cost per row g is the slope of its
+    per-iteration time between its first and last iteration (robust to an intercept); the
+    incremental iteration's time minus g times its new rows m is its fixed cost f
+    (rollout, evaluation, solve). With f = 0 the ratio would equal the row ratio R; 10x at
+    N needs f <= (R - 10) / 9 * g * m."""
+    ref = np.diff(np.concatenate([[0.0], c["refit_cum_cpu_s"]]))
+    inc = np.diff(np.concatenate([[0.0], c["incremental_cum_cpu_s"]]))
+    rows = np.array(c["aggregate_rows"][1:], dtype=float)
+    if len(ref) < 3 or rows[-1] <= rows[0]:
+        return ""
+    g = (ref[-1] - ref[0]) / (rows[-1] - rows[0])
+    m = (rows[-1] - c["aggregate_rows"][0]) / len(rows)
+    f = float(np.median(inc)) - g * m
+    r_rows = c["refit_rows_processed_total"] / max(1, c["incremental_rows_processed_total"])
+    need = (r_rows - 10.0) / 9.0
+    return (f" The refit costs {1e6 * g:.1f} us per aggregate row (the slope of its time "
+            f"per iteration), so an incremental iteration ({float(np.median(inc)):.3f} s, "
+            f"median) spends {g * m:.3f} s on its {m:.0f} new rows and {f:.3f} s on the "
+            f"rest: {f / (g * m):.2f}x the new rows' cost, where 10x at N={c['iterations']}"
+            f" needs at most {need:.3f}x.")
+
+
+def explain(F: dict[str, Any]) -> list[str]:
+    """Why each figure came out as it did, computed from the measured numbers."""
+    notes = []
+    a = F.get("a")
+    if a and "error" not in a:
+        st, bp = a["stages_cpu_s"], a["bound_parts_s"]
+        fu = a.get("fusion") or {}
+        lo, hi = a["probe_rate_range"]["syrk_flops_per_s"]
+        notes.append(
+            f"(a) Per iteration {a['per_iteration_cpu_s']:.3f} s CPU, {a['ratio']:.2f}x the "
+            "bound computed from rates probed just before and after each iteration (median "
+            "over iterations). Against rates measured once, at their best, the bound is "
+            f"{a['bound_s']:.3f} s ({a['ratio_unpaired']:.2f}x): the syrk rate moved between "
+            f"{lo / 1e9:.1f} and {hi / 1e9:.1f} GFLOP/s across the probes, and the "
+            "iterations are not all timed at the best level. "
+            + (f"The fused rollout and Gram update takes {fu['fused_cpu_s']:.3f} s against "
+               f"{fu['unfused_cpu_s']:.3f} s for the unfused rollout, pairs, features and "
+               f"Gram (median of {fu['pairs']} alternated pairs: the unfused path is "
+               f"{fu['unfused_over_fused']:.2f}x slower). " if fu else "")
+            + "Stage by stage (best of a few runs each, so from different moments): the "
+            f"syrk alone {st['gram_only (syrk of prebuilt blocks)']:.3f} s against its "
+            f"bound {bp['gram_syrk']:.3f} s; the train / validation error "
+            f"{st['validation_and_train_error']:.3f} s; the solve {st['solve']:.3f} s. "
+            "What is left beyond the bound is the float64 feature blocks (each written once "
+            "and read by syrk and the prediction), the projection and standardization, and "
+            "the per-iteration training-set error, a diagnostic the selection does not use.")
+    c = F.get("c")
+    if c and "error" not in c:
+        inc = np.array(c["incremental_cum_cpu_s"])
+        rows = c["aggregate_rows"]
+        scale = 1000.0 / c["trajectories"]
+        per_it = (rows[-1] - rows[0]) / max(1, len(rows) - 1) * scale
+        cap_it = int(np.ceil((200_000 - rows[0] * scale) / max(per_it, 1.0)))
+        if len(inc) > 1:
+            slope, icpt = np.polyfit(np.arange(1, len(inc) + 1), np.array(c["ratio_vs_N"]), 1)
+            n10 = (10.0 - icpt) / slope if slope > 0 else float("inf")
+            row_ratio = (c["refit_rows_processed_total"]
+                         / max(1, c["incremental_rows_processed_total"]))
+            notes.append(
+                f"(c) The ratio grows linearly with N, by {slope:.2f} per iteration: refitting "
+                "processes the whole aggregate (iterate 0 plus every iteration's pairs) each "
+                f"time, {c['refit_rows_processed_total']} rows over N={c['iterations']} "
+                f"against {c['incremental_rows_processed_total']} incrementally. Both pay the "
+                "same rollout, evaluation and solve every iteration, which caps the ratio "
+                "below the row ratio "
+                f"({row_ratio:.1f}x);"
+                f" on the fitted line the ratio reaches 10x at N = {n10:.0f}."
+                f"{incremental_ceiling(c)}"
+                f" Iterates agree to {c['final_coef_rel_diff']:.1e} (relative, weights). The "
+                "reference code's 200k-row cap is not reached at this size "
+                f"({c['aggregate_rows'][-1]} rows at N={c['iterations']}); at the default "
+                f"K=1000 the aggregate passes it after {cap_it} iterations, and refitting "
+                "then discards data.")
+    e = F.get("e")
+    if e and "error" not in e:
+        rt = e.get("record_timings") or {}
+        split = ""
+        if "fit_seconds" in rt:
+            split = (f" Of the wall time, {rt.get('dataset_seconds', 0.0):.1f} s generate the "
+                     f"dataset (a fresh cache, two MuJoCo threads) and {rt['fit_seconds']:.1f} s"
+                     " fit DaD (one BLAS thread); the rest is start-up and scoring.")
+            if a and "error" not in a:
+                lo, hi = a["probe_rate_range"]["syrk_flops_per_s"]
+                hi = max(hi, a["rates"]["syrk_flops_per_s"])
+                split += (f" The fit's DaD iterations run at {a['ratio']:.2f}x their "
+                          "roofline (a), and most of their work is syrk, whose rate (a) "
+                          f"measured anywhere between {lo / 1e9:.0f} and {hi / 1e9:.0f} "
+                          "GFLOP/s on this machine: the same run is faster or slower by "
+                          "that much depending on when it runs.")
+        notes.append(
+            f"(e) {e['wall_s']:.1f} s wall for {e['cpu_s']:.1f} s of CPU time, load average "
+            f"{e.get('loadavg_after')} on {os.cpu_count()} cores.{split}")
+    f = F.get("f")
+    if f and "error" not in f:
+        lf = f["linear_fit"]
+        big = f["runs"][-1]
+        verdict = "is" if f["met"] else "is not shown to be"
+        notes.append(
+            f"(f) Per-iteration time {verdict} linear in K: rows per iteration are "
+            "proportional to the training trajectories (every start of every trajectory is "
+            f"rolled out); the linear fit has R2 {lf['r2']:.3f}, and the quadratic term of a "
+            f"quadratic fit is {pct(f.get('quadratic_share_at_max_K'))} of the time at "
+            f"K={big['K']} (criterion: R2 >= 0.98 and at most 10 %). The constant part (the "
+            f"(p, p) Cholesky solve, per-call overhead) is {lf['intercept_s']:.3f} s, "
+            f"{100 * lf['intercept_s'] / big['per_iteration_cpu_s']:.1f} % of an iteration at "
+            f"K={big['K']}; it is why the log-log exponent of the total, "
+            f"{fmt(f['loglog_exponent'], '.2f')}, is below 1, and it is not a departure from "
+            "linearity.")
+    return notes
