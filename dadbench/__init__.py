@@ -1,8 +1,18 @@
 """dadbench: a MuJoCo benchmark for multi-step prediction of learned dynamics models.
 
-The pipeline (see README):
+The package is the pipeline, one subpackage per stage, each importing only from the
+stages before it (``tests/test_architecture.py`` checks this)::
 
-    Task --simulate--> Dataset --Learner.fit--> model --rollout/metrics--> RunRecord
+    tasks/     what to simulate: TOML spec, channels, sources, controllers, policies
+    sim/       stepping the true system: one interval, closed loops, start redraws
+    data/      datasets: generation (noise, split), files, the content-hashed cache
+    model/     the learned model: base regressors, tuning, the batched rollout, metrics
+    learners/  single-step, DaD, lagged-error, BPTT and their registry
+    results/   one run, run records, sweeps, the leaderboard and its figures
+    viz/       rerun recordings;  envs  Gymnasium envs;  cli  the command line
+
+Below them sit leaf modules every stage shares: ``errors``, ``registry``, ``arrays``,
+``fileio``, ``paths``, ``progress``, ``threads``.
 """
 
 from dadbench._version import __version__
