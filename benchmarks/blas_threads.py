@@ -17,6 +17,7 @@ import tempfile
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from dadbench.results.records import test_metrics
 from dadbench.results.runner import run_experiment
 
 CASES = [
@@ -40,9 +41,10 @@ def main() -> None:
                     out[n] = run_experiment(task, "dad", seed=1, trajectories=K, iterations=2,
                                             base_params=bp, out_dir=None, cache=cache)
             a, b = out[1], out[2]
-            ha, hb = a["metrics"]["test"]["nrmse_pct"], b["metrics"]["test"]["nrmse_pct"]
-            pa = np.array(a["metrics"]["test"]["per_trajectory_pct"])
-            pb = np.array(b["metrics"]["test"]["per_trajectory_pct"])
+            ta, tb = test_metrics(a), test_metrics(b)
+            ha, hb = ta["nrmse_pct"], tb["nrmse_pct"]
+            pa = np.array(ta["per_trajectory_pct"])
+            pb = np.array(tb["per_trajectory_pct"])
             per = float(np.max(np.abs(pa - pb) / pa))
             worst = max(worst, per)
             same = (a["learner"]["best_iteration"] == b["learner"]["best_iteration"],

@@ -65,6 +65,7 @@ def _one(job):
     from threadpoolctl import threadpool_limits
 
     from dadbench.data import load_or_generate
+    from dadbench.results.records import baseline_metrics, test_metrics, val_metrics
     from dadbench.results.runner import run_experiment
     from dadbench.tasks import get_task
 
@@ -78,13 +79,13 @@ def _one(job):
         rec = run_experiment(t, learner, seed=seed, trajectories=K, learner_params=lp,
                              out_dir=None, dataset=ds)
         wall = time.perf_counter() - t0
-    m = rec["metrics"]
     hist = rec["history"]
     return {
         "task": t.id, "seed": seed, "trajectories": K, "label": label, "learner": learner,
-        "params": lp, "test_pct": m["test"]["nrmse_pct"],
-        "baseline_test_pct": m["baseline"]["test"]["nrmse_pct"],
-        "val_pct": m["val"]["nrmse_pct"], "diverged": m["test"]["diverged_fraction"],
+        "params": lp, "test_pct": test_metrics(rec)["nrmse_pct"],
+        "baseline_test_pct": baseline_metrics(rec)["nrmse_pct"],
+        "val_pct": val_metrics(rec)["nrmse_pct"],
+        "diverged": test_metrics(rec)["diverged_fraction"],
         "best_iteration": rec["learner"]["best_iteration"],
         "n_iterations": len(hist) - 1 if hist else 0,
         "fit_seconds": rec["timings"]["fit_seconds"], "wall_seconds": wall,

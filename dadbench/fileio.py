@@ -7,9 +7,11 @@ the complete new file, or nothing -- never a truncated one.
 from __future__ import annotations
 
 import contextlib
+import io
 import json
 import os
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -187,9 +189,6 @@ def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> 
     the same bytes (and the same SHA-256) in every process. Object arrays are refused:
     they would need pickle to load.
     """
-    import io
-    import zipfile
-
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
         for name, val in arrays.items():

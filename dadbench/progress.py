@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import sys
 
+from tqdm.auto import tqdm
+
 
 class _Bar:
     def __init__(self, label, total, **kw):
-        from tqdm.auto import tqdm
-
         self._bar = tqdm(total=total, desc=label, file=sys.stderr, leave=False,
                          dynamic_ncols=True, **kw)
 
@@ -37,6 +37,4 @@ class TqdmProgress:
 
     def message(self, text: str):
         if self.enabled:
-            from tqdm.auto import tqdm
-
-            tqdm.write(text, file=sys.stderr)
+                tqdm.write(text, file=sys.stderr)

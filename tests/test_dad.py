@@ -8,8 +8,8 @@ from dadbench.errors import DadbenchError
 from dadbench.learners import DaD, SingleStep
 from dadbench.learners.dad import dad_pairs
 from dadbench.learners.windows import plan
+from dadbench.model.dynamics import DynamicsModel
 from dadbench.model.metrics import normalized_error_pct
-from dadbench.model.rollout import DynamicsModel
 from dadbench.tasks import get_task
 
 

@@ -20,10 +20,10 @@ import pytest
 from numpy.testing import assert_array_equal
 
 from dadbench.learners.dad import dad_pairs
+from dadbench.model.dynamics import DynamicsModel
 from dadbench.model.metrics import evaluate, trajectory_nrmse
 from dadbench.model.rollout import (
     DIVERGENCE_FACTOR,
-    DynamicsModel,
     data_bounds,
     held_steps,
     rollout,

@@ -13,7 +13,7 @@ from dadbench.data import generate
 from dadbench.envs import LearnedDynamicsEnv, TaskEnv, env_id, register_envs
 from dadbench.errors import DadbenchError
 from dadbench.learners import make_learner
-from dadbench.model.rollout import DynamicsModel
+from dadbench.model.dynamics import DynamicsModel
 from dadbench.sim.closed_loop import closed_loop, closed_loop_plain
 from dadbench.sim.simulate import collect_gym, sample_initial_state, simulate_plain
 from dadbench.tasks import discover_tasks, get_task

@@ -25,8 +25,9 @@ import pytest
 from reference import ridge_solve
 
 from dadbench.model import regressors
+from dadbench.model.dynamics import DynamicsModel
 from dadbench.model.regressors import LinearRidge, RFFRidge
-from dadbench.model.rollout import DynamicsModel, data_bounds, rollout, rollout_plain
+from dadbench.model.rollout import data_bounds, rollout, rollout_plain
 
 
 def _data(n, d=4, seed=0):
@@ -176,7 +177,7 @@ def _dad_case(target, controlled, seed=0):
 def test_fused_dad_iteration_equals_pairs_then_accumulate(target, controlled, cfg,
                                                           monkeypatch):
     from dadbench.learners.dad import dad_pairs, dad_terms
-    from dadbench.model.rollout import make_targets
+    from dadbench.model.dynamics import make_targets
 
     monkeypatch.setattr(regressors, "GRAM_CHUNK", 50)  # many start blocks, a ragged last one
     model, trajs, U = _dad_case(target, controlled)

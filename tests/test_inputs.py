@@ -12,7 +12,8 @@ import pytest
 from dadbench.errors import DadbenchError
 from dadbench.learners import make_learner
 from dadbench.learners.dad import dad_pairs
-from dadbench.model.rollout import DynamicsModel, one_step_pairs, rollout, rollout_plain
+from dadbench.model.dynamics import DynamicsModel, one_step_pairs
+from dadbench.model.rollout import rollout, rollout_plain
 
 
 def _linear_system(seed=0, K=60, T=25, d=3, n_u=2, noise=0.0):

@@ -9,7 +9,8 @@ from dadbench.learners import BPTT, LaggedError, SingleStep
 from dadbench.learners.bptt import RFFRollout
 from dadbench.learners.lagged_error import lagged_objective, linearised_solve
 from dadbench.learners.windows import windows
-from dadbench.model.rollout import DynamicsModel, data_bounds
+from dadbench.model.dynamics import DynamicsModel
+from dadbench.model.rollout import data_bounds
 from dadbench.tasks import get_task
 
 

@@ -6,8 +6,8 @@ import pytest
 from reference import ridge_solve
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
+from dadbench.model.dynamics import make_targets, one_step_pairs
 from dadbench.model.regressors import LinearRidge, RFFRidge
-from dadbench.model.rollout import make_targets, one_step_pairs
 from dadbench.model.tuning import trajectory_folds, tune_rff
 
 #: No expected failures: both pass every check of ``parametrize_with_checks`` (sigma is in

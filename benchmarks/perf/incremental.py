@@ -30,9 +30,10 @@ def refit_dad(train, val, params: dict[str, Any], iterations: int, *, starts="ev
     import copy
 
     from dadbench.learners.dad import dad_pairs
+    from dadbench.model.dynamics import DynamicsModel, make_targets, one_step_pairs
     from dadbench.model.metrics import normalized_error_pct
     from dadbench.model.regressors import RFFRidge
-    from dadbench.model.rollout import DynamicsModel, data_bounds, make_targets, one_step_pairs
+    from dadbench.model.rollout import data_bounds
 
     rng = np.random.default_rng(random_state)
     bounds = data_bounds(train)

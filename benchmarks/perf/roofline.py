@@ -34,8 +34,8 @@ def roofline_figure(task, *, K: int, N: int, repeats: int, cache, n_features=Non
                     rate_repeats: int = 5) -> dict[str, Any]:
     """Time per DaD iteration (default configuration) against a roofline bound."""
     from dadbench.learners.dad import dad_pairs, dad_terms
+    from dadbench.model.dynamics import make_targets
     from dadbench.model.regressors import GRAM_CHUNK
-    from dadbench.model.rollout import make_targets
 
     train, val = dataset(task, K, cache)
     params = tuned_params(train, val, n_features)

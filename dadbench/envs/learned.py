@@ -20,6 +20,7 @@ from dadbench.envs._common import (
 )
 from dadbench.envs.task_env import TaskEnv
 from dadbench.errors import DadbenchError
+from dadbench.model.rollout import in_bounds
 from dadbench.tasks.task import Task, get_task
 
 
@@ -145,8 +146,7 @@ class LearnedDynamicsEnv(HookMixin, gymnasium.Env):
                 raw = self.model.predict(x[None])
         nxt = np.asarray(raw, dtype=np.float64).reshape(x.shape)
         finite = bool(np.all(np.isfinite(nxt)))
-        inside = finite and (self.bounds is None or bool(
-            np.all((nxt >= self.bounds[0]) & (nxt <= self.bounds[1]))))
+        inside = bool(in_bounds(nxt[None], self.bounds)[0])  # the rollout's one rule
         if not finite:
             nxt = x.copy()  # hold the last finite state, as the rollout does
         self._t += 1

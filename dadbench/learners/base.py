@@ -10,7 +10,7 @@ A learner:
 * ``fit(train, val, *, train_inputs=None, val_inputs=None)`` on trajectory arrays
   (K, T, d), with the exogenous inputs (K, T-1, n_u) of a controlled task (``None`` for
   an autonomous one), returns ``self``;
-* ends fitted attributes in ``_``: ``model_`` (a :class:`~dadbench.model.rollout.DynamicsModel`),
+* ends fitted attributes in ``_``: ``model_`` (a :class:`~dadbench.model.dynamics.DynamicsModel`),
   ``history_`` (per-iteration records), ``tuning_`` (the hyperparameter search);
 * supports ``get_params`` / ``set_params`` / ``sklearn.base.clone``;
 * overrides :meth:`Learner.trial_params` where its preflight trial fit needs other
@@ -43,14 +43,10 @@ from sklearn.base import BaseEstimator
 
 from dadbench.arrays import check_inputs, check_trajectories
 from dadbench.errors import DadbenchError, InvalidParameterError, first_line
+from dadbench.model.dynamics import DynamicsModel, make_targets, one_step_pairs
 from dadbench.model.metrics import normalized_error_pct
 from dadbench.model.regressors import make_regressor
-from dadbench.model.rollout import (
-    DynamicsModel,
-    data_bounds,
-    make_targets,
-    one_step_pairs,
-)
+from dadbench.model.rollout import data_bounds
 from dadbench.model.tuning import TUNE_CRITERIA, tune_rff
 from dadbench.registry import Registry
 

@@ -60,8 +60,9 @@ from dadbench.learners.base import (
 )
 from dadbench.learners.windows import plan
 from dadbench.model import regressors
+from dadbench.model.dynamics import make_targets, model_input
 from dadbench.model.regressors import NormalEquationRidge
-from dadbench.model.rollout import held_steps, in_bounds, make_targets, model_input
+from dadbench.model.rollout import held_steps, in_bounds
 
 
 def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,

@@ -72,8 +72,9 @@ from dadbench.learners.base import (
     register,
 )
 from dadbench.learners.windows import window_inputs, windows
+from dadbench.model.dynamics import model_input
 from dadbench.model.regressors import NormalEquationRidge
-from dadbench.model.rollout import held_steps, model_input
+from dadbench.model.rollout import held_steps
 
 _ROW_CHUNK = 8192
 

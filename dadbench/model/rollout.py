@@ -7,7 +7,7 @@ Multi-step prediction feeds the model's output back as its input::
 
 A controlled task's exogenous inputs ``U`` (K, T-1, n_u), ``U[:, t]`` applied from ``x_t``
 to ``x_{t+1}``, are *replayed*: the model predicts the states, never the inputs. The base
-regressor sees ``[x, u]`` (:func:`model_input`). Autonomous data has ``inputs=None``
+regressor sees ``[x, u]`` (:func:`dadbench.model.dynamics.model_input`). Autonomous data has ``inputs=None``
 everywhere (an (K, T-1, 0) array is accepted and treated the same).
 
 :func:`rollout` does this for a whole batch at once, into a preallocated buffer, and
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dadbench.arrays import as_inputs, check_input_width
+from dadbench.arrays import as_inputs
 
 #: A rollout diverges once a state leaves centre +/- DIVERGENCE_FACTOR * (max - min) of the
 #: training data, per channel (or becomes non-finite).
@@ -33,7 +33,7 @@ DIVERGENCE_FACTOR = 10.0
 
 
 @dataclass
-class Rollout:
+class RolloutResult:
     """Result of a batched rollout.
 
     Attributes
@@ -59,13 +59,6 @@ def data_bounds(trajs: np.ndarray, factor: float = DIVERGENCE_FACTOR) -> tuple[n
     return centre - factor * width, centre + factor * width
 
 
-def model_input(X: np.ndarray, U: np.ndarray | None) -> np.ndarray:
-    """What the base regressor sees: ``X`` (n, d), or ``[X, U]`` (n, d + n_u)."""
-    if U is None or U.shape[-1] == 0:
-        return X
-    return np.concatenate([X, U], axis=-1)
-
-
 def in_bounds(X: np.ndarray, bounds: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
     """Rows of predictions X (n, d) that have not diverged: finite and inside the bound box
     (``bounds=None``: finite only). The one divergence rule of every rollout."""
@@ -78,7 +71,7 @@ def in_bounds(X: np.ndarray, bounds: tuple[np.ndarray, np.ndarray] | None) -> np
 def held_steps(diverged_at: np.ndarray, steps: int) -> np.ndarray:
     """Which of steps 1..``steps`` of each rollout only hold its last in-bound state.
 
-    diverged_at : (...) int, from :class:`Rollout`.  Returns (..., steps) bool, True from
+    diverged_at : (...) int, from :class:`RolloutResult`.  Returns (..., steps) bool, True from
     a diverged rollout's divergence step on: those steps are no predictions, and no
     learner fits on them.
     """
@@ -89,7 +82,7 @@ def held_steps(diverged_at: np.ndarray, steps: int) -> np.ndarray:
 def rollout(predict: Callable[..., np.ndarray], x0: np.ndarray, steps: int, *,
             inputs: np.ndarray | None = None,
             bounds: tuple[np.ndarray, np.ndarray] | None = None,
-            out: np.ndarray | None = None) -> Rollout:
+            out: np.ndarray | None = None) -> RolloutResult:
     """Roll ``predict`` forward ``steps`` times from every row of ``x0``.
 
     Parameters
@@ -110,7 +103,7 @@ def rollout(predict: Callable[..., np.ndarray], x0: np.ndarray, steps: int, *,
 
     Returns
     -------
-    Rollout
+    RolloutResult
     """
     x0 = np.asarray(x0, dtype=np.float64)
     N, d = x0.shape
@@ -137,10 +130,10 @@ def rollout(predict: Callable[..., np.ndarray], x0: np.ndarray, steps: int, *,
             cur = nxt[ok]
         else:
             cur = nxt
-    return Rollout(states=out, diverged_at=diverged_at)
+    return RolloutResult(states=out, diverged_at=diverged_at)
 
 
-def rollout_plain(predict, x0, steps, *, inputs=None, bounds=None) -> Rollout:
+def rollout_plain(predict, x0, steps, *, inputs=None, bounds=None) -> RolloutResult:
     """Reference implementation: one trajectory and one step at a time."""
     x0 = np.asarray(x0, dtype=np.float64)
     N, d = x0.shape
@@ -166,78 +159,4 @@ def rollout_plain(predict, x0, steps, *, inputs=None, bounds=None) -> Rollout:
                 else:
                     x = y
             states[k, t] = x
-    return Rollout(states=states, diverged_at=div)
-
-
-class DynamicsModel:
-    """A fitted one-step model: a base regressor plus its target convention.
-
-    ``target="next"`` predicts ``x_{t+1} = f(x_t, u_t)`` (paper eq. 8); ``target="delta"``
-    predicts the residual, ``x_{t+1} = x_t + f(x_t, u_t)``. Autonomous models have
-    ``n_inputs = 0`` and no ``u``.
-
-    Parameters
-    ----------
-    regressor : fitted object with ``predict``, on inputs ``[x, u]`` (n, d + n_u)
-    target : {"next", "delta"}
-    bounds : (lo, hi)
-        Divergence bound box of the states (from the training data).
-    n_inputs : int
-        Width n_u of the exogenous input the model was fitted with.
-    """
-
-    def __init__(self, regressor, *, target: str = "next",
-                 bounds: tuple[np.ndarray, np.ndarray] | None = None, n_inputs: int = 0):
-        self.regressor = regressor
-        self.target = target
-        self.bounds = bounds
-        self.n_inputs = int(n_inputs)
-
-    def predict(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
-        """One-step prediction: X (n, d) and U (n, n_u) -> (n, d)."""
-        X = np.asarray(X, dtype=np.float64)
-        U = check_input_width(U, self.n_inputs, X.shape[:-1])
-        Y = np.asarray(self.regressor.predict(model_input(X, U)),
-                       dtype=np.float64).reshape(X.shape)
-        return X + Y if self.target == "delta" else Y
-
-    def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> Rollout:
-        """Batched rollout from ``x0`` (N, d), replaying ``inputs`` (N, steps, n_u)."""
-        inputs = check_input_width(inputs, self.n_inputs, (np.shape(x0)[0], steps))
-        return rollout(self.predict, x0, steps, inputs=inputs, bounds=self.bounds, out=out)
-
-    def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> Rollout:
-        """Roll out from each trajectory's first state over its length.
-
-        trajs : (K, T, d);  inputs : (K, T-1, n_u) the recorded inputs, for a controlled
-        model.
-        """
-        return self.rollout(trajs[:, 0], trajs.shape[1] - 1, inputs=inputs)
-
-
-def make_targets(X: np.ndarray, Xnext: np.ndarray, target: str) -> np.ndarray:
-    """Regression targets of pairs (X, Xnext); X may carry inputs after its d state
-    columns (``[x, u]``), which a residual target ignores."""
-    if target == "next":
-        return Xnext
-    if target == "delta":
-        return Xnext - X[:, : Xnext.shape[1]]
-    raise ValueError(f"target must be 'next' or 'delta', got {target!r}")
-
-
-def one_step_pairs(trajs: np.ndarray, inputs: np.ndarray | None = None
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """All one-step pairs of trajectories (K, T, d) with inputs (K, T-1, n_u) or None.
-
-    Returns
-    -------
-    X : (K*(T-1), d + n_u)  regressor inputs ``[x_t, u_t]``
-    Y : (K*(T-1), d)        next states ``x_{t+1}``
-    """
-    d = trajs.shape[-1]
-    X = trajs[:, :-1].reshape(-1, d)
-    Y = trajs[:, 1:].reshape(-1, d)
-    U = as_inputs(inputs)
-    if U is not None:
-        X = model_input(X, U.reshape(-1, U.shape[-1]))
-    return X, Y
+    return RolloutResult(states=states, diverged_at=div)

@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from dadbench.model.dynamics import DynamicsModel, make_targets, one_step_pairs
 from dadbench.model.metrics import normalized_error_pct
 from dadbench.model.regressors import RFFRidge
-from dadbench.model.rollout import DynamicsModel, make_targets, one_step_pairs
 
 SIGMA_GRID = (0.25, 0.5, 1.0, 2.0, 4.0)  # times sqrt(d)
 ALPHA_GRID = (1e-8, 1e-6, 1e-4, 1e-2)

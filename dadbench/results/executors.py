@@ -9,6 +9,7 @@ it was running, which are rerun at most ``max_crashes`` times.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import multiprocessing as mp
 import signal
 import time
@@ -144,8 +145,6 @@ def run_serial(todo, *, out_dir, blas_threads, cache, command, tracker) -> None:
 def _set_parent_death_signal() -> None:
     """Linux: end this worker when the sweep's main process dies (no orphans)."""
     try:
-        import ctypes
-
         libc = ctypes.CDLL("libc.so.6", use_errno=True)
         libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except Exception:  # pragma: no cover - not Linux
@@ -233,7 +232,7 @@ def run_ray(todo, datasets: dict[tuple, Any], *, out_dir, jobs, blas_threads, ad
     the object store once. The driver writes the records (workers may be remote).
     """
     try:
-        import ray
+        import ray  # optional dependency: pip install "dadbench[ray]"
     except ImportError:
         raise DadbenchError("the ray executor needs Ray: pip install 'dadbench[ray]' (or use "
                             "--executor local)") from None

@@ -17,6 +17,7 @@ Per task:
 from __future__ import annotations
 
 import io
+import warnings
 from collections import defaultdict
 from pathlib import Path
 
@@ -29,7 +30,7 @@ MAX_CHANNELS = 4
 
 
 def _plt():
-    import matplotlib
+    import matplotlib  # heavy import: only the leaderboard figures need it
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
@@ -75,9 +76,7 @@ def _stack(seqs):
 
 def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
     """The DaD-iteration figure for one task (``None`` when no record iterates)."""
-    import warnings
-
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # heavy import, as in _plt
     from matplotlib.ticker import MaxNLocator
 
     groups = _groups(recs)

@@ -23,6 +23,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, TypedDict
 
+from threadpoolctl import threadpool_info
+
 from dadbench.fileio import atomic_write_json, to_jsonable
 from dadbench.results.layout import RESULTS_DIR, RUNS_DIR
 
@@ -168,8 +170,6 @@ def machine_info() -> dict[str, Any]:
     info = {"platform": platform.platform(), "python": platform.python_version(),
             "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()}
     try:
-        from threadpoolctl import threadpool_info
-
         info["blas"] = [{k: t.get(k) for k in ("internal_api", "num_threads", "version")}
                         for t in threadpool_info()]
     except Exception:  # pragma: no cover - informational only

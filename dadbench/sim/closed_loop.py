@@ -55,6 +55,7 @@ def closed_loop(ctrl: Controller, initial_state: np.ndarray, nctrl: int, *,
         state), and ``u`` (n, record_until, n_c): the applied command of each period.
     final : dict of (n, ...) arrays, the state after ``nctrl`` periods.
     """
+    # mujoco.batch is a submodule `import mujoco` does not load; only this fast path needs it
     from mujoco import batch as mj_batch
 
     m = ctrl.task.model

@@ -235,7 +235,7 @@ class LQRController:
     @cached_property
     def design(self) -> dict[str, np.ndarray]:
         """Linearization, gain and closed-loop eigenvalues (all at the control period)."""
-        import control
+        import control  # heavy import (python-control): only tasks that design an LQR pay it
 
         m, sp = self.task.model, self.spec
         t = self.trim

@@ -198,7 +198,7 @@ class FilteredPolicy(OpenLoopPolicy):
                                 f"{task.spec.simulation.dt}: lower it")
 
     def _filter(self):
-        from scipy import signal
+        from scipy import signal  # heavy import: only the filtered policy needs it
 
         fs = 1.0 / self.task.spec.simulation.dt
         b, a = signal.butter(self.spec.order, self.spec.cutoff, fs=fs)
@@ -206,7 +206,7 @@ class FilteredPolicy(OpenLoopPolicy):
         return b, a, float(np.sqrt(np.sum(impulse**2)))  # output std for unit white noise
 
     def _draw(self, rng, n, steps):
-        from scipy import signal
+        from scipy import signal  # heavy import: only the filtered policy needs it
 
         b, a, gain = self._filter()
         w = rng.standard_normal((n, self.spec.warmup + steps, self.n_inputs))

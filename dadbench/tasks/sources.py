@@ -52,7 +52,7 @@ def parse_source(text: str, *, where: str) -> Source:
 
 def _suite():
     os.environ.setdefault("MUJOCO_GL", "disable")  # dm_control picks a GL backend on import
-    from dm_control import suite
+    from dm_control import suite  # heavy import: only dm_control sources need it
 
     return suite
 
@@ -70,7 +70,7 @@ def dm_control_xml(domain: str, *, where: str) -> tuple[str, dict]:
 
 def make_gym_env(env_id: str, *, where: str):
     """``gymnasium.make(env_id)``, with a one-line error for an unknown id."""
-    import gymnasium
+    import gymnasium  # loaded only for gymnasium sources
 
     try:
         gymnasium.spec(env_id)
@@ -102,7 +102,7 @@ def _dm_control_fingerprint(name: str, *, where: str) -> bytes:
 
 @SOURCES.register("gymnasium", description="a Gymnasium MuJoCo env, stepped through itself")
 def _gymnasium_fingerprint(name: str, *, where: str) -> bytes:
-    import gymnasium
+    import gymnasium  # loaded only for gymnasium sources
 
     env = make_gym_env(name, where=where)
     try:

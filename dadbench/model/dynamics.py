@@ -1,0 +1,94 @@
+"""The learned one-step model: a base regressor, its target convention and its inputs.
+
+:class:`DynamicsModel` is what every learner returns; its multi-step predictions go
+through the one batched :func:`dadbench.model.rollout.rollout`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from dadbench.arrays import as_inputs, check_input_width
+from dadbench.model.rollout import RolloutResult, rollout
+
+
+def model_input(X: np.ndarray, U: np.ndarray | None) -> np.ndarray:
+    """What the base regressor sees: ``X`` (n, d), or ``[X, U]`` (n, d + n_u)."""
+    if U is None or U.shape[-1] == 0:
+        return X
+    return np.concatenate([X, U], axis=-1)
+
+
+
+class DynamicsModel:
+    """A fitted one-step model: a base regressor plus its target convention.
+
+    ``target="next"`` predicts ``x_{t+1} = f(x_t, u_t)`` (paper eq. 8); ``target="delta"``
+    predicts the residual, ``x_{t+1} = x_t + f(x_t, u_t)``. Autonomous models have
+    ``n_inputs = 0`` and no ``u``.
+
+    Parameters
+    ----------
+    regressor : fitted object with ``predict``, on inputs ``[x, u]`` (n, d + n_u)
+    target : {"next", "delta"}
+    bounds : (lo, hi)
+        Divergence bound box of the states (from the training data).
+    n_inputs : int
+        Width n_u of the exogenous input the model was fitted with.
+    """
+
+    def __init__(self, regressor, *, target: str = "next",
+                 bounds: tuple[np.ndarray, np.ndarray] | None = None, n_inputs: int = 0):
+        self.regressor = regressor
+        self.target = target
+        self.bounds = bounds
+        self.n_inputs = int(n_inputs)
+
+    def predict(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
+        """One-step prediction: X (n, d) and U (n, n_u) -> (n, d)."""
+        X = np.asarray(X, dtype=np.float64)
+        U = check_input_width(U, self.n_inputs, X.shape[:-1])
+        Y = np.asarray(self.regressor.predict(model_input(X, U)),
+                       dtype=np.float64).reshape(X.shape)
+        return X + Y if self.target == "delta" else Y
+
+    def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> RolloutResult:
+        """Batched rollout from ``x0`` (N, d), replaying ``inputs`` (N, steps, n_u)."""
+        inputs = check_input_width(inputs, self.n_inputs, (np.shape(x0)[0], steps))
+        return rollout(self.predict, x0, steps, inputs=inputs, bounds=self.bounds, out=out)
+
+    def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> RolloutResult:
+        """Roll out from each trajectory's first state over its length.
+
+        trajs : (K, T, d);  inputs : (K, T-1, n_u) the recorded inputs, for a controlled
+        model.
+        """
+        return self.rollout(trajs[:, 0], trajs.shape[1] - 1, inputs=inputs)
+
+
+def make_targets(X: np.ndarray, Xnext: np.ndarray, target: str) -> np.ndarray:
+    """Regression targets of pairs (X, Xnext); X may carry inputs after its d state
+    columns (``[x, u]``), which a residual target ignores."""
+    if target == "next":
+        return Xnext
+    if target == "delta":
+        return Xnext - X[:, : Xnext.shape[1]]
+    raise ValueError(f"target must be 'next' or 'delta', got {target!r}")
+
+
+def one_step_pairs(trajs: np.ndarray, inputs: np.ndarray | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """All one-step pairs of trajectories (K, T, d) with inputs (K, T-1, n_u) or None.
+
+    Returns
+    -------
+    X : (K*(T-1), d + n_u)  regressor inputs ``[x_t, u_t]``
+    Y : (K*(T-1), d)        next states ``x_{t+1}``
+    """
+    d = trajs.shape[-1]
+    X = trajs[:, :-1].reshape(-1, d)
+    Y = trajs[:, 1:].reshape(-1, d)
+    U = as_inputs(inputs)
+    if U is not None:
+        X = model_input(X, U.reshape(-1, U.shape[-1]))
+    return X, Y
