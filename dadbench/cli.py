@@ -18,7 +18,7 @@ import click
 
 from dadbench import cli_types as ct
 from dadbench.errors import DadbenchError
-from dadbench.results.layout import RESULTS_DIR
+from dadbench.paths import RESULTS_DIR
 
 
 def _command_line() -> str:

@@ -13,7 +13,7 @@ from typing import Any
 import click
 
 from dadbench.errors import DadbenchError
-from dadbench.results.layout import RUNS_DIR
+from dadbench.paths import RUNS_DIR
 
 _NOTHING = object()
 

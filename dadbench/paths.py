@@ -1,4 +1,4 @@
-"""Where dadbench finds its bundled data and keeps its cache.
+"""Where dadbench finds its bundled data, keeps its cache and writes its results.
 
 ``models/`` and ``tasks/`` sit at the top of the source tree. A wheel ships them inside
 the package as ``dadbench/_data/{models,tasks}`` (see ``pyproject.toml``), so an installed
@@ -14,6 +14,12 @@ from pathlib import Path
 import platformdirs
 
 _PKG = Path(__file__).resolve().parent
+
+#: Default folder of the leaderboard files (``leaderboard.md``, ``.csv``) and ``figures/``,
+#: relative to the working directory.
+RESULTS_DIR = Path("results")
+#: Default folder of the run records, one JSON file per run.
+RUNS_DIR = RESULTS_DIR / "runs"
 
 
 def _data_dir(name: str) -> Path:

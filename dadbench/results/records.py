@@ -4,7 +4,8 @@ This module owns the record's schema (:class:`RunRecord` and its parts), its one
 (:func:`build_record`, :func:`write_record`), its readers (:func:`read_record`,
 :func:`load_records`, :func:`is_complete`) and the accessors the rest of the package
 uses instead of string keys (:func:`test_metrics`, :func:`baseline_metrics`, ...).
-It also fixes where results go by default (:data:`RESULTS_DIR`, :data:`RUNS_DIR`).
+It re-exports where results go by default (:data:`RESULTS_DIR`, :data:`RUNS_DIR`, from
+:mod:`dadbench.paths`).
 
 Records made before tasks could carry inputs have no ``n_inputs``, ``inputs``, ``source``
 or ``policy`` in their ``task`` part; readers default them.
@@ -26,7 +27,7 @@ from typing import Any, TypedDict
 from threadpoolctl import threadpool_info
 
 from dadbench.fileio import atomic_write_json, to_jsonable
-from dadbench.results.layout import RESULTS_DIR, RUNS_DIR
+from dadbench.paths import RESULTS_DIR, RUNS_DIR
 
 __all__ = ["RECORD_VERSION", "RESULTS_DIR", "RUNS_DIR", "Baseline", "Config", "DatasetInfo",
            "LearnerInfo", "Metrics", "RunRecord", "SplitMetrics", "Timings", "base_label",
