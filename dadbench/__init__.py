@@ -9,7 +9,7 @@ stages before it (``tests/test_architecture.py`` checks this)::
     model/     the learned model: base regressors, tuning, the batched rollout, metrics
     learners/  single-step, DaD, lagged-error, BPTT and their registry
     results/   one run, run records, sweeps, the leaderboard and its figures
-    viz/       rerun recordings;  envs  Gymnasium envs;  cli  the command line
+    viz/       rerun recordings;  envs/  Gymnasium envs;  cli  the command line
 
 Below them sit leaf modules every stage shares: ``errors``, ``registry``, ``arrays``,
 ``fileio``, ``paths``, ``progress``, ``threads``.

@@ -256,11 +256,6 @@ class RFFRidge(NormalEquationRidge):
         self.omega_ = self.omega_unit_ / float(self.sigma)
         self.n_features_out_ = 2 * int(self.n_features) + 1
 
-    def set_sigma(self, sigma: float) -> None:
-        """Change the bandwidth, keeping standardization and unit frequencies (for tuning)."""
-        self.sigma = sigma
-        self.omega_ = self.omega_unit_ / float(sigma)
-
     @property
     def gain(self) -> float:
         return float(np.sqrt(self.omega_.shape[1]))
@@ -308,9 +303,6 @@ REGRESSORS: Registry = Registry("base regressor")
 REGRESSORS.register("rff", RFFRidge, description="ridge on 500 random Fourier features, "
                     "Gaussian kernel (paper eq. 7-9)")
 REGRESSORS.register("linear", LinearRidge, description="ridge on the raw state (a linear model)")
-#: ``{name: (class, description)}``, the earlier form of :data:`REGRESSORS` (read-only).
-BUILTIN_REGRESSORS: dict[str, tuple[type, str]] = {
-    n: (c, REGRESSORS.describe()[n]) for n, c in REGRESSORS.items()}
 
 
 def _import_object(path: str):

@@ -60,7 +60,8 @@ def _pool_cell(cell: Cell, out_dir: str, cache, command) -> dict:
     return res
 
 
-def _cell_done(cell: Cell, out_dir: str | Path) -> bool:
+def is_done(cell: Cell, out_dir: str | Path) -> bool:
+    """Whether ``cell``'s record exists, is complete JSON, and carries its config hash."""
     return is_complete_file(Path(out_dir) / cell.filename, cell.config_hash)
 
 
@@ -207,7 +208,7 @@ def run_pool(todo, *, out_dir, jobs, blas_threads, cache, command, tracker,
         _kill_workers(pool)
         retry = []
         for cell in running.values():
-            if _cell_done(cell, out_dir):
+            if is_done(cell, out_dir):
                 tracker.finished(cell, {"status": "ok"})
                 continue
             crashes[cell.config_hash] = crashes.get(cell.config_hash, 0) + 1

@@ -38,12 +38,13 @@ from dadbench.learners import available_learners, broken_learners, get_learner_c
 from dadbench.results.executors import (
     SweepResult,
     Tracker,
+    is_done,
     run_cell,
     run_pool,
     run_ray,
     run_serial,
 )
-from dadbench.results.records import RUNS_DIR, config_hash, is_complete_file, record_filename
+from dadbench.results.records import RUNS_DIR, config_hash, record_filename
 from dadbench.results.runner import preflight as preflight_run
 from dadbench.results.runner import run_config
 from dadbench.tasks.ids import task_name
@@ -202,11 +203,6 @@ def plan(grids: Grid | Iterable[Grid]) -> list[Cell]:
     order = {c.config_hash: i for i, c in enumerate(cells)}
     cells.sort(key=lambda c: (c.seed, order[c.config_hash]))
     return cells
-
-
-def is_done(cell: Cell, out_dir: str | Path) -> bool:
-    """Whether ``cell``'s record exists, is complete JSON, and carries its config hash."""
-    return is_complete_file(Path(out_dir) / cell.filename, cell.config_hash)
 
 
 def status(cells: Iterable[Cell], out_dir: str | Path) -> list[dict]:

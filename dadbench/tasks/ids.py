@@ -23,11 +23,6 @@ def parse_task_id(task_id: str) -> tuple[str, int]:
     return m.group("name"), int(m.group("version"))
 
 
-def format_task_id(name: str, version: int) -> str:
-    """The inverse of :func:`parse_task_id`."""
-    return f"{name}-v{int(version)}"
-
-
 def task_name(task_id: str) -> str:
     """The name part of a task id (the id itself when it has no version suffix)."""
     m = ID_RE.match(str(task_id))

@@ -31,9 +31,7 @@ from dadbench.errors import DadbenchError
 from dadbench.fileio import atomic_path
 from dadbench.model.metrics import running_nrmse_pct, trajectory_nrmse
 from dadbench.viz.geometry import drawable_geoms, element_names, geom_archetype, xyzw
-
-# FitCollector and IterationRecorder: cli.py imports them from this module
-from dadbench.viz.hooks import DadIterations, FitCollector, IterationRecorder  # noqa: F401
+from dadbench.viz.hooks import DadIterations
 from dadbench.viz.kinematics import body_poses, trace_point
 from dadbench.viz.layout import (
     GHOST_ALPHA,
