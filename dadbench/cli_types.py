@@ -7,11 +7,14 @@ usual one line ``dadbench: error: <problem>: <fix>`` with exit code 2.
 from __future__ import annotations
 
 import json
+import math
+import os
 from pathlib import Path
 from typing import Any
 
 import click
 
+from dadbench.budget import MEMORY_ENV, parse_gigabytes
 from dadbench.errors import DadbenchError
 from dadbench.paths import RUNS_DIR
 
@@ -29,6 +32,15 @@ def parse_value(text: str) -> Any:
         if low in ("none", "null"):
             return None
         return text
+
+
+def hoist_debug(argv: list[str]) -> list[str]:
+    """Move ``--debug`` to the front, so it works after the command too
+    (``dadbench run ... --debug``); arguments after ``--`` are left alone."""
+    end = argv.index("--") if "--" in argv else len(argv)
+    if "--debug" not in argv[:end]:
+        return argv
+    return ["--debug", *(a for a in argv[:end] if a != "--debug"), *argv[end:]]
 
 
 class KeyValue(click.ParamType):
@@ -49,7 +61,21 @@ class KeyValue(click.ParamType):
         if not k.strip():
             raise DadbenchError(f"{self.option} {value!r} has no name before '=': write "
                                 "name=value")
-        return k.strip(), parse_value(v.strip())
+        got = parse_value(v.strip())
+        if _has_nonfinite(got):
+            raise DadbenchError(f"{self.option} {value!r}: {v.strip()!r} is not a finite "
+                                "number: give a finite value")
+        return k.strip(), got
+
+
+def _has_nonfinite(v: Any) -> bool:
+    if isinstance(v, float):
+        return not math.isfinite(v)
+    if isinstance(v, list):
+        return any(_has_nonfinite(x) for x in v)
+    if isinstance(v, dict):
+        return any(_has_nonfinite(x) for x in v.values())
+    return False
 
 
 class CommaList(click.ParamType):
@@ -72,7 +98,12 @@ class CommaList(click.ParamType):
         text = str(value)
         if self.all_value is not _NOTHING and text.strip().lower() in ("", "all"):
             return self.all_value
-        return [p.strip() for p in text.split(",") if p.strip()]
+        out = [p.strip() for p in text.split(",") if p.strip()]
+        if not out:
+            flag = f"--{param.name}" if param is not None and param.name else "the list"
+            raise DadbenchError(f"{flag} {text!r} names nothing: give comma-separated names, "
+                                "or leave the option out for the default")
+        return out
 
 
 class IndexList(click.ParamType):
@@ -111,22 +142,45 @@ class RrdPath(click.Path):
         return value
 
 
+#: The most seeds one sweep takes (each seed is a dataset per task, and a cell per learner).
+MAX_SEEDS = 10_000
+
+
 def parse_seeds(text: str | int) -> list[int]:
-    """``"5"`` -> seeds 0..4; ``"0,3,7"`` -> those; ``"2-5"`` -> 2..5."""
+    """``"5"`` -> seeds 0..4; ``"0,3,7"`` -> those; ``"2-5"`` -> 2..5.
+
+    Seeds are integers >= 0; a range runs upwards; at most :data:`MAX_SEEDS` seeds.
+    """
     s = str(text).strip()
+    usage = "give a count (5), a list (0,3,7) or a range (2-5)"
     try:
         if "," in s:
-            return sorted({int(p) for p in s.split(",") if p.strip()})
-        if "-" in s[1:]:
-            a, b = s.split("-", 1)
-            return list(range(int(a), int(b) + 1))
-        n = int(s)
+            parts = [int(p) for p in s.split(",") if p.strip()]
+            if not parts:
+                raise ValueError
+            lo, hi, n = min(parts), max(parts), len(set(parts))
+        elif "-" in s[1:]:
+            a, b = s[0] + s[1:].split("-", 1)[0], s[1:].split("-", 1)[1]
+            lo, hi = int(a), int(b)
+            if hi < lo:
+                raise DadbenchError(f"--seeds {text!r}: the range ends below its start: "
+                                    f"write it upwards, e.g. {hi}-{lo}")
+            n = hi - lo + 1
+        else:
+            lo = hi = 0
+            n = int(s)
+            if n < 1:
+                raise DadbenchError(f"--seeds {text!r}: need at least one seed: {usage}")
     except ValueError:
-        raise DadbenchError(f"--seeds {text!r}: give a count (5), a list (0,3,7) or a range "
-                            "(2-5)") from None
-    if n < 1:
-        raise DadbenchError(f"--seeds {text!r}: need at least one seed")
-    return list(range(n))
+        raise DadbenchError(f"--seeds {text!r}: {usage}") from None
+    if lo < 0:
+        raise DadbenchError(f"--seeds {text!r}: seeds must be >= 0: {usage}")
+    if n > MAX_SEEDS:
+        raise DadbenchError(f"--seeds {text!r} is {n} seeds, more than {MAX_SEEDS}: run fewer "
+                            "seeds, or several sweeps over seed ranges (e.g. 0-999)")
+    if "," in s:
+        return sorted(set(parts))
+    return list(range(lo, hi + 1)) if "-" in s[1:] else list(range(n))
 
 
 class Seeds(click.ParamType):
@@ -147,7 +201,7 @@ task_option = click.option(
 seed_option = click.option("--seed", "-s", type=click.IntRange(min=0), default=0,
                            show_default=True, help="Seeds the dataset and the learner.")
 trajectories_option = click.option(
-    "--trajectories", "-k", type=click.IntRange(min=3), default=None,
+    "--trajectories", "-k", type=click.IntRange(min=4), default=None,
     help="Override the task's trajectory count (quick runs).")
 base_option = click.option("--base", "-b", default="rff", show_default=True,
                            help="Base regressor: rff, linear, or module:Class.")
@@ -160,6 +214,19 @@ blas_option = click.option("--blas-threads", type=click.IntRange(min=1), default
 cache_option = click.option("--cache-dir", type=click.Path(file_okay=False), default=None,
                             help="Dataset cache folder (default: $DADBENCH_CACHE or the user "
                                  "cache dir).")
+
+
+def _set_memory_limit(ctx, param, value):
+    if value is not None:
+        parse_gigabytes(value, where="--max-memory")
+        os.environ[MEMORY_ENV] = str(value)  # read by the budget check, here and in workers
+
+
+#: ``--max-memory GB``: the memory a run may take (default 80 % of this machine's); sets
+#: ``DADBENCH_MAX_MEMORY``. It takes no part in a command's arguments.
+memory_option = click.option(
+    "--max-memory", metavar="GB", default=None, expose_value=False, callback=_set_memory_limit,
+    help="Memory a run may use, in GB (default: 80% of this machine's; or $DADBENCH_MAX_MEMORY).")
 
 
 def iterations_option(help: str = "DaD iterations (learners that iterate)."):

@@ -20,7 +20,7 @@ import numpy as np
 from dadbench.errors import DadbenchError
 
 
-def writable_dir(path: Path) -> None:
+def writable_dir(path: Path, *, flag: str = "--out") -> None:
     """Create ``path`` if needed and prove a file can be written there (a probe file).
 
     ``os.access`` is not enough: root passes it everywhere, and folders like ``/proc``
@@ -31,14 +31,14 @@ def writable_dir(path: Path) -> None:
     except OSError as exc:
         raise DadbenchError(
             f"cannot create output folder {str(path)!r} ({exc.strerror or exc}): "
-            "choose a writable folder with --out"
+            f"choose a writable folder with {flag}"
         ) from None
     try:
         fd, probe = tempfile.mkstemp(dir=path, prefix=".dadbench-probe.", suffix=".tmp")
     except OSError as exc:
         raise DadbenchError(
             f"output folder {str(path)!r} is not writable ({exc.strerror or exc}): "
-            "choose a writable folder with --out"
+            f"choose a writable folder with {flag}"
         ) from None
     os.close(fd)
     try:
@@ -48,7 +48,7 @@ def writable_dir(path: Path) -> None:
 
 
 @contextlib.contextmanager
-def output_dir(path: str | os.PathLike):
+def output_dir(path: str | os.PathLike, *, flag: str = "--out"):
     """Create ``path`` for writing (see :func:`writable_dir`) for the ``with`` block; if the
     block fails, remove the folders this created, as long as they are still empty."""
     path = Path(path)
@@ -56,7 +56,7 @@ def output_dir(path: str | os.PathLike):
     while not p.exists() and p != p.parent:
         created.append(p)
         p = p.parent
-    writable_dir(path)
+    writable_dir(path, flag=flag)
     try:
         yield path
     except BaseException:
@@ -178,8 +178,7 @@ def to_jsonable(obj: Any) -> Any:
 
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
-    text = json.dumps(to_jsonable(obj), indent=2, sort_keys=False, allow_nan=False)
-    return atomic_write_text(path, text + "\n")
+    return atomic_write_text(path, json_text(obj))
 
 
 def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> Path:
@@ -189,6 +188,68 @@ def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> 
     the same bytes (and the same SHA-256) in every process. Object arrays are refused:
     they would need pickle to load.
     """
+    return atomic_write_bytes(path, npz_bytes(arrays))
+
+
+def json_text(obj: Any) -> str:
+    """``obj`` as the JSON text every dadbench file uses (2-space indent, no NaN)."""
+    return json.dumps(to_jsonable(obj), indent=2, sort_keys=False, allow_nan=False) + "\n"
+
+
+def atomic_write_group(files: dict[str | os.PathLike, bytes]) -> list[Path]:
+    """Write several files as one unit: all of them, or (on an error or interrupt) none.
+
+    Every file is first written to a hidden temporary beside its target and fsynced; only
+    then are they renamed over their targets, in order. If a rename fails or is
+    interrupted, the targets already replaced get their old content back (kept as hard
+    links) or are removed. Only a SIGKILL between two renames (microseconds) can leave a
+    mixed pair, which the readers' checksums then detect.
+    """
+    paths = [Path(p) for p in files]
+    tmps: list[Path] = []
+    backups: dict[Path, Path | None] = {}
+    try:
+        for p, data in zip(paths, files.values(), strict=True):
+            writable_dir(p.parent)
+            tmp = p.with_name(f".{p.name}.{os.getpid()}.{os.urandom(4).hex()}.tmp")
+            tmps.append(tmp)
+            with open(tmp, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.chmod(tmp, 0o666 & ~_UMASK)
+        for p, tmp in zip(paths, tmps, strict=True):
+            backup = None
+            if p.exists():
+                backup = p.with_name(f".{p.name}.{os.getpid()}.old.tmp")
+                backup.unlink(missing_ok=True)
+                os.link(p, backup)
+            backups[p] = backup
+            os.replace(tmp, p)
+    except BaseException as exc:
+        for p, backup in backups.items():  # undo the renames done so far
+            try:
+                if backup is not None:
+                    os.replace(backup, p)
+                else:
+                    p.unlink(missing_ok=True)
+            except OSError:
+                pass
+        for tmp in tmps:
+            tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError):
+            raise DadbenchError(
+                f"cannot write {', '.join(map(str, paths))} ({exc.strerror or exc}): free "
+                "some space or choose a writable folder") from None
+        raise
+    for backup in backups.values():
+        if backup is not None:
+            backup.unlink(missing_ok=True)
+    return paths
+
+
+def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """The bytes of an uncompressed ``.npz`` of ``arrays`` with fixed zip timestamps."""
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
         for name, val in arrays.items():
@@ -197,4 +258,4 @@ def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> 
             info.external_attr = 0o644 << 16
             with zf.open(info, "w", force_zip64=True) as fh:
                 np.lib.format.write_array(fh, np.asanyarray(val), allow_pickle=False)
-    return atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()

@@ -129,7 +129,7 @@ def test_run_interrupted_while_writing_the_record_leaves_none(tmp_path, monkeypa
     with pytest.raises(KeyboardInterrupt):
         run_experiment("pendulum", "single-step", trajectories=12, base="linear",
                        out_dir=out, cache=tmp_path / "cache")
-    assert list(out.iterdir()) == []
+    assert not out.exists()  # nothing written, and the folder the run made is removed
 
 
 # --------------------------------------------------------------------------------------

@@ -190,9 +190,9 @@ CASES = [
                                                        "trajectories = -5"), cmd="run"),
      ["simulation.trajectories", "greater than 0"], 2),
     ("trajectories-zero-cli", _run_case(fast=["-k", "0", "-q"]),
-     ["'--trajectories'", "0 is not in the range x>=3", "dadbench run --help"], 2),
+     ["'--trajectories'", "0 is not in the range x>=4", "dadbench run --help"], 2),
     ("trajectories-negative-cli", _run_case(fast=["-k", "-4", "-q"]),
-     ["'--trajectories'", "-4 is not in the range x>=3"], 2),
+     ["'--trajectories'", "-4 is not in the range x>=4"], 2),
     ("steps-zero", _toml_case(_replace("steps = 10", "steps = 0")),
      ["simulation.steps", "greater than or equal to 3"], 2),
     ("steps-negative", _toml_case(_replace("steps = 10", "steps = -3")),
@@ -220,8 +220,7 @@ CASES = [
     ("sigma-zero", _run_case("--base-param", "sigma=0", fast=["-k", "12", "-n", "1", "-q"]),
      ["sigma must be positive"], 2),
     # a simulation that blows up (MuJoCo would silently reset it: auto-reset is off)
-    ("simulation-unstable", _toml_case(_replace("qvel = { hinge = [-1.0, 1.0] }",
-                                                "qvel = { hinge = [1e30, 1e30] }")),
+    ("simulation-unstable", _toml_case(GOOD_TOML + "\n[noise]\nprocess = 1e15\n"),
      ["simulation became unstable", "in 12 of 12 trajectories",
       "lower the initial-state ranges"], 1),
     # the split
@@ -334,7 +333,7 @@ CASES += [
      ["no learner in the sweep has a parameter 'bogus'"], 2),
     ("sweep-seeds-not-integer", _sweep(seeds="abc"), ["--seeds 'abc'", "give a count"], 2),
     ("sweep-trajectories-zero", lambda ws: ["sweep", "--tasks", "pendulum", "-k", "0"],
-     ["'--trajectories'", "0 is not in the range x>=3"], 2),
+     ["'--trajectories'", "0 is not in the range x>=4"], 2),
     ("sweep-jobs-zero", _sweep("--jobs", "0"), ["'--jobs'", "0 is not in the range x>=1"], 2),
     ("sweep-out-unwritable", lambda ws: [*_sweep()(ws)[:-4], "--out", "/proc",
                                          "--cache-dir", ws / "cache"],
@@ -367,7 +366,7 @@ def _heli(pattern: str, repl: str):
         new, n = re.subn(pattern, repl, text, count=1, flags=re.M)
         assert n == 1, pattern
         return _gen_argv(_write(ws, "heli.toml", new), ws)[:3] + [
-            "-k", "3", "--out", ws / "out" / "d.npz"]
+            "-k", "4", "--out", ws / "out" / "d.npz"]
     return build
 
 
@@ -475,6 +474,7 @@ def test_supplied_dataset_channels_mismatch_task(ws, pendulum_npz, capsys):
     side = pendulum_npz.with_suffix(".json")
     meta = json.loads(side.read_text())
     meta["channels"] = ["a", "b", "c"]
+    del meta["meta_sha256"]  # a hand-edited sidecar without its checksum: used unchecked
     side.write_text(json.dumps(meta))
     before = _files(ws)
     code, out, err = _cli(_run_dataset(ws, pendulum_npz), capsys)
@@ -651,12 +651,27 @@ def test_real_entry_point_usage_error(tmp_path):
         "range. (see 'dadbench run --help')"]
 
 
-def test_unwritable_cache_is_a_warning_not_a_failure(ws, capsys):
-    """The cache is an optimisation: if it cannot be written the run goes on, and says so."""
+def test_unwritable_explicit_cache_is_an_error(ws, capsys):
+    """A cache folder the user named (--cache-dir) that cannot be written is an error that
+    names the flag, before any work; nothing is left behind."""
     blocker = _plain_file(ws)
+    before = _files(ws)
     code, out, err = _cli(["run", "-t", "pendulum", "-l", "single-step", "-k", "12", "-b",
-                           "linear", "-q", "--json", "--out", ws / "out", "--cache-dir",
+                           "linear", "-q", "--out", ws / "out", "--cache-dir",
                            blocker / "cache"], capsys)
+    _check_error(code, out, err, ["cannot create output folder", "--cache-dir (or "
+                                  "DADBENCH_CACHE)"])
+    assert _files(ws) == before
+
+
+def test_unwritable_default_cache_is_a_warning_not_a_failure(ws, capsys, monkeypatch):
+    """The default cache (the user cache dir) is an optimisation: if it cannot be written
+    the run goes on, and says so once."""
+    blocker = _plain_file(ws)
+    monkeypatch.delenv("DADBENCH_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))
+    code, out, err = _cli(["run", "-t", "pendulum", "-l", "single-step", "-k", "12", "-b",
+                           "linear", "-q", "--json", "--out", ws / "out"], capsys)
     assert code == 0, err
     warn = [ln for ln in err.splitlines() if ln.startswith("dadbench: warning:")]
     assert len(warn) == 1 and "could not write the dataset cache" in warn[0], err

@@ -32,7 +32,9 @@ import pytest
 BLAS_RTOL = 1e-4
 
 #: Record keys that legitimately differ between two identical runs.
-VOLATILE = {"created", "timings", "path", "command", "machine", "cache_path", "cache_hit"}
+# "shared": whether the tuning came from the cross-cell memo (provenance, like cache_hit)
+VOLATILE = {"created", "timings", "path", "command", "machine", "cache_path", "cache_hit",
+            "shared"}
 
 
 def _strip(obj):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from numpy.testing import assert_array_equal
+from sklearn.base import BaseEstimator, RegressorMixin
 
 from dadbench.learners.dad import dad_pairs
 from dadbench.model.dynamics import DynamicsModel
@@ -32,8 +33,13 @@ from dadbench.model.rollout import (
 from dadbench.results.runner import run_experiment
 
 
-class Times10:
+class Times10(RegressorMixin, BaseEstimator):
     """A base regressor built to blow up: predicts 10 * x whatever it was fit on."""
+
+    def __sklearn_tags__(self):  # multi-output, so dadbench does not wrap it per output
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        return tags
 
     def fit(self, X, Y):
         return self
@@ -216,7 +222,7 @@ def test_dad_fit_over_a_blowup_base_is_recorded_not_crashed(tmp_path):
 
     back = json.loads(text, parse_constant=_reject)
     assert back["metrics"]["test"]["diverged_fraction"] == 1.0
-    assert back["learner"]["params"]["base"] == "test_divergence:Times10"
+    assert "Times10" in back["learner"]["params"]["base"]  # an instance is labelled by its repr
 
 
 def test_cli_reports_divergence_of_an_imported_blowup_model(tmp_path):

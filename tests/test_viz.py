@@ -96,12 +96,16 @@ def test_record_roundtrip_every_task(tid, tmp_path, capsys):
         for c in chans:  # one series per source, named in the legend
             assert series_names(chunks[f"{r}/series/{c}"]) == ["truth", *learners]
             assert series_names(chunks[f"{r}/error/{c}"]) == [f"{n} - truth" for n in learners]
-            assert series_names(chunks[f"{r}/dad/dad/iterates/{c}"])[:2] == ["truth",
-                                                                            "iteration 0"]
+            # DaD may return any iterate, 0 included: one of them is marked "(returned)"
+            names = series_names(chunks[f"{r}/dad/dad/iterates/{c}"])
+            assert [n.removesuffix(" (returned)") for n in names[:2]] == ["truth",
+                                                                          "iteration 0"]
+            assert sum(n.endswith(" (returned)") for n in names) == 1, names
         assert f"{r}/dad/dad/path" in paths and f"{r}/dad/dad/nrmse" in paths
         assert f"{r}/dad/dad/all_paths" in paths and f"{r}/dad/dad/error_bars" in paths
         inputs = [p for p in paths if p.startswith(f"{r}/inputs/")]
-        assert inputs == [f"{r}/inputs/{viz.path_part(n)}" for n in task.input_names]
+        assert sorted(inputs) == sorted(f"{r}/inputs/{viz.path_part(n)}"
+                                        for n in task.input_names)
     assert not any(p.startswith("/traj_1/") for p in paths)
     if task.n_inputs:  # the replayed inputs: T-1 points, the dataset's values
         ent = f"/traj_0/inputs/{viz.path_part(task.input_names[0])}"

@@ -12,7 +12,13 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from dadbench.data.dataset import Dataset, load_dataset, save_dataset, validate_dataset
+from dadbench.data.dataset import (
+    CorruptCache,
+    Dataset,
+    load_dataset,
+    save_dataset,
+    validate_dataset,
+)
 from dadbench.data.generate import GENERATOR_VERSION, generate
 from dadbench.errors import DadbenchError
 from dadbench.paths import cache_dir
@@ -40,11 +46,16 @@ def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
     """
     K = int(trajectories or task.spec.simulation.trajectories)
     folder = cache_dir(cache) / task.id
-    path = folder / f"{cache_key(task, seed, K)}.npz"
+    key = cache_key(task, seed, K)
+    path = folder / f"{key}.npz"
     info = {"cache_path": str(path), "cache_hit": False}
     if use_cache and path.is_file():
         try:
             ds = load_dataset(path, require_sidecar=True)
+            if ds.file.get("cache_key") != key:
+                raise CorruptCache(f"{path}: it holds the dataset of cache key "
+                                   f"{ds.file.get('cache_key')!r}, not {key!r} (copied over "
+                                   "another file?)")
             validate_dataset(ds, source=str(path), state_dim=task.state_dim,
                              n_inputs=task.n_inputs)
             info["cache_hit"] = True
@@ -56,7 +67,7 @@ def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
     ds = generate(task, seed=seed, trajectories=K, progress=progress)
     if use_cache:
         try:
-            save_dataset(ds, path)
+            save_dataset(ds, path, cache_key=key)
         except DadbenchError as exc:
             warnings.warn(f"could not write the dataset cache ({exc}); continuing", stacklevel=2)
     return ds, info

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from dadbench.errors import DadbenchError, unknown_name
 from dadbench.registry import Registry
 from dadbench.tasks.spec import NoneKind
 
@@ -86,4 +87,8 @@ class NoController(NoneKind):
 def build_controller(task: Task) -> Controller:
     """The controller of ``task``'s ``[controller]`` table."""
     params = dict(task.spec.controller)
-    return CONTROLLERS.build(str(params.pop("type", "none")), task, params)
+    ctype = str(params.pop("type", "none"))
+    if ctype not in CONTROLLERS:  # the message names the file and the key
+        raise DadbenchError(f"{task.path}: key 'controller.type': "
+                            f"{unknown_name('controller type', ctype, CONTROLLERS)}")
+    return CONTROLLERS.build(ctype, task, params)
