@@ -221,3 +221,85 @@ def test_dad_fit_on_fused_path_equals_plain_path(controlled, monkeypatch):
         np.testing.assert_allclose(ha["val_nrmse_pct"], hb["val_nrmse_pct"], rtol=1e-8)
     # the last iterate (not just the selected one) agrees too
     assert a.history_[-1]["aggregate_size"] > a.history_[0]["aggregate_size"]
+
+
+@pytest.mark.parametrize("target, controlled, bounded", [
+    ("next", False, True), ("delta", False, True), ("next", True, True),
+    ("delta", True, False)])
+def test_bptt_fast_loss_grad_equals_the_plain_loop(target, controlled, bounded):
+    """The optimizer's blocked, fused BPTT objective and gradient equal the plain
+    step-by-step loop (the diagnostics path) to summation-order rounding, with clipping
+    active on some rows, over several blocks and a ragged last one."""
+    from dadbench.learners import bptt
+    from dadbench.learners.windows import window_inputs, windows
+
+    rng = np.random.default_rng(5)
+    K, T, d, n_u = 9, 17, 3, (2 if controlled else 0)
+    trajs = np.cumsum(0.1 * rng.standard_normal((K, T, d)), axis=1)
+    U = rng.uniform(-1, 1, (K, T - 1, n_u)) if controlled else None
+    X, Xn = trajs[:, :-1].reshape(-1, d), trajs[:, 1:].reshape(-1, d)
+    Xin = X if U is None else np.concatenate([X, U.reshape(-1, n_u)], axis=1)
+    reg = RFFRidge(n_features=24, sigma=2.0, alpha=1e-3, random_state=1).fit(
+        Xin, Xn - X if target == "delta" else Xn)
+    lo, hi = data_bounds(trajs)
+    bounds = (lo, 0.5 * (lo + hi)) if bounded else None  # clips a good share of the rows
+    fwd = bptt.RFFRollout(reg, target=target, bounds=bounds, trig_dtype=np.float32)
+    X0, Y, mask, H = windows(trajs, horizon=4)
+    Uw = window_inputs(U, horizon=4)
+    assert len(X0) > 2 * bptt._FAST_CHUNK and len(X0) % bptt._FAST_CHUNK
+    W = reg.coef_ + 0.05 * rng.standard_normal(reg.coef_.shape)
+    w = 1.0 / mask.sum()
+    L_fast, G_fast, none = fwd.loss_grad(W, X0, Y, mask, weight=w, U=Uw)
+    L_ref, G_ref, none_ref = fwd.loss_grad(W, X0, Y, mask, weight=w, U=Uw, fast=False)
+    L_diag, G_diag, diag = fwd.loss_grad(W, X0, Y, mask, weight=w, U=Uw, diagnostics=True)
+    assert none is None is none_ref and diag is not None
+    assert (L_diag, G_diag.tobytes()) == (L_ref, G_ref.tobytes())  # the same plain loop
+    assert L_fast == pytest.approx(L_ref, rel=1e-12)
+    np.testing.assert_allclose(G_fast, G_ref, rtol=0, atol=1e-11 * np.abs(G_ref).max())
+
+
+def _linearised_solve_plain(reg, ro, X0, Y, mask, *, target, U=None):
+    """Step 3 of lagged-error in one shot: np.cumsum of the features, boolean indexing."""
+    from dadbench.model.dynamics import model_input
+    from dadbench.model.rollout import held_steps
+
+    N, H1, d = ro.states.shape
+    H = H1 - 1
+    keep = mask & ~held_steps(ro.diverged_at, H)
+    S = ro.states[:, :H].reshape(-1, d)
+    Z = S if U is None else model_input(S, U.reshape(-1, U.shape[-1]))
+    F = reg.features(Z).reshape(N, H, -1)
+    if target == "delta":
+        F = np.cumsum(F, axis=1)
+        T_ = Y - X0[:, None, :]
+    else:
+        T_ = Y
+    Psi, Tk = F[keep], T_[keep]
+    return reg.solve(Psi.T @ Psi, Psi.T @ Tk, len(Psi))
+
+
+@pytest.mark.parametrize("target", ["delta", "next"])
+@pytest.mark.parametrize("diverging", [False, True])
+def test_lagged_error_linearised_solve_equals_plain(target, diverging):
+    """The blocked solve (in-place cumulative sums, views where every step is kept)
+    equals the one-shot plain solve bit for bit, in one block (all rows kept or some
+    dropped by divergence)."""
+    from dadbench.learners.lagged_error import linearised_solve
+    from dadbench.learners.windows import windows
+
+    rng = np.random.default_rng(2)
+    trajs = np.cumsum(0.1 * rng.standard_normal((6, 12, 3)), axis=1)
+    X, Xn = trajs[:, :-1].reshape(-1, 3), trajs[:, 1:].reshape(-1, 3)
+    reg = RFFRidge(n_features=16, sigma=2.0, alpha=1e-4, random_state=0).fit(
+        X, Xn - X if target == "delta" else Xn)
+    lo, hi = data_bounds(trajs)
+    bounds = (lo, 0.6 * lo + 0.4 * hi) if diverging else None
+    X0, Y, mask, H = windows(trajs, horizon=4)
+    model = DynamicsModel(reg, target=target, bounds=bounds)
+    ro = model.rollout(X0, H)
+    assert (ro.diverged_at >= 0).any() == diverging
+    got = linearised_solve(reg, ro, X0, Y, np.ones_like(mask) if not diverging else mask,
+                           target=target)
+    ref = _linearised_solve_plain(reg, ro, X0, Y, np.ones_like(mask) if not diverging
+                                  else mask, target=target)
+    np.testing.assert_array_equal(got, ref)

@@ -47,7 +47,8 @@ from dadbench.model.dynamics import DynamicsModel, make_targets, one_step_pairs
 from dadbench.model.metrics import normalized_error_pct
 from dadbench.model.regressors import make_regressor
 from dadbench.model.rollout import data_bounds
-from dadbench.model.tuning import TUNE_CRITERIA, tune_rff
+from dadbench.model.tuning import TUNE_CRITERIA
+from dadbench.model.tuning_cache import shared_fit, shared_tune
 from dadbench.registry import Registry
 
 
@@ -148,16 +149,21 @@ class Learner(BaseEstimator):
         return self.base, dict(self.base_params or {})
 
     def _tuned_base_params(self, train, val, bounds, U_train=None, U_val=None) -> dict:
-        """Base parameters after tuning (RFF only; other bases are used as given)."""
+        """Base parameters after tuning (RFF only; other bases are used as given).
+
+        Inside a :func:`dadbench.model.tuning_cache.sharing` block (a sweep cell) the
+        search is shared with the other cells of the dataset (``tuning_["shared"]``
+        says whether this one reused it); the result is bit-identical either way."""
         base, params = self._base_spec()
         self.tuning_ = None
         if base == "rff" and self.tune != "none" and not {"sigma", "alpha"} <= params.keys():
             t0 = time.perf_counter()
-            best, table = tune_rff(train, target=self.target, criterion=self.tune, val=val,
-                                   fixed=params, random_state=self.random_state, bounds=bounds,
-                                   train_inputs=U_train, val_inputs=U_val)
+            best, table, hit = shared_tune(train, target=self.target, criterion=self.tune,
+                                           val=val, fixed=params,
+                                           random_state=self.random_state, bounds=bounds,
+                                           train_inputs=U_train, val_inputs=U_val)
             self.tuning_ = {"criterion": self.tune, "best": best, "table": table,
-                            "seconds": time.perf_counter() - t0}
+                            "seconds": time.perf_counter() - t0, "shared": hit}
             params.update(best)
         return params
 
@@ -185,6 +191,7 @@ class Learner(BaseEstimator):
         """Fit the single-step model M0 on all (x_t, u_t) -> x_{t+1} pairs of ``train``.
 
         Returns the regressor and the pair arrays (X = [x, u], Y-target) it was fit on.
+        A ridge fit is shared like the tuning (:func:`~dadbench.model.tuning_cache.shared_fit`).
         """
         self.n_inputs_ = 0 if U_train is None else int(U_train.shape[-1])
         self.bounds_ = data_bounds(train)
@@ -192,8 +199,7 @@ class Learner(BaseEstimator):
         self.base_params_ = params
         X, Xn = one_step_pairs(train, U_train)
         Y = make_targets(X, Xn, self.target)
-        reg = self._new_regressor(params)
-        reg.fit(X, Y)
+        reg = shared_fit(self._new_regressor(params), X, Y)
         return reg, X, Y
 
     def _wrap(self, reg) -> DynamicsModel:

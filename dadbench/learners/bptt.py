@@ -50,6 +50,14 @@ from dadbench.learners.windows import window_inputs, windows
 from dadbench.model.regressors import RFFRidge
 
 _CHUNK = 2048
+#: Rows per block of the fast path: its H blocks of cos/sin features (H * 64 * 2m
+#: float64, 2.5 MB at H = 5, m = 500) stay in cache between the forward and backward
+#: passes. Measured (issue 19; 3 alternated runs, 1 BLAS thread, load 9-13), CPU seconds
+#: of one objective + gradient at K = 1000, blocks of 32 / 64 / 128 / 256 rows:
+#: pendulum 1.1-1.6 / 1.2-1.4 / 1.1-1.8 / 2.1-2.7; helicopter 3.5-4.4 / 3.8-4.1 /
+#: 3.8-4.6 / -; gym double pendulum 0.8-1.2 / 1.0-1.1 / 1.2-1.6 / -. 64 has the best
+#: worst case. The plain loop (2048-row blocks): 4.9-7.6, 8.1-8.8, 3.9-4.6.
+_FAST_CHUNK = 64
 
 
 class RFFRollout:
@@ -95,7 +103,7 @@ class RFFRollout:
         return phi, c, sn
 
     def loss_grad(self, W, X0, Y, mask, *, weight: float, diagnostics: bool = False,
-                  U=None):
+                  U=None, fast: bool = True):
         """Sum of ``weight * mask * ||x_hat_h - y_h||^2`` and its gradient in ``W``.
 
         Parameters
@@ -109,7 +117,13 @@ class RFFRollout:
         Returns
         -------
         loss : float;  grad : (p, d);  diag : dict or None
+
+        Without ``diagnostics`` and with ``fast`` this is :meth:`_loss_grad_fast` (the
+        same sums in another order, equal to ~1e-12 relative: ``tests/test_fastpaths.py``);
+        otherwise the plain step-by-step loop below, the fast path's reference.
         """
+        if fast and not diagnostics:
+            return (*self._loss_grad_fast(W, X0, Y, mask, weight=weight, U=U), None)
         N, H, d = Y.shape
         m = self.m
         inv = 1.0 / np.sqrt(m)
@@ -170,6 +184,77 @@ class RFFRollout:
             diag = {"dW_per_step": [float(np.linalg.norm(g)) for g in dW_steps],
                     "adjoint_last": np.sqrt(adj_last).tolist()}
         return loss, grad, diag
+
+    def _loss_grad_fast(self, W, X0, Y, mask, *, weight: float, U=None):
+        """``(loss, grad)`` of :meth:`loss_grad`, about 2-5x faster.
+
+        * small blocks of rows (:data:`_FAST_CHUNK`), so each step's features are still in
+          cache when the backward pass reads them again;
+        * the features are ``CS = [cos u, sin u]`` (no ``phi`` assembled): the forward is
+          ``CS @ (W_cs / sqrt(m)) + w_0``, the weight gradient ``CS^T a`` per step;
+        * the backward through the features is one product and one in-place multiply:
+          ``g = a @ [W_s; -W_c]^T``, ``g *= CS`` (then ``g``'s halves sum to
+          ``cos u * (a W_s^T) - sin u * (a W_c^T)``), ``dL/dx = g @ [Om'; Om']`` with
+          ``Om' = Omega_x^T / s``.
+        """
+        N, H, d = Y.shape
+        m = self.m
+        inv = 1.0 / np.sqrt(m)
+        Wcs = W[:-1] * inv
+        w0 = W[-1]
+        WswT = np.ascontiguousarray(np.concatenate([Wcs[m:], -Wcs[:m]]).T)  # (d, 2m)
+        OmT = (self.Om[:d] / self.s[:d, None]).T  # (m, d): the state part of the input
+        Om2 = np.ascontiguousarray(np.concatenate([OmT, OmT]))  # (2m, d)
+        lo, hi = (None, None) if self.bounds is None else self.bounds
+        chunk = _FAST_CHUNK
+        CS = np.empty((H, chunk, 2 * m))
+        gbuf = np.empty((chunk, 2 * m))
+        loss = 0.0
+        g_cs = np.zeros((2 * m, d))
+        g_0 = np.zeros(d)
+        for a0 in range(0, N, chunk):
+            b0 = min(N, a0 + chunk)
+            n = b0 - a0
+            x = X0[a0:b0]
+            inside, res = [], []
+            for h in range(H):
+                xin = x if U is None else np.concatenate([x, U[a0:b0, h]], axis=1)
+                proj = (self.standardize(xin) @ self.Om).astype(self.trig_dtype)
+                cs = CS[h, :n]
+                np.cos(proj, out=cs[:, :m])
+                np.sin(proj, out=cs[:, m:])
+                nxt = cs @ Wcs
+                nxt += w0
+                if self.target == "delta":
+                    nxt += x
+                if lo is not None:
+                    inside.append((nxt >= lo) & (nxt <= hi))
+                    np.clip(nxt, lo, hi, out=nxt)
+                else:
+                    inside.append(None)
+                r = (nxt - Y[a0:b0, h]) * mask[a0:b0, h, None]
+                loss += weight * float(np.sum(r * r))
+                res.append(r)
+                x = nxt
+            ad = np.zeros((n, d))
+            for h in range(H - 1, -1, -1):
+                ad = ad + 2.0 * weight * res[h]
+                if inside[h] is not None:
+                    ad = ad * inside[h]
+                cs = CS[h, :n]
+                g_cs += cs.T @ ad
+                g_0 += ad.sum(axis=0)
+                g = gbuf[:n]
+                np.matmul(ad, WswT, out=g)
+                np.multiply(g, cs, out=g)
+                gx = g @ Om2
+                if self.target == "delta":
+                    gx += ad
+                ad = gx
+        grad = np.empty_like(W)
+        grad[:-1] = g_cs * inv
+        grad[-1] = g_0
+        return loss, grad
 
 
 @register

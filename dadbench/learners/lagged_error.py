@@ -108,12 +108,19 @@ def linearised_solve(reg, ro, X0, Y, mask, *, target: str, U=None) -> np.ndarray
             S.reshape(-1, d), U[a:b].reshape(-1, U.shape[-1]))
         F = reg.features(Z).reshape(b - a, H, p)
         if target == "delta":
-            F = np.cumsum(F, axis=1)
+            # np.cumsum(F, axis=1), in place: the same sequential sums (bit for bit), but
+            # contiguous (rows, p) slabs instead of a strided scan along the middle axis
+            # (3.7x faster on a (1638, 5, 1001) block; tests/test_fastpaths.py)
+            for h in range(1, H):
+                F[:, h] += F[:, h - 1]
             T_ = Y[a:b] - X0[a:b, None, :]
         else:
             T_ = Y[a:b]
         k = keep[a:b]
-        Psi, Tk = F[k], T_[k]
+        if k.all():  # views, not copies: the same products
+            Psi, Tk = F.reshape(-1, p), T_.reshape(-1, d)
+        else:
+            Psi, Tk = F[k], T_[k]
         G += Psi.T @ Psi
         B += Psi.T @ Tk
         n += len(Psi)

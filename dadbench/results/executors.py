@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING, Any
 from threadpoolctl import threadpool_limits
 
 from dadbench.errors import DadbenchError, first_line
+from dadbench.model.tuning_cache import sharing
+from dadbench.paths import cache_dir
 from dadbench.results.records import is_complete_file, write_record
 from dadbench.results.runner import run_experiment
 from dadbench.threads import pin_blas
@@ -39,11 +41,16 @@ def run_cell(cell: Cell, *, out_dir: str | Path | None, cache: str | Path | None
     ``{"status": "ok", "record": ...}`` or ``{"status": "failed", "error": ...,
     "traceback": ...}``. With ``out_dir`` the record is written there (atomically) by
     the worker itself, so a finished cell survives whatever happens to the driver.
+
+    The cells of one dataset share their RFF tuning and single-step fit through
+    ``<cache dir>/shared`` (:mod:`dadbench.model.tuning_cache`); records are bit-identical
+    to unshared runs.
     """
     t0 = time.perf_counter()
     try:
-        rec = run_experiment(cell.task_ref, cell.learner, out_dir=out_dir, cache=cache,
-                             command=command, dataset=dataset, **cell.run_kwargs())
+        with sharing(shared_dir(cache)):
+            rec = run_experiment(cell.task_ref, cell.learner, out_dir=out_dir, cache=cache,
+                                 command=command, dataset=dataset, **cell.run_kwargs())
         if rec["config_hash"] != cell.config_hash:  # the plan and the run must agree
             raise RuntimeError(f"record config hash {rec['config_hash']} differs from the "
                                f"planned {cell.config_hash}")
@@ -51,6 +58,11 @@ def run_cell(cell: Cell, *, out_dir: str | Path | None, cache: str | Path | None
     except Exception as exc:
         return {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                 "traceback": traceback.format_exc(), "seconds": time.perf_counter() - t0}
+
+
+def shared_dir(cache: str | Path | None = None) -> Path:
+    """The folder of the work the cells of a dataset share (tunings, single-step fits)."""
+    return cache_dir(cache) / "shared"
 
 
 def _pool_cell(cell: Cell, out_dir: str, cache, command) -> dict:
@@ -225,6 +237,17 @@ def run_pool(todo, *, out_dir, jobs, blas_threads, cache, command, tracker,
 # --------------------------------------------------------------------------------------
 # Ray
 # --------------------------------------------------------------------------------------
+def require_ray():
+    """The ``ray`` module, or the one-line error that says how to get it (a sweep calls
+    this before it generates any data)."""
+    try:
+        import ray  # optional dependency: pip install "dadbench[ray]"
+    except ImportError:
+        raise DadbenchError("the ray executor needs Ray: pip install 'dadbench[ray]' (or use "
+                            "--executor local)") from None
+    return ray
+
+
 def run_ray(todo, datasets: dict[tuple, Any], *, out_dir, jobs, blas_threads, address,
             command, tracker) -> None:
     """Ray tasks on the cluster at ``address`` (or a local instance with ``jobs`` CPUs).
@@ -232,11 +255,7 @@ def run_ray(todo, datasets: dict[tuple, Any], *, out_dir, jobs, blas_threads, ad
     ``datasets`` maps each cell's dataset key to ``(dataset, cache info)``: each goes into
     the object store once. The driver writes the records (workers may be remote).
     """
-    try:
-        import ray  # optional dependency: pip install "dadbench[ray]"
-    except ImportError:
-        raise DadbenchError("the ray executor needs Ray: pip install 'dadbench[ray]' (or use "
-                            "--executor local)") from None
+    ray = require_ray()
     started_here = False
     if not ray.is_initialized():
         # a cluster: dadbench must be installed on every node (records come back here)

@@ -35,6 +35,7 @@ from dadbench.data.cache import load_or_generate
 from dadbench.errors import DadbenchError
 from dadbench.fileio import writable_dir
 from dadbench.learners import available_learners, broken_learners, get_learner_class
+from dadbench.paths import CACHE_FLAG, explicit_cache_dir
 from dadbench.results.executors import (
     SweepResult,
     Tracker,
@@ -47,6 +48,7 @@ from dadbench.results.executors import (
 from dadbench.results.records import RUNS_DIR, config_hash, record_filename
 from dadbench.results.runner import preflight as preflight_run
 from dadbench.results.runner import run_config
+from dadbench.results.schedule import order_cells, recorded_costs
 from dadbench.tasks.ids import task_name
 from dadbench.tasks.task import discover_tasks, get_task
 
@@ -305,6 +307,10 @@ def run_sweep(cells: Sequence[Cell], *, out_dir: str | Path = RUNS_DIR,
         each other (measured by ``benchmarks/blas_threads.py``).
     max_crashes : a cell whose worker process dies this many times is reported failed.
 
+    The cells are dispatched in :func:`dadbench.results.schedule.order_cells` order (seed
+    major, one dataset's cells together, longest first); they share each dataset's RFF
+    tuning and single-step fit through ``<cache>/shared`` (bit-identical records).
+
     Returns
     -------
     SweepResult with counts, failures (cell label, error, traceback) and timings.
@@ -313,11 +319,21 @@ def run_sweep(cells: Sequence[Cell], *, out_dir: str | Path = RUNS_DIR,
         raise DadbenchError(f"executor must be one of {', '.join(EXECUTORS)}, got "
                             f"{executor!r}")
     out_dir = Path(out_dir)
+    new_out = not out_dir.exists()
     writable_dir(out_dir)
+    if explicit_cache_dir(cache) is not None:  # a chosen cache must be writable
+        try:
+            writable_dir(explicit_cache_dir(cache), flag=CACHE_FLAG)
+        except DadbenchError:
+            if new_out:
+                out_dir.rmdir()  # nothing left behind
+            raise
     t0 = time.perf_counter()
     result = SweepResult(cells=len(cells))
     todo = [c for c in cells if not is_done(c, out_dir)]
     result.skipped = len(cells) - len(todo)
+    # one dataset's cells together (they share tuning), longest first (a short tail)
+    todo = order_cells(todo, recorded_costs(out_dir))
     if not todo:
         result.seconds = time.perf_counter() - t0
         return result
