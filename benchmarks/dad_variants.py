@@ -30,7 +30,7 @@ import numpy as np
 
 # every DaD row spells out all its options, so the table stays true when defaults change
 _D = {"starts": "every", "stride": 1, "horizon": 5, "truncate": None, "target": "next",
-      "tune": "one-step-cv"}
+      "tune": "one-step-cv", "variants": None, "patience": None}
 
 
 def _dad(**kw):

@@ -125,3 +125,14 @@ def test_one_planner_dad_needs_one_step_of_truth_more_than_windows():
     assert H == 3
     with pytest.raises(DadbenchError, match="starts must be 'first' or 'every'"):
         plan(10, starts="middle")
+
+
+def test_early_stopping_stops_patience_iterations_after_the_best(pend):
+    train, val, _ = pend
+    dad = DaD(iterations=12, patience=2, variants=None, base_params={"n_features": 100},
+              random_state=0).fit(train, val)
+    vals = [h["val_nrmse_pct"] for h in dad.history_]
+    assert dad.best_iteration_ == int(np.argmin(vals))
+    assert len(vals) - 1 == min(12, dad.best_iteration_ + 2)
+    # no iterate after the best improved on it
+    assert all(v >= vals[dad.best_iteration_] for v in vals[dad.best_iteration_ + 1:])

@@ -62,7 +62,7 @@ def _u0(tiny):
 
 
 def test_registry_has_the_builtin_learners():
-    for name in ("single-step", "dad", "lagged-error", "bptt", "dad-first", "single-step-ms"):
+    for name in ("single-step", "dad", "lagged-error", "bptt", "dad-paper", "single-step-ms"):
         assert name in LEARNERS
 
 

@@ -83,7 +83,7 @@ def test_list_shows_every_learner_with_one_line(plugin_dist, capsys):
     assert listed["tiny-plugin"] == "a throwaway plugin learner from an installed dist"
     assert all(d and "\n" not in d for d in listed.values())
     code, out, _ = _cli(["list"], capsys)
-    for name in ("single-step", "dad", "lagged-error", "bptt", "dad-first",
+    for name in ("single-step", "dad", "lagged-error", "bptt", "dad-paper",
                  "single-step-ms", "tiny-plugin"):
         assert any(line.split()[:1] == [name] for line in out.splitlines()), name
 
@@ -100,16 +100,18 @@ def test_without_the_dist_there_is_no_plugin():
 
 
 def test_variants_are_their_parents_with_other_defaults():
-    from dadbench.learners.variants import DaDFirst, SingleStepMS
+    from dadbench.learners.variants import SingleStepMS, make_variant
 
-    assert issubclass(DaDFirst, DaD) and issubclass(SingleStepMS, SingleStep)
-    first = make_learner("dad-first")
-    assert (first.starts, first.horizon, first.truncate) == ("first", None, None)
+    assert issubclass(SingleStepMS, SingleStep)
     assert make_learner("single-step-ms").tune == "multi-step-val"
-    assert set(DaDFirst._get_param_names()) == set(DaD._get_param_names())
-    assert make_learner("dad-first", horizon=3).horizon == 3
+    assert set(SingleStepMS._get_param_names()) == set(SingleStep._get_param_names())
+    assert make_learner("single-step-ms", tune="one-step-cv").tune == "one-step-cv"
     with pytest.raises(TypeError):
-        DaDFirst(no_such_param=1)
+        SingleStepMS(no_such_param=1)
+    first = make_variant(DaD, "dad-x0-test", "x_0 only", qualname="DaDX0Test",
+                         starts="first", horizon=None)()
+    assert (first.starts, first.horizon, first.truncate) == ("first", None, None)
+    assert set(type(first)._get_param_names()) == set(DaD._get_param_names())
 
 
 def test_unknown_learner_parameter_is_one_line_error():

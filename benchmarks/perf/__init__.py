@@ -14,7 +14,12 @@ and ``bench.md``, one module per question:
     ``mujoco.rollout`` and (closed-loop tasks) raw ``mujoco.batch`` stepping of the same
     model, 1 and 2 threads;
 (e) :mod:`.end_to_end`: wall time of ``dadbench run --task helicopter --learner dad``;
-(f) :mod:`.scaling`: DaD time against the number of trajectories K.
+(f) :mod:`.scaling`: DaD time against the number of trajectories K;
+(h) :mod:`.sweep_cost`: the default sweep's cell-seconds, projected from one dataset's
+    cells run now (shared tuning, the sweep's order) against the committed records;
+(i) :mod:`.sweep_cost`: the BPTT objective's fast path against its plain loop;
+(j) :mod:`.control`: one control evaluation (MPC or learned LQR) at the default settings.
+(h), (i) and (j) run when asked for by letter (``--only hij``).
 
 :mod:`.harness` runs them and writes the results, :mod:`.report` renders the markdown.
 
@@ -42,6 +47,10 @@ FIGURES: dict[str, str] = {
     "d": "generation",
     "e": "end_to_end",
     "f": "scaling",
+    "g": "rendering",  # video tasks; run with --only g (not in the default set)
+    "h": "sweep",  # run with --only h (not in the default set)
+    "i": "bptt_kernel",  # run with --only i (not in the default set)
+    "j": "control",  # run with --only j (not in the default set)
 }
 
 #: What each question's figure is held to, keyed by question (see :data:`FIGURES`).
@@ -52,6 +61,10 @@ TARGETS: dict[str, str] = {
     "generation": "generation >= 70 % of raw multithreaded stepping",
     "end_to_end": "<= 60 s on 2 cores",
     "scaling": "linear in K",
+    "rendering": "our offscreen frames >= 70 % of a bare mujoco.Renderer loop's rate",
+    "sweep": "<= 20 min wall on 2 cores (default sweep, projected)",
+    "bptt_kernel": ">= 2x the plain loop on every task",
+    "control": "<= 60 s wall on 2 cores per control evaluation (oracle and floor included)",
 }
 
 # Sizes of each figure. "full" is the committed run (a few minutes on 2 shared cores);
@@ -60,14 +73,18 @@ TARGETS: dict[str, str] = {
 SIZES: dict[str, dict[str, Any]] = {
     "full": {"a_K": 200, "a_N": 5, "a_repeats": 2, "b_K": 100, "b_N": (5, 50),
              "c_K": 100, "c_N": 20, "d_K": 300, "d_repeats": 2, "d_raw_traj": 60,
-             "f_K": (250, 500, 1000, 2000), "f_N": 3, "e": True, "rate_repeats": 5},
+             "f_K": (250, 500, 1000, 2000), "f_N": 3, "e": True, "rate_repeats": 5,
+             "h_task": "pendulum", "i_tasks": ("pendulum", "helicopter"), "i_pairs": 3},
     "quick": {"a_K": 40, "a_N": 3, "a_repeats": 1, "b_K": 20, "b_N": (2, 6),
               "c_K": 12, "c_N": 4, "d_K": 100, "d_repeats": 1, "d_raw_traj": 20,
-              "f_K": (40, 80), "f_N": 1, "e": True, "e_K": 60, "rate_repeats": 3},
+              "f_K": (40, 80), "f_N": 1, "e": True, "e_K": 60, "rate_repeats": 3,
+              "h_task": "pendulum", "h_learners": ("single-step", "dad-paper"),
+              "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 60},
     "tiny": {"a_K": 12, "a_N": 2, "a_repeats": 1, "b_K": 10, "b_N": (1, 2),
              "c_K": 8, "c_N": 2, "d_K": 12, "d_repeats": 1, "d_raw_traj": 4,
              "f_K": (10, 20), "f_N": 1, "e": False, "rate_repeats": 1, "n_features": 50,
-             "d_tasks": ("cartpole",)},
+             "d_tasks": ("cartpole",), "h_task": "pendulum", "h_learners": ("single-step",),
+             "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 12},
 }
 
 

@@ -28,17 +28,22 @@ is :func:`dad_terms`, which builds each predicted state's features once, for the
 prediction and for the Gram update (tested equal to :func:`dad_pairs` + ``partial_fit``).
 Every other regressor is refit on the aggregate each iteration, capped at
 ``max_aggregate`` rows: the single-step pairs are always kept, and of the DaD pairs a
-uniform random subset over all iterations so far (:class:`_Reservoir`). ``history_``
-records ``aggregate_size`` (rows used) and ``pairs_seen``.
+uniform random subset over all iterations so far
+(:class:`~dadbench.learners.aggregate.Reservoir`). ``history_`` records ``aggregate_size`` (rows used) and ``pairs_seen``.
 
 Defaults
 --------
-Chosen by measurement: ``results/dad_variants.md`` (``benchmarks/dad_variants.py``)
-compares the variants on pendulum, cartpole and the helicopter. Restarts from every step
-with a short horizon (``horizon=3``) beat the naive whole-trajectory rollout; errors grow
-with the horizon; the selected iteration stays well under ``iterations=10``; truncation
-and residual targets do not help on average, so ``truncate=None`` and ``target="next"``.
-Each iteration adds ``K_train * (T - 2) * min(H, T - 2)`` rows.
+``variants="auto"``: the registered ``dad`` fits a small family from one shared iterate 0
+(restarts from every step with horizon 3, with horizon 5, and the authors' full-horizon
+filtered loop, :mod:`~dadbench.learners.dad_paper`), each for at most ``iterations=30``
+iterations with early stopping (``patience=5``), and returns the best iterate of the
+best variant on the **validation** split (:mod:`~dadbench.learners.dad_select`; the
+record's ``learner.variant`` / ``learner.variants`` say which won and hold each
+variant's validation curve). No single variant wins on every task
+(``results/dad_variants.md``, ``results/dad_select_cost.md``), so the task's own
+validation split chooses. ``variants=None`` runs the one configuration ``starts`` /
+``horizon`` / ``truncate`` (the previous default: ``horizon=3``, 10 iterations).
+Each restart iteration adds ``K_train * (T - 2) * min(H, T - 2)`` rows.
 """
 
 from __future__ import annotations
@@ -48,6 +53,8 @@ from typing import ClassVar
 
 import numpy as np
 
+from dadbench.learners.aggregate import Reservoir
+from dadbench.learners.aggregate import Reservoir as _Reservoir  # noqa: F401 (old name)
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,
     POSITIVE,
@@ -58,6 +65,7 @@ from dadbench.learners.base import (
     Learner,
     register,
 )
+from dadbench.learners.dad_select import VARIANTS_CONSTRAINT, select_variant
 from dadbench.learners.windows import plan
 from dadbench.model import regressors
 from dadbench.model.dynamics import make_targets, model_input
@@ -206,7 +214,16 @@ class DaD(IterativeLearner):
         As for :class:`~dadbench.learners.single_step.SingleStep` (iterate 0 is exactly
         that model).
     iterations : int
-        Number of DaD iterations N.
+        Most DaD iterations N (of each variant).
+    variants : str or None
+        ``"auto"`` (the default): fit each variant of :data:`~dadbench.learners.dad_select.FAMILY`
+        from the shared iterate 0 and return the best iterate of the best on validation
+        (:func:`~dadbench.learners.dad_select.select_variant`); a comma-separated list of
+        family names: those only; ``None``: the one configuration ``starts`` / ``stride``
+        / ``horizon`` / ``truncate`` below (which apply only then).
+    patience : int or None
+        Stop a variant once this many iterations pass without a better validation
+        iterate (``None``: run all ``iterations``).
     starts : {"every", "first"}
         Rollout start points: every ``stride``-th step, or ``x_0`` only (Algorithm 1).
     stride : int
@@ -227,11 +244,13 @@ class DaD(IterativeLearner):
     history_ : list of per-iteration dicts (train / val multi-step error in %,
         single-step loss on the aggregate, aggregate size, rows added, seconds)
     fit_seconds_ : float
+    variant_ : str or None, the winning variant (``None`` when ``variants=None``)
+    variants_ : dict, per variant: its validation curve, best iterate and error
     """
 
     name = "dad"
-    description = ("Data as Demonstrator (Algorithm 1), restarts from every step, "
-                   "horizon 3 (measured defaults)")
+    description = ("Data as Demonstrator, the best on validation of restarts (horizon 3 "
+                   "or 5) and the authors' filtered loop, early-stopped, <= 30 iterations")
     _parameter_constraints = {
         **Learner._parameter_constraints,
         "iterations": [NON_NEGATIVE_INT],
@@ -240,6 +259,8 @@ class DaD(IterativeLearner):
         "horizon": [POSITIVE_INT, None],
         "truncate": [POSITIVE, None],
         "max_aggregate": [Constraint("positive", lambda v: int(v) >= 1)],
+        "variants": [VARIANTS_CONSTRAINT, None],
+        "patience": [POSITIVE_INT, None],
     }
     #: How an iteration is computed on a normal-equation base without truncation:
     #: ``"auto"`` and ``"fused"`` use :func:`dad_terms`, ``"pairs"`` :func:`dad_pairs` +
@@ -248,8 +269,8 @@ class DaD(IterativeLearner):
     _solver: ClassVar[str] = "auto"
 
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
-                 iterations=10, starts="every", stride=1, horizon=3, truncate=None,
-                 max_aggregate=200_000, random_state=0):
+                 iterations=30, starts="every", stride=1, horizon=3, truncate=None,
+                 max_aggregate=200_000, variants="auto", patience=5, random_state=0):
         self.base = base
         self.base_params = base_params
         self.target = target
@@ -260,6 +281,8 @@ class DaD(IterativeLearner):
         self.horizon = horizon
         self.truncate = truncate
         self.max_aggregate = max_aggregate
+        self.variants = variants
+        self.patience = patience
         self.random_state = random_state
 
     def _aggregate_loss(self, reg, X, Y) -> float:
@@ -279,12 +302,30 @@ class DaD(IterativeLearner):
         """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs,
                                                   need_val=True)
-        rng = np.random.default_rng(self.random_state + 104729)
         t0 = time.perf_counter()
         reg, X0, Y0 = self._fit_single_step(train, val, U_tr, U_va)
+        data = (train, val, U_tr, U_va)
+        if self.variants is None:
+            self._run(reg, X0, Y0, data, t0, starts=self.starts, horizon=self.horizon,
+                      truncate=self.truncate, patience=self.patience,
+                      on_iteration=on_iteration, progress=progress)
+            self._finish(t0)
+        else:
+            select_variant(self, reg, X0, Y0, data, t0, on_iteration=on_iteration,
+                           progress=progress)
+        return self
+
+    def _run(self, reg, X0, Y0, data, t0, *, starts, horizon, truncate, patience=None,
+             floor=None, on_iteration=None, progress=None):
+        """The restart iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0);
+        leaves ``history_`` and the selection for :meth:`_finish`. Stops early once
+        ``patience`` iterations pass without a validation error below the best so far
+        (and below ``floor``, another variant's best, when given)."""
+        train, val, U_tr, U_va = data
+        rng = np.random.default_rng(self.random_state + 104729)
         incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
         agg_X, agg_Y = [X0], [Y0]
-        pool = _Reservoir(max(0, int(self.max_aggregate) - len(X0)), X0.shape[1],
+        pool = Reservoir(max(0, int(self.max_aggregate) - len(X0)), X0.shape[1],
                           Y0.shape[1])
         model = self._wrap(reg)
 
@@ -303,21 +344,23 @@ class DaD(IterativeLearner):
             return rec
 
         self._start(model, record(0, time.perf_counter() - t0, {"added": int(len(X0))}))
+        if floor is not None and floor < self._selection["val"]:
+            self._selection["val"] = floor  # only an iterate beating the family's best counts
         if on_iteration is not None:
             on_iteration(0, model)
         bar = progress.task("DaD iterations", total=int(self.iterations)) if progress else None
-        fused = (incremental and self._solver != "pairs" and self.truncate is None
+        fused = (incremental and self._solver != "pairs" and truncate is None
                  and isinstance(reg, NormalEquationRidge))
         for it in range(1, int(self.iterations) + 1):
             t1 = time.perf_counter()
             if fused:
-                G, B, yy, n, info = dad_terms(model, train, inputs=U_tr, starts=self.starts,
-                                              stride=self.stride, horizon=self.horizon)
+                G, B, yy, n, info = dad_terms(model, train, inputs=U_tr, starts=starts,
+                                              stride=self.stride, horizon=horizon)
                 reg.add_terms(G, B, yy, n)
             else:
-                Xh, Xn, info = dad_pairs(model, train, inputs=U_tr, starts=self.starts,
-                                         stride=self.stride, horizon=self.horizon,
-                                         truncate=self.truncate)
+                Xh, Xn, info = dad_pairs(model, train, inputs=U_tr, starts=starts,
+                                         stride=self.stride, horizon=horizon,
+                                         truncate=truncate)
                 Yh = make_targets(Xh, Xn, self.target)
                 if incremental:
                     reg.partial_fit(Xh, Yh)
@@ -335,32 +378,7 @@ class DaD(IterativeLearner):
             best_val = self._offer(it, model, rec["val_nrmse_pct"])
             if bar:
                 bar.advance(val=f"{rec['val_nrmse_pct']:.2f}%", best=f"{best_val:.2f}%")
+            if patience is not None and it - self._selection["it"] >= int(patience):
+                break
         if bar:
             bar.close()
-        self._finish(t0)
-        return self
-
-
-class _Reservoir:
-    """A uniform random subset, without replacement, of at most ``room`` rows out of all
-    rows ever added (bottom-k sampling: each row gets a U(0, 1) key on arrival and the
-    ``room`` smallest keys are kept). Unlike re-subsampling the previous subset, this keeps
-    every iteration's pairs in proportion to their number."""
-
-    def __init__(self, room: int, d_in: int, d_out: int):
-        self.room = int(room)
-        self.X = np.empty((0, d_in))
-        self.Y = np.empty((0, d_out))
-        self.keys = np.empty(0)
-        self.seen = 0
-
-    def add(self, X, Y, rng: np.random.Generator) -> None:
-        self.seen += len(X)
-        keys = np.concatenate([self.keys, rng.random(len(X))])
-        AX = np.concatenate([self.X, X])
-        AY = np.concatenate([self.Y, Y])
-        if len(keys) > self.room:
-            keep = np.sort(np.argpartition(keys, self.room)[: self.room]) if self.room else \
-                np.empty(0, dtype=np.int64)
-            AX, AY, keys = AX[keep], AY[keep], keys[keep]
-        self.X, self.Y, self.keys = AX, AY, keys

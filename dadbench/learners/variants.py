@@ -2,9 +2,13 @@
 
 A variant is a real subclass (so ``clone``, pickling and ``get_params`` work) whose
 ``__init__`` has the same keyword-only parameters as its parent, with some defaults
-changed. ``dadbench run --learner dad-first`` is then the same as
-``--learner dad --param starts=first --param horizon=null``, but shows up in
-``dadbench list`` and on the leaderboard under its own name.
+changed. ``dadbench run --learner single-step-ms`` is then the same as
+``--learner single-step --param tune=multi-step-val``, but shows up in ``dadbench list``
+and on the leaderboard under its own name.
+
+The former ``dad-first`` variant (Algorithm 1 from x_0 only, no filter) is gone:
+``dad-paper`` replaces it (:mod:`dadbench.learners.dad_paper`; with both of its filters
+off it is the same loop).
 """
 
 from __future__ import annotations
@@ -13,7 +17,6 @@ import inspect
 import sys
 
 from dadbench.learners.base import Learner, register
-from dadbench.learners.dad import DaD
 from dadbench.learners.single_step import SingleStep
 
 
@@ -57,14 +60,9 @@ def make_variant(parent: type[Learner], name: str, description: str, *, qualname
     return cls
 
 
-DaDFirst = register(make_variant(
-    DaD, "dad-first",
-    "naive Algorithm 1: rollouts from x_0 only, over the whole trajectory, no truncation",
-    qualname="DaDFirst", starts="first", horizon=None, truncate=None))
-
 SingleStepMS = register(make_variant(
     SingleStep, "single-step-ms",
     "single-step baseline tuned on multi-step validation error (the stronger baseline)",
     qualname="SingleStepMS", tune="multi-step-val"))
 
-VARIANTS = (DaDFirst, SingleStepMS)
+VARIANTS = (SingleStepMS,)

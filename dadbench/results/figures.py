@@ -25,6 +25,7 @@ import numpy as np
 
 from dadbench.fileio import atomic_write_bytes, writable_dir
 from dadbench.results.records import base_label, task_info, test_metrics
+from dadbench.results.video_figures import fig3_frames
 
 MAX_CHANNELS = 4
 
@@ -69,9 +70,11 @@ def _groups(recs):
 
 
 def _stack(seqs):
-    """Stack ragged per-seed sequences (truncated to the shortest): (n_seeds, L)."""
-    L = min(len(s) for s in seqs)
-    return np.array([[np.nan if v is None else float(v) for v in s[:L]] for s in seqs])
+    """Stack ragged per-seed sequences, NaN-padded to the longest (a seed that stopped
+    early, e.g. ``dad``'s early stopping, leaves the mean of the others): (n_seeds, L)."""
+    L = max(len(s) for s in seqs)
+    return np.array([[np.nan if v is None else float(v) for v in s] + [np.nan] * (L - len(s))
+                     for s in seqs])
 
 
 def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
@@ -237,6 +240,8 @@ def make_figures(records: list[dict], out_dir: str | Path, *, progress=None) -> 
                  f"{tid}: DaD iterations (train / validation multi-step error, aggregate loss)"),
                 ("horizon", horizon, f"{tid}: error against horizon, every learner"),
                 ("rollout", rollout, f"{tid}: example test rollout, truth against each learner"),
+                ("fig3", fig3_frames, f"{tid}: Fig. 3 analogue, truth / single-step / DaD "
+                 "frames at steps 1, 9, 16"),  # video tasks only
         ):
             p = fn(tid, recs, out_dir / f"{tid}_{kind}.png")
             if p is not None:

@@ -1,0 +1,111 @@
+"""The default ``dad``: a small family of DaD variants, chosen on the validation split.
+
+Every variant starts from the same iterate 0 (the single-step model and its tuning, fit
+once) and runs at most ``iterations`` DaD iterations, stopping early once ``patience``
+iterations pass without a validation iterate better than the family's best so far
+(:func:`select_variant`). The returned model is the iterate
+with the lowest validation multi-step error over all variants (iterate 0 included, so
+``dad`` is never worse than single-step on validation). Only the training split feeds
+the fits and only the validation split the choice (``tests/test_dad_select.py``).
+
+Budget: at most ``len(family) * iterations`` DaD iterations (3 x 30 by default); with
+early stopping far fewer. Measured (``results/dad_select_cost.md``,
+``benchmarks/dad_select_cost.py``, seed 0, K = 1000): 1.2-2.2x the CPU time of the
+previous default (restarts, horizon 3, 10 iterations) on pendulum, cartpole and the
+helicopter; early stopping on each variant's own best instead cost 2.7x / 5x on
+pendulum / cartpole, for the same choices there.
+
+On a base that refits from scratch every iteration (sklearn trees, ...), each variant
+refits once per iteration on its aggregate, capped at ``max_aggregate`` rows: the
+selection costs about the sum of the variants' iterations in tree fits (measured 2.0x
+the previous default on the leaderboard's ExtraTrees grid, pendulum).
+"""
+
+from __future__ import annotations
+
+import copy
+
+from dadbench.learners.base import Constraint
+from dadbench.learners.dad_paper import DaDPaper
+
+#: name -> how the variant rolls out: ``("restart", horizon)`` restarts from every step
+#: with that horizon; ``("paper",)`` is :class:`DaDPaper`'s loop (x_0, full horizon,
+#: the two-threshold filter).
+FAMILY = {"paper": ("paper",), "restart-3": ("restart", 3), "restart-5": ("restart", 5)}
+
+
+def variant_names(spec) -> list[str]:
+    """The family members named by ``spec``: ``"auto"`` (all) or ``"a,b"``."""
+    if spec == "auto":
+        return list(FAMILY)
+    names = [n.strip() for n in str(spec).split(",") if n.strip()]
+    if not names or any(n not in FAMILY for n in names):
+        raise ValueError(f"unknown variant in {spec!r}")
+    return names
+
+
+def _valid(spec) -> bool:
+    try:
+        return isinstance(spec, str) and bool(variant_names(spec))
+    except ValueError:
+        return False
+
+
+VARIANTS_CONSTRAINT = Constraint(
+    "'auto' or a comma-separated list of " + ", ".join(FAMILY), _valid)
+
+
+def _paper_runner(est, reg) -> DaDPaper:
+    """A :class:`DaDPaper` sharing ``est``'s base, iterate 0 and fitted attributes."""
+    incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
+    run = DaDPaper(base=est.base, base_params=est.base_params, target=est.target,
+                   tune=est.tune, iterations=est.iterations, random_state=est.random_state,
+                   max_train_size=None if incremental else est.max_aggregate)
+    for attr in ("bounds_", "n_inputs_", "base_params_", "tuning_"):
+        setattr(run, attr, getattr(est, attr))
+    return run
+
+
+def select_variant(est, reg, X0, Y0, data, t0, *, on_iteration=None, progress=None) -> None:
+    """Run each variant of ``est.variants`` from iterate 0 ``reg``, in family order, and
+    keep the best on validation; sets ``est``'s ``history_`` (the winner's), ``variant_``,
+    ``variants_``, ``model_``, ``best_iteration_``, ``single_step_model_`` and
+    ``fit_seconds_``.
+
+    Early stopping is on the family's best: a variant stops once ``est.patience``
+    iterations pass without an iterate better than every iterate seen so far, its own
+    and the earlier variants' (the slow, cheap ``paper`` loop runs first). The choice is
+    the same as running every variant to its own early stop and taking the best, except
+    where a later variant would have overtaken the best only after ``patience`` iterations
+    behind it; it costs far less where one variant leads (measured:
+    ``results/dad_select_cost.md``)."""
+    best = None  # (val, name, selection)
+    runs = {}
+    for name in variant_names(est.variants):
+        kind = FAMILY[name]
+        models = {}
+        keep = None if on_iteration is None else (
+            lambda it, m, models=models: models.__setitem__(it, copy.deepcopy(m)))
+        runner = est if kind[0] == "restart" else _paper_runner(est, reg)
+        kw = {"starts": "every", "horizon": kind[1], "truncate": None} \
+            if kind[0] == "restart" else {}
+        runner._run(copy.deepcopy(reg), X0, Y0, data, t0, patience=est.patience,
+                    floor=None if best is None else best[0], on_iteration=keep,
+                    progress=progress, **kw)
+        sel = runner._selection
+        del runner._selection
+        runs[name] = (runner.history_, runner.single_step_model_, models)
+        if best is None or sel["val"] < best[0]:  # beat the family's best (ties: earlier)
+            best = (sel["val"], name, sel)
+    _, name, selection = best
+    history, ss_model, models = runs[name]
+    est.history_, est._selection, est.single_step_model_ = history, selection, ss_model
+    est.variant_ = name
+    curves = {n: [h["val_nrmse_pct"] for h in r[0]] for n, r in runs.items()}
+    est.variants_ = {n: {"val_curve": c, "best_iteration": int(min(range(len(c)),
+                                                                   key=c.__getitem__)),
+                         "best_val_pct": min(c), "iterations_run": len(c) - 1}
+                     for n, c in curves.items()}
+    for it in sorted(models):  # recordings see the winner's iterates, in order
+        on_iteration(it, models[it])
+    est._finish(t0)
