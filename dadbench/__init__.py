@@ -9,6 +9,7 @@ stages before it (``tests/test_architecture.py`` checks this)::
     model/     the learned model: base regressors, tuning, the batched rollout, metrics
     learners/  single-step, DaD, lagged-error, BPTT and their registry
     results/   one run, run records, sweeps, the leaderboard and its figures
+    api        ``dadbench.evaluate``: score your own regressor, learner or f(x, u)
     viz/       rerun recordings;  envs/  Gymnasium envs;  cli  the command line
 
 Below them sit leaf modules every stage shares: ``errors``, ``registry``, ``arrays``,
@@ -18,7 +19,7 @@ Below them sit leaf modules every stage shares: ``errors``, ``registry``, ``arra
 from dadbench._version import __version__
 from dadbench.errors import DadbenchError
 
-__all__ = ["DadbenchError", "LearnedDynamicsEnv", "__version__"]
+__all__ = ["DadbenchError", "LearnedDynamicsEnv", "__version__", "evaluate"]
 
 
 def __getattr__(name):
@@ -27,4 +28,8 @@ def __getattr__(name):
         from dadbench.envs import LearnedDynamicsEnv
 
         return LearnedDynamicsEnv
+    if name == "evaluate":  # lazy: the whole pipeline (mujoco, the learners) loads with it
+        from dadbench.api import evaluate
+
+        return evaluate
     raise AttributeError(f"module 'dadbench' has no attribute {name!r}")

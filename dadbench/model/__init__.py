@@ -1,2 +1,4 @@
 """Stage 4, the learned model: base regressors, their tuning, the one batched rollout and
 the multi-step metrics."""
+
+from dadbench.model import neural as _neural  # noqa: F401  (registers the ``mlp`` base)
