@@ -1,0 +1,177 @@
+"""The leaderboard's control and distribution-shift section, and the objective-mismatch plot.
+
+From the records that carry them: the shifted test split's error beside the ordinary test
+error (a task's ``[shift]``), the control score (``dadbench run --control``), a figure of
+multi-step test error against control score (one point per learner x seed, Lambert et
+al. 2020's objective mismatch), and a generated paragraph that says, per task, whether
+lower multi-step error went with better control (Spearman's rank correlation over the
+fitted models).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from dadbench.fileio import writable_dir
+from dadbench.results.figures import _plt, _save
+from dadbench.results.leaderboard import t_interval
+from dadbench.results.records import (
+    RunRecord,
+    control_result,
+    shift_metrics,
+    test_metrics,
+)
+
+__all__ = ["control_points", "control_section", "mismatch_figure", "mismatch_paragraph",
+           "summary_lines"]
+
+#: Rank correlations with a two-sided p-value below this are called a relation.
+ALPHA = 0.05
+
+
+def _num(v, fmt=".2f") -> str:
+    return "—" if v is None or not math.isfinite(v) else format(v, fmt)
+
+
+def _pm(values, fmt=".2f") -> str:
+    ci = t_interval(values)
+    if ci["n"] == 0:
+        return "—"
+    half = "" if ci["n"] < 2 else f" ± {format(ci['half'], fmt)}"
+    return format(ci["mean"], fmt) + half
+
+
+def summary_lines(record: RunRecord) -> list[str]:
+    """The lines ``dadbench run`` adds for a shifted split and a control score."""
+    out = []
+    s = shift_metrics(record)
+    if s is not None:
+        b = shift_metrics(record, baseline=True)
+        out.append(f"shifted test split: {s['nrmse_pct']:.3f} % (single-step "
+                   f"{b['nrmse_pct']:.3f} %) on {s['n_trajectories']} trajectories drawn "
+                   "outside the training distribution")
+    c = control_result(record)
+    if c is not None:
+        out.append(f"control score ({c['method']}): {_num(c['score'], '.3f')} = (J_model - "
+                   f"J_floor) / (J_oracle - J_floor), costs {c['cost_model']:.4g} / "
+                   f"{c['cost_oracle']:.4g} / {c['cost_floor']:.4g} over "
+                   f"{len(c['episode_costs']['model'])} episodes")
+    return out
+
+
+def control_points(records: list[RunRecord]) -> dict[str, list[dict]]:
+    """task -> one point per record with a control score: learner, seed, error, score."""
+    out: dict[str, list[dict]] = defaultdict(list)
+    for r in records:
+        c = control_result(r)
+        if c is None or c.get("score") is None or not math.isfinite(c["score"]):
+            continue
+        out[r["config"]["task_id"]].append({
+            "learner": r["config"]["learner"], "seed": r["config"]["seed"],
+            "base": r["config"]["base"], "error": float(test_metrics(r)["nrmse_pct"]),
+            "score": float(c["score"]), "method": c["method"],
+            "ratio": c.get("cost_ratio")})
+    return dict(out)
+
+
+def mismatch_paragraph(points: dict[str, list[dict]]) -> str:
+    """Per task, from the numbers: did lower multi-step error go with better control?"""
+    parts = []
+    for tid, pts in sorted(points.items()):
+        if len(pts) < 3:
+            parts.append(f"On {tid} only {len(pts)} fitted model(s) have a control "
+                         "score, too few to relate error and control.")
+            continue
+        err = np.array([p["error"] for p in pts])
+        sc = np.array([p["score"] for p in pts])
+        rho, pval = stats.spearmanr(err, sc)
+        means = defaultdict(list)
+        for p in pts:
+            means[p["learner"]].append(p)
+        by_err = min(means, key=lambda n: np.mean([p["error"] for p in means[n]]))
+        by_ctl = max(means, key=lambda n: np.mean([p["score"] for p in means[n]]))
+        if not math.isfinite(rho):
+            verdict = "the scores do not vary, so nothing can be said"
+        elif pval < ALPHA and rho < 0:
+            verdict = "lower multi-step error went with better control"
+        elif pval < ALPHA and rho > 0:
+            verdict = ("lower multi-step error went with *worse* control (objective "
+                       "mismatch)")
+        else:
+            verdict = ("lower multi-step error did not go reliably with better control "
+                       f"(p ≥ {ALPHA})")
+        same = ("the same learner" if by_err == by_ctl
+                else f"not the same: `{by_ctl}` controlled best")
+        parts.append(f"On {tid}, over {len(pts)} fitted models ({len(means)} learners x "
+                     f"seeds), Spearman's ρ between test error and control score is "
+                     f"{rho:+.2f} (p = {pval:.2g}): {verdict}. The learner with the lowest "
+                     f"mean error, `{by_err}`, and the best mean controller are {same}.")
+    return " ".join(parts)
+
+
+def control_section(records: list[RunRecord]) -> str:
+    """The Markdown section (empty when no record has a shifted split or a control score)."""
+    groups: dict[tuple, list[RunRecord]] = defaultdict(list)
+    for r in records:
+        if shift_metrics(r) is not None or control_result(r) is not None:
+            groups[(r["config"]["task_id"], r["config"]["learner"], r["config"]["base"])
+                   ].append(r)
+    if not groups:
+        return ""
+    out = ["\n## Control and distribution shift\n\n",
+           "*test %*: the ordinary test error; *shifted %*: the same models on the task's "
+           "shifted test split (`[shift]`: starts, policy or physical parameters outside "
+           "the training distribution); *control*: (J_model − J_floor) / (J_oracle − "
+           "J_floor) on summed episode costs in the true simulator (1: as good as the "
+           "oracle, 0: as the floor); MPC tasks plan with the cross-entropy method on the "
+           "learned model, the oracle plans the same way on the true simulator, the floor "
+           "applies no input; on LQR tasks the gain is designed on the learned model's "
+           "hover linearization, the oracle is the task's own LQR, the floor holds the trim "
+           "(*J_oracle/J_model* shows how far the learned LQR is from the oracle). Mean ± "
+           "95 % t-interval over seeds.\n\n",
+           "| task | learner | base | seeds | test % | shifted % | control | "
+           "J_oracle/J_model |\n", "|---|---|---|---:|---:|---:|---:|---:|\n"]
+    for (tid, learner, base), recs in sorted(groups.items()):
+        shifted = [shift_metrics(r)["nrmse_pct"] for r in recs if shift_metrics(r)]
+        ctl = [control_result(r) for r in recs if control_result(r)]
+        ratio = [c["cost_ratio"] for c in ctl if c.get("cost_ratio") is not None]
+        out.append(f"| {tid} | {learner} | {base} | {len(recs)} "
+                   f"| {_pm([test_metrics(r)['nrmse_pct'] for r in recs])} "
+                   f"| {_pm(shifted)} | {_pm([c['score'] for c in ctl], '.3f')} "
+                   f"| {_pm(ratio, '.3f')} |\n")
+    points = control_points(records)
+    if points:
+        out.append("\n" + mismatch_paragraph(points) + "\n")
+    return "".join(out)
+
+
+def mismatch_figure(records: list[RunRecord], out_dir: str | Path) -> list[dict]:
+    """The objective-mismatch figure (one panel per task with control scores), as a
+    leaderboard figure entry (``[]`` without control scores)."""
+    points = control_points(records)
+    if not points:
+        return []
+    plt = _plt()  # matplotlib is imported only here
+    n = len(points)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
+    for ax, (tid, pts) in zip(axes[0], sorted(points.items()), strict=True):
+        for i, learner in enumerate(sorted({p["learner"] for p in pts})):
+            mine = [p for p in pts if p["learner"] == learner]
+            ax.scatter([p["error"] for p in mine], [p["score"] for p in mine], s=22,
+                       label=learner, color=f"C{i}")
+        ax.set_title(tid, fontsize=9)
+        ax.set_xlabel("multi-step test error %")
+        ax.set_ylabel("control score")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    writable_dir(Path(out_dir))
+    path = Path(out_dir) / "objective_mismatch.png"
+    return [{"path": str(_save(fig, path)), "kind": "objective_mismatch", "task": None,
+             "caption": "objective mismatch: multi-step test error against control score, "
+                        "one point per learner x seed"}]
