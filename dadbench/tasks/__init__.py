@@ -13,5 +13,6 @@ from dadbench.tasks.task import (
     load_task,
     resolve_task_id,
 )
+from dadbench.tasks.video_spec import VideoTask  # registers the task kind 'video'
 
-__all__ = ["Task", "TaskSpec", "discover_tasks", "get_task", "load_task", "resolve_task_id"]
+__all__ = ["Task", "TaskSpec", "VideoTask", "discover_tasks", "get_task", "load_task", "resolve_task_id"]

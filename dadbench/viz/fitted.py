@@ -9,6 +9,7 @@ from dadbench.errors import DadbenchError
 from dadbench.viz.hooks import IterationRecorder
 from dadbench.viz.layout import dedupe
 from dadbench.viz.recording import RecordingInfo, write_recording
+from dadbench.viz.video_frames import frame_logger
 
 #: Test trajectories recorded when none are chosen.
 DEFAULT_TRAJECTORIES = 3
@@ -89,8 +90,11 @@ def record_models(path, task, dataset, fitted: Sequence[Fitted], *,
         if f.iterations is not None and len(f.iterations.models) > 1:
             dad[lab] = f.iterations.rollouts(truth, inputs=U, best=f.best, history=f.history)
     dt = float(dataset.meta.get("dt", task.spec.simulation.dt))
+    frames = (frame_logger(dataset, ids, preds, dt) if "video_basis" in dataset.extra
+              else None)  # a video task: predicted frames beside the true ones
     return write_recording(path, task, truth, preds, trajectory_ids=ids, dad=dad, dt=dt,
-                           spawn=spawn, recording_name=recording_name, inputs=U)
+                           spawn=spawn, recording_name=recording_name, inputs=U,
+                           per_trajectory=frames)
 
 
 def fitted_from_run(learner_label: str, est, baseline, recorder: IterationRecorder | None,

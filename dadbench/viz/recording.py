@@ -19,7 +19,7 @@ Timelines: ``time`` (simulation time, seconds), ``step`` (state index) and
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -134,7 +134,8 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
                     dt: float | None = None, spawn: bool = False,
                     application_id: str = "dadbench",
                     recording_name: str | None = None,
-                    inputs: np.ndarray | None = None) -> RecordingInfo:
+                    inputs: np.ndarray | None = None,
+                    per_trajectory: Callable | None = None) -> RecordingInfo:
     """Write a rerun recording of true and predicted rollouts to ``path`` (.rrd).
 
     The file is written atomically (a hidden temporary file, renamed when complete).
@@ -154,6 +155,8 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
     application_id, recording_name : rerun's names for the recording
     inputs : (N, T-1, n_u) the replayed inputs of a controlled task, logged beside the
         channels (``None`` for an autonomous task)
+    per_trajectory : optional ``hook(log, root, k)`` logging more of recorded trajectory
+        ``k`` (a video task's frames, :mod:`dadbench.viz.video_frames`)
 
     Returns
     -------
@@ -212,6 +215,8 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
                                trace_label, step_idx)
                 _log_series(log, root, truth[k], [preds[n][k] for n in labels], labels, colors,
                             ch_parts, step_idx)
+                if per_trajectory is not None:
+                    per_trajectory(log, root, k)
                 if inputs is not None:
                     in_idx = [rr.TimeColumn("step", sequence=steps[:-1]),
                               rr.TimeColumn("time", duration=steps[:-1] * dt)]

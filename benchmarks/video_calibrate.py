@@ -1,0 +1,67 @@
+"""Calibrate a video task's drive with the single-step learner only (never DaD).
+
+Each variant is a ``;``-separated list of ``dotted.key=JSON`` overrides of the task file
+(``drive.0.std=[1,1,0.5]``, ``drive.0.tau=3``, ``frames.keep=3``, ``episodes.count=10``).
+For each it generates the dataset, fits the tuned single-step RFF baseline and prints
+its test normalized error (the paper's metric on the PCA coefficients):
+
+    python benchmarks/video_calibrate.py flag "" "drive.0.tau=3" "drive.0.std=[1,1,0.3]"
+
+The chosen values and the measured errors go into the task file's comments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+from benchmarks.calibrate import _dump_toml
+from dadbench.data.generate import generate
+from dadbench.learners import make_learner
+from dadbench.model.metrics import evaluate
+from dadbench.tasks import get_task, resolve_task_id
+
+
+def apply(raw: dict, variant: str) -> dict:
+    r = json.loads(json.dumps(raw))
+    for item in filter(None, (s.strip() for s in variant.split(";"))):
+        key, _, val = item.partition("=")
+        *path, last = key.split(".")
+        node = r
+        for p in path:
+            node = node[int(p)] if isinstance(node, list) else node.setdefault(p, {})
+        node[int(last) if isinstance(node, list) else last] = json.loads(val)
+    return r
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("task")
+    ap.add_argument("variants", nargs="*", default=[""])
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+    path = resolve_task_id(a.task)
+    raw = tomllib.loads(path.read_text())
+    raw["model"] = str((path.parent.parent / "models" / raw["model"]).resolve())
+    print("variant\tSS_test_nrmse_pct\tpixel_var_explained\tgen_s")
+    for v in a.variants or [""]:
+        with tempfile.TemporaryDirectory() as tmp:
+            p = Path(tmp) / "variant.toml"
+            p.write_text(_dump_toml(apply(raw, v)))
+            task = get_task(str(p))
+            t0 = time.perf_counter()
+            ds = generate(task, seed=a.seed)
+            gen = time.perf_counter() - t0
+        ss = make_learner("single-step", random_state=a.seed).fit(ds.part("train"),
+                                                                  ds.part("val"))
+        ev = evaluate(ss, ds.part("test", clean=True))
+        print(f"{v or '(as in the file)'}\t{ev['nrmse_pct']:.2f}\t"
+              f"{ds.meta['explained_variance']:.3f}\t{gen:.0f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,162 @@
+"""Video-texture datasets: rendered frames -> PCA coefficients -> windows, split by episode.
+
+:func:`generate_video` renders ``E`` continuous episodes
+(:func:`~dadbench.sim.render.simulate_episodes`), draws the train / val / test split
+*over episodes*, fits PCA on the training episodes' frames only, and cuts every episode
+into windows of ``windows.steps`` kept frames (``stride`` apart). A window never
+straddles two splits: all windows of an episode share its split.
+
+The dataset's states are the PCA coefficients (K windows, T steps, k components). Its
+``extra`` arrays keep what is needed to look at frames again, compactly:
+
+``video_mean`` (P,) and ``video_basis`` (k, P)   the PCA (pixels scaled to [0, 1])
+``video_frames`` (E, N, H, W[, 3]) uint8          every kept frame
+``video_qpos`` (E, N, nq) float64                 the physics state of every kept frame
+``video_window`` (K, 2) int64                     each window's (episode, first frame)
+
+:func:`frames_of` reconstructs frames from coefficients (the Fig. 3 analogue and the
+recordings) and :func:`pixel_rmse` scores predicted frames against the rendered ones.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from dadbench.data.dataset import Dataset, make_splits
+from dadbench.errors import DadbenchError
+from dadbench.sim.render import simulate_episodes
+
+if TYPE_CHECKING:
+    from dadbench.tasks.video_spec import VideoTask
+
+#: Bump when video generation changes in a way that alters datasets.
+VIDEO_GENERATOR_VERSION = 1
+
+
+def plan(task: VideoTask, trajectories: int | None = None) -> tuple[int, int, int]:
+    """``(episodes E, kept frames per episode N, windows K)`` for ``trajectories`` windows.
+
+    The default is the task's ``episodes.count`` runs of ``episodes.seconds``. Fewer
+    (or more) windows take ``E = max(4, ceil(K / w))`` episodes (``w`` windows fit in
+    one), each only as long as its windows need, so that a small test dataset is cheap.
+    """
+    s = task.spec
+    w, T, stride = s.windows_per_episode, s.windows.steps, s.stride
+    if trajectories is None or int(trajectories) == s.episodes.count * w:
+        return s.episodes.count, s.frames_per_episode, s.episodes.count * w
+    K = int(trajectories)
+    E = max(4, math.ceil(K / w))  # make_splits: >= 2 train, 1 val, 1 test
+    per = math.ceil(K / E)
+    return E, (per - 1) * stride + T, K
+
+
+def window_index(E: int, N: int, T: int, stride: int, K: int) -> np.ndarray:
+    """(K, 2) ``(episode, start)`` of the windows, taken round-robin over episodes (so
+    that every episode has one once ``K >= E``), sorted by episode then start."""
+    starts = range(0, N - T + 1, stride)
+    allw = [(e, st) for st in starts for e in range(E)]
+    if K > len(allw):
+        raise DadbenchError(f"{K} windows asked for, {len(allw)} fit in {E} episodes: "
+                            "ask for fewer trajectories")
+    return np.array(sorted(allw[:K]), dtype=np.int64).reshape(K, 2)
+
+
+def fit_pca(X: np.ndarray, k: int, *, where: str = "task") -> tuple[np.ndarray, np.ndarray]:
+    """PCA of the rows of ``X`` (n, P): ``(mean (P,), basis (k, P))``, orthonormal rows,
+    each component's sign fixed so that its largest-magnitude entry is positive."""
+    n, P = X.shape
+    if k > min(n, P):
+        raise DadbenchError(f"{where}: key 'pca.components' = {k} is more than the "
+                            f"{n} training frames or {P} pixels allow: lower it")
+    mean = X.mean(axis=0)
+    _, _, vt = np.linalg.svd(X - mean, full_matrices=False)
+    basis = vt[:k]
+    sign = np.sign(basis[np.arange(k), np.abs(basis).argmax(axis=1)])
+    return mean, basis * sign[:, None]
+
+
+def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = None,
+                   progress=None) -> Dataset:
+    """A video task's dataset: states (K, T, k) PCA coefficients of windows.
+
+    Parameters
+    ----------
+    trajectories : int, optional
+        The number of windows K (default: all windows of the task's episodes).
+    """
+    s = task.spec
+    E, N, K = plan(task, trajectories)
+    T, k = s.windows.steps, s.pca.components
+    frames, qpos = simulate_episodes(task, E, N, seed=seed, progress=progress)
+    split_rng = np.random.default_rng(np.random.SeedSequence([int(seed), 16, 1]))
+    ep_split = make_splits(E, s.split, split_rng)
+    X = frames.reshape(E, N, -1).astype(np.float64) / 255.0
+    mean, basis = fit_pca(X[ep_split["train"]].reshape(-1, X.shape[-1]), k,
+                          where=str(task.path))
+    coeffs = (X - mean) @ basis.T  # (E, N, k)
+    win = window_index(E, N, T, s.stride, K)
+    states = np.stack([coeffs[e, st:st + T] for e, st in win])
+    of_ep = {int(e): name for name, eps in ep_split.items() for e in eps}
+    splits = {name: np.flatnonzero([of_ep[int(e)] == name for e in win[:, 0]])
+              for name in ep_split}
+    for name, idx in splits.items():
+        if idx.size == 0:
+            raise DadbenchError(f"{task.path}: split {name!r} has no window: ask for at "
+                                f"least {E} trajectories or more episodes")
+    meta = {
+        "task_id": task.id, "spec_hash": task.spec_hash, "seed": int(seed),
+        "trajectories": K, "steps": T, "dt": s.dt, "channels": task.channel_names,
+        "generator_version": VIDEO_GENERATOR_VERSION, "mujoco_version": mujoco.__version__,
+        "sensor_noise": 0.0, "process_noise": 0.0, "controller": {"type": "none"},
+        "kind": "video", "episodes": E, "frames_per_episode": N,
+        "episode_split": {n: v.tolist() for n, v in ep_split.items()},
+        "frame_shape": list(task.frame_shape),
+        "explained_variance": float(_explained(X[ep_split["train"]], mean, basis)),
+    }
+    extra = {"video_mean": mean, "video_basis": basis, "video_frames": frames,
+             "video_qpos": qpos, "video_window": win}
+    return Dataset(states=states, obs=states.copy(), splits=splits, meta=meta, extra=extra)
+
+
+def _explained(X: np.ndarray, mean: np.ndarray, basis: np.ndarray) -> float:
+    Xc = X.reshape(-1, X.shape[-1]) - mean
+    total = float(np.sum(Xc * Xc))
+    return float(np.sum((Xc @ basis.T) ** 2)) / total if total > 0 else 1.0
+
+
+def frames_of(ds: Dataset, coeffs: np.ndarray) -> np.ndarray:
+    """Frames (..., H, W[, 3]) in [0, 1] reconstructed from coefficients (..., k)."""
+    mean, basis = ds.extra["video_mean"], ds.extra["video_basis"]
+    flat = np.clip(mean + np.asarray(coeffs) @ basis, 0.0, 1.0)
+    return flat.reshape(*np.shape(coeffs)[:-1], *ds.meta["frame_shape"])
+
+
+def true_frames(ds: Dataset, windows: np.ndarray) -> np.ndarray:
+    """The rendered frames (n, T, H, W[, 3]) in [0, 1] of windows ``windows`` (indices)."""
+    win, T = ds.extra["video_window"][windows], ds.states.shape[1]
+    fr = ds.extra["video_frames"]
+    return np.stack([fr[e, st:st + T] for e, st in win]).astype(np.float64) / 255.0
+
+
+def pixel_rmse(ds: Dataset, windows: np.ndarray, pred: np.ndarray) -> float:
+    """RMSE over pixels (intensity in [0, 1]) of the frames reconstructed from predicted
+    coefficients ``pred`` (n, T, k) against the rendered frames, steps 1..T-1."""
+    truth = true_frames(ds, windows)[:, 1:]
+    guess = frames_of(ds, pred[:, 1:])
+    return float(np.sqrt(np.mean((guess - truth) ** 2)))
+
+
+def video_scores(ds: Dataset, model, baseline) -> dict:
+    """The record's ``video`` entry: pixel RMSE of the test frames reconstructed from the
+    rollouts of ``model`` and ``baseline`` (anything with ``simulate(x0s).states``), and
+    the PCA's own share of explained variance."""
+    idx = ds.splits["test"]
+    truth = ds.states[idx]
+    return {"pixel_rmse": pixel_rmse(ds, idx, model.simulate(truth).states),
+            "baseline_pixel_rmse": pixel_rmse(ds, idx, baseline.simulate(truth).states),
+            "projection_pixel_rmse": pixel_rmse(ds, idx, truth),
+            "explained_variance": ds.meta.get("explained_variance")}
