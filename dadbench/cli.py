@@ -18,7 +18,7 @@ import click
 
 from dadbench import cli_types as ct
 from dadbench.errors import DadbenchError
-from dadbench.paths import RESULTS_DIR
+from dadbench.paths import RESULTS_DIR, SCRATCH_RUNS_DIR
 
 
 def _command_line() -> str:
@@ -35,11 +35,13 @@ def cli(debug):
 
 @cli.command("list")
 @click.option("--json", "as_json", is_flag=True, help="Print as JSON.")
-def list_cmd(as_json):
+@click.option("--task", "-t", "task_files", multiple=True, metavar="FILE.toml",
+              help="Also list this task file (repeatable).")
+def list_cmd(as_json, task_files):
     """List tasks, learners and base regressors."""
     from dadbench.results.catalogue import catalogue, format_catalogue
 
-    cat = catalogue()
+    cat = catalogue(task_files)
     click.echo(json.dumps(cat, indent=2) if as_json else format_catalogue(cat))
 
 
@@ -57,9 +59,14 @@ def _fit_options(learner_option, param_help: str):
 @ct.task_option
 @ct.seed_option
 @ct.trajectories_option
-@click.option("--out", "-o", required=True, type=click.Path(dir_okay=False),
-              help="Output .npz file; metadata goes to the .json beside it.")
-def generate(task, seed, trajectories, out):
+@click.option("--out", "-o", required=True, type=click.Path(),
+              help="Output .npz file (metadata goes to the .json beside it), or with "
+                   "--format minari the Minari datasets folder.")
+@click.option("--format", "fmt", type=click.Choice(["npz", "minari"]), default="npz",
+              show_default=True, help="npz + JSON, or a Minari dataset (needs "
+                                      "dadbench[minari]).")
+@ct.memory_option
+def generate(task, seed, trajectories, out, fmt):
     """Generate a task's dataset (train/val/test, clean states and observations)."""
     from dadbench.data.dataset import save_dataset
     from dadbench.data.generate import generate as gen
@@ -67,6 +74,13 @@ def generate(task, seed, trajectories, out):
     from dadbench.tasks.task import get_task
 
     t = get_task(task)
+    if fmt == "minari":
+        from dadbench.data.minari_export import generate_minari
+
+        click.echo(generate_minari(t, out, seed=seed, trajectories=trajectories))
+        return
+    if Path(out).is_dir():
+        raise DadbenchError(f"--out {out} is a folder: name the .npz file to write")
     with output_dir(Path(out).parent):  # fails before the long work; no empty folder left
         ds = gen(t, seed=seed, trajectories=trajectories)
         npz, side = save_dataset(ds, out)
@@ -78,7 +92,10 @@ def generate(task, seed, trajectories, out):
 @_fit_options(click.option("--learner", "-l", required=True,
                            help="Learner name (see 'dadbench list')."),
               "Learner keyword argument, e.g. horizon=3 (repeatable).")
-@ct.folder_option("--out", "-o", "out_dir", help="Folder for the run record.")
+@ct.folder_option("--out", "-o", "out_dir", default=SCRATCH_RUNS_DIR,
+                  help="Folder for the run record (gitignored by default; use --out "
+                       "results/runs to add it to the leaderboard's records).")
+@ct.memory_option
 @ct.cache_option
 @click.option("--dataset", "dataset_path", type=click.Path(dir_okay=False), default=None,
               help="Run on this .npz dataset (as written by 'dadbench generate') instead of "
@@ -88,9 +105,11 @@ def generate(task, seed, trajectories, out):
 @click.option("--rerun", "rerun_path", type=ct.RrdPath(), default=None,
               metavar="PATH.rrd", help="Also write a rerun recording of the first test "
                                        "rollouts (learner, single-step baseline, DaD iterates).")
+@click.option("--control", is_flag=True, help="Also score the model as a controller: MPC "
+              "in the true simulator against an oracle and a zero-input floor.")
 @ct.blas_option
 def run(task, learner, seed, trajectories, iterations, base, base_param, learner_param,
-        out_dir, cache_dir, dataset_path, as_json, quiet, rerun_path, blas_threads):
+        out_dir, cache_dir, dataset_path, as_json, quiet, rerun_path, control, blas_threads):
     """Fit LEARNER on TASK and score multi-step prediction on held-out trajectories."""
     from dadbench.progress import TqdmProgress
     from dadbench.results import runner
@@ -106,7 +125,7 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
             base=base, base_params=dict(base_param), learner_params=dict(learner_param),
             out_dir=out_dir, cache=cache_dir, dataset=dataset, dataset_source=dataset_path,
             progress=TqdmProgress(enabled=not quiet and not as_json), **hooks,
-            command=_command_line())
+            command=_command_line(), control=control)
     if rerun_path:
         click.echo(_write_recording(rerun_path, [(learner, hooks)], "rerun recording:",
                                     baseline=True), err=as_json)
@@ -138,6 +157,7 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
 @ct.blas_option
 @ct.folder_option("--out", "-o", "out_dir", help="Folder for the run records.")
 @ct.cache_option
+@ct.memory_option
 @click.option("--dry-run", is_flag=True, help="List the cells and whether each is done.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @ct.quiet_option
@@ -155,6 +175,10 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
         rows = sw.status(cells, out_dir)
         click.echo(json.dumps(rows) if as_json else sw.format_status(rows))
         return
+    if executor == "ray":
+        from dadbench.results.executors import require_ray
+
+        require_ray()  # before any dataset is generated
     sw.preflight(cells)  # a bad base / parameter is a usage error, before any work
     res = sw.run_sweep(cells, out_dir=out_dir, executor=executor, jobs=jobs,
                        blas_threads=blas_threads, address=address, cache=cache_dir,
@@ -174,16 +198,27 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
 @click.option("--no-figures", is_flag=True, help="Skip the PNG figures.")
 @ct.quiet_option
 def leaderboard(runs_dir, out_dir, no_figures, quiet):
-    """Aggregate run records into results/leaderboard.md, .csv and figures."""
+    """Aggregate run records into results/leaderboard.md, .csv, .html and figures."""
     from dadbench.progress import TqdmProgress
     from dadbench.results.report import write_leaderboard
 
     res = write_leaderboard(runs_dir, out_dir, figures=not no_figures, command=_command_line(),
                             progress=TqdmProgress(enabled=not quiet))
     click.echo(f"{res['records']} records -> {len(res['rows'])} rows: wrote {res['markdown']}, "
-               f"{res['csv']} and {len(res['figures'])} figures")
+               f"{res['csv']}, {res['html']} and {len(res['figures'])} figures")
     if res["dropped"]:
         click.echo(f"ignored {res['dropped']} record(s) of an older task spec", err=True)
+
+
+@cli.command()
+@click.argument("record_path", metavar="RECORD.json", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print the whole record as JSON.")
+def show(record_path, as_json):
+    """Print the summary of one run record."""
+    from dadbench.results.show import format_record, load_shown_record
+
+    rec = load_shown_record(record_path)
+    click.echo(json.dumps(rec, indent=1) if as_json else format_record(rec))
 
 
 def _check_rrd_folder(path: str) -> None:
@@ -227,6 +262,7 @@ def _write_recording(path: str, runs: list[tuple[str, dict]], lead: str, *,
 @click.option("--out", "-o", required=True, type=ct.RrdPath(), metavar="PATH.rrd",
               help="Recording file to write.")
 @click.option("--spawn", is_flag=True, help="Open the rerun viewer on it (needs a display).")
+@ct.memory_option
 @ct.cache_option
 @ct.quiet_option
 @ct.blas_option
@@ -269,7 +305,7 @@ def _error_line(exc: Exception) -> tuple[str, int]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    argv = list(sys.argv[1:] if argv is None else argv)
+    argv = ct.hoist_debug(list(sys.argv[1:] if argv is None else argv))
     warnings.showwarning = lambda message, *a, **k: print(f"dadbench: warning: {message}",
                                                           file=sys.stderr)
     try:

@@ -17,14 +17,16 @@ PKG = Path(__file__).resolve().parent.parent / "dadbench"
 #: The stages, lowest first: a module may import from its own layer and the ones before it.
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("core", ("dadbench.errors", "dadbench.registry", "dadbench.paths", "dadbench.fileio",
-              "dadbench.progress", "dadbench.arrays", "dadbench.threads",
+              "dadbench.progress", "dadbench.arrays", "dadbench.threads", "dadbench.budget",
               "dadbench._version")),
     ("tasks", ("dadbench.tasks",)),
     ("sim", ("dadbench.sim",)),
     ("data", ("dadbench.data",)),
     ("model", ("dadbench.model",)),
     ("learners", ("dadbench.learners",)),
+    ("control", ("dadbench.control",)),
     ("results", ("dadbench.results",)),
+    ("api", ("dadbench.api",)),
     ("viz, envs", ("dadbench.viz", "dadbench.envs")),
     ("cli", ("dadbench.cli", "dadbench.cli_types", "dadbench")),
 ]

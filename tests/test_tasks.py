@@ -34,9 +34,10 @@ def test_task_generates_small_dataset(tid):
     task = get_task(tid)
     ds = generate(task, seed=0, trajectories=12)
     K, T, d = ds.shape
-    assert (K, T, d) == (12, task.spec.simulation.steps, task.state_dim)
+    n_shift = len(ds.splits.get("shift", ()))  # a [shift] table's split, appended
+    assert (K, T, d) == (12 + n_shift, task.spec.simulation.steps, task.state_dim)
     assert np.all(np.isfinite(ds.states)) and np.all(np.isfinite(ds.obs))
-    assert sorted(np.concatenate(list(ds.splits.values())).tolist()) == list(range(12))
+    assert sorted(np.concatenate(list(ds.splits.values())).tolist()) == list(range(12 + n_shift))
     if task.spec.noise.sensor == 0:
         np.testing.assert_array_equal(ds.obs, ds.states)
     else:

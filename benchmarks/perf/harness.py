@@ -12,13 +12,16 @@ from typing import Any
 
 from . import FIGURES, SIZES
 from .common import loadavg, machine
+from .control import control_figure
 from .end_to_end import end_to_end_figure
 from .generation import generation_figure
 from .incremental import incremental_figure
 from .memory import memory_figure
+from .rendering import rendering_figure
 from .report import explain, markdown
 from .roofline import roofline_figure
 from .scaling import scaling_figure
+from .sweep_cost import bptt_kernel_figure, sweep_cost_figure
 
 COMMAND = "python -m benchmarks.perf"
 
@@ -70,6 +73,16 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
                                                     K=S.get("e_K")),
             "scaling": lambda: scaling_figure(main_task, Ks=S["f_K"], N=S["f_N"], cache=cache,
                                               n_features=nf),
+            "rendering": lambda: rendering_figure(get_task(S.get("g_task", "flag")),
+                                                  frames=S.get("g_frames", 200)),
+            "sweep": lambda: sweep_cost_figure(S["h_task"], cache=cache,
+                                               learners=S.get("h_learners")),
+            "bptt_kernel": lambda: bptt_kernel_figure(
+                S["i_tasks"], pairs=S["i_pairs"], trajectories=S.get("i_K"), cache=cache,
+                n_features=nf),
+            "control": lambda: control_figure(
+                S.get("j_tasks", ("dmc-cartpole", "gym-inverted-double-pendulum",
+                                  "helicopter-inputs")), K=S.get("j_K", 200), cache=cache),
         }
         for key, name in FIGURES.items():
             if key not in only or (name == "end_to_end" and not S["e"]):

@@ -82,7 +82,39 @@ def markdown(res: dict[str, Any]) -> str:
         f"**{pct(f.get('quadratic_share_at_max_K'))}** of the time at the largest K; "
         f"log-log exponent {fmt(f['loglog_exponent'], '.2f')} (a {f['linear_fit']['intercept_s']:.3f}"
         " s constant)"))
+    if "g" in F:  # video rendering, run on its own (--only g)
+        row("g", "video frames vs bare mujoco.Renderer", lambda f: (
+            f"**{f['ratio']:.2f}x** the bare loop's rate ({f['ours_frames_per_s']:.0f} against "
+            f"{f['bare_frames_per_s']:.0f} frames/s, {f['task']} {f['size']})"))
+    if "h" in F:  # run on its own (--only h)
+        row("h", "default sweep, projected", lambda f: (
+            f"**{f['projected_wall_2_cores_s'] / 60:.1f} min** wall on 2 cores: "
+            f"{f['projected_cell_seconds']:.0f} cell-seconds against the committed "
+            f"{f['committed_cell_seconds']:.0f} (**{fmt(f['speedup'], '.2f')}x**; from "
+            f"{f['task']} seed {f['seed']}'s cells run now)"))
+    if "i" in F:  # run on its own (--only i)
+        row("i", "BPTT objective, fast vs plain", lambda f: "; ".join(
+            f"{tid}: **{v['speedup_median']:.2f}x** (d = {v['state_dim']}, relative "
+            f"difference {v['grad_rel_diff']:.1g})" for tid, v in f["tasks"].items()))
+    if "j" in F:  # run on its own (--only j)
+        row("j", "one control evaluation (`run --control`)", lambda f: "; ".join(
+            f"{tid}: **{v['cold']['wall_s']:.1f} s** wall ({v['method']}; "
+            f"{v['warm']['wall_s']:.1f} s with the oracle memoised)"
+            for tid, v in f["tasks"].items()))
     lines.append("")
+    if "h" in F and "error" not in F["h"]:
+        f = F["h"]
+        lines += ["## (h) The default sweep's cells of one dataset, run now", "",
+                  f"Load average {f['loadavg_start']} at start, {f['loadavg_end']} at end. "
+                  "A cell's ratio scales its learner's committed cell-seconds.", "",
+                  "| cell | CPU s now | committed wall s | ratio | tuning shared | "
+                  "metrics identical |", "|---|---|---|---|---|---|"]
+        for r in f["cells"]:
+            cw = r["committed_wall_s"]
+            lines.append(f"| {r['cell']} | {r['cpu_s']:.1f} | {fmt(cw, '.1f')} | "
+                         f"{fmt(r['cpu_s'] / cw if cw else None, '.2f')} | "
+                         f"{r['tuning_shared']} | {r['metrics_identical']} |")
+        lines.append("")
     if "a" in F and "error" not in F["a"]:
         f = F["a"]
         r = f["rates"]

@@ -24,9 +24,15 @@ import numpy as np
 
 from dadbench.arrays import as_inputs
 from dadbench.errors import DadbenchError, first_line
-from dadbench.fileio import atomic_write_json, atomic_write_npz
+from dadbench.fileio import atomic_write_group, json_text, npz_bytes, to_jsonable
 
 SPLITS = ("train", "val", "test")
+#: The largest magnitude a dataset value may have: squared and summed over a trajectory it
+#: stays far from float64 overflow (a simulator state beyond MuJoCo's 1e10 is refused anyway).
+MAX_VALUE = 1e15
+#: Splits a dataset may add: ``"shift"``, a test split drawn differently (a task's
+#: ``[shift]`` table), appended after the in-distribution trajectories.
+OPTIONAL_SPLITS = ("shift",)
 
 
 @dataclass
@@ -40,7 +46,8 @@ class Dataset:
     obs : (K, T, d) float64
         Observations the learner sees (``states`` plus sensor noise).
     splits : dict
-        ``"train"``, ``"val"``, ``"test"`` -> sorted trajectory indices.
+        ``"train"``, ``"val"``, ``"test"`` -> sorted trajectory indices (and ``"shift"``,
+        the shifted test split, where the task has a ``[shift]`` table).
     meta : dict
         Provenance: task id and spec hash, seed, generator version, channels, ...; for a
         controlled dataset also ``"inputs"`` (input names) and ``"policy"`` (type and
@@ -56,6 +63,12 @@ class Dataset:
     splits: dict[str, np.ndarray]
     meta: dict[str, Any] = field(default_factory=dict)
     inputs: np.ndarray | None = None
+    #: further named arrays saved beside the trajectories (a video task's PCA basis,
+    #: frames and physics states, :mod:`dadbench.data.video`); not part of :attr:`hash`
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+    #: a dataset read from a file: its sidecar's file fields (:data:`FILE_FIELDS`:
+    #: checksums, the cache key); empty for a generated one
+    file: dict[str, Any] = field(default_factory=dict, compare=False)
 
     def __post_init__(self):
         self.inputs = as_inputs(self.inputs)
@@ -87,6 +100,7 @@ class Dataset:
         """
         h = hashlib.sha256()
         extra = () if self.inputs is None else (self.inputs,)
+        extra += tuple(self.splits[s] for s in OPTIONAL_SPLITS if s in self.splits)
         for a in (self.states, self.obs, *(self.splits[s] for s in SPLITS), *extra):
             a = np.ascontiguousarray(a)
             h.update(str(a.dtype).encode() + str(a.shape).encode())
@@ -95,22 +109,27 @@ class Dataset:
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {"states": self.states, "obs": self.obs}
-        out.update({f"split_{s}": self.splits[s] for s in SPLITS})
+        out.update({f"split_{s}": self.splits[s] for s in (*SPLITS, *OPTIONAL_SPLITS)
+                    if s in self.splits})
         if self.inputs is not None:
             out["inputs"] = self.inputs
+        out.update({f"extra_{k}": v for k, v in self.extra.items()})
         return out
 
 
 def make_splits(K: int, split, rng: np.random.Generator) -> dict[str, np.ndarray]:
     """Split ``K`` trajectory indices at random into train / val / test."""
     if K < 3:
-        raise DadbenchError(f"need at least 3 trajectories to split train/val/test, got {K}")
-    perm = rng.permutation(K)
+        raise DadbenchError(f"{K} trajectories leave too few to split train/val/test: "
+                            "use more trajectories (tuning needs 2 for training)")
     n_val = max(1, int(round(split.val * K)))
     n_test = max(1, int(round(split.test * K)))
     n_train = K - n_val - n_test
-    if n_train < 1:
-        raise DadbenchError(f"{K} trajectories leave none for training: use more trajectories")
+    if n_train < 2:  # cross-validated tuning splits the training trajectories in folds
+        raise DadbenchError(f"{K} trajectories leave {max(n_train, 0)} for training (the "
+                            f"split gives {n_val} to val, {n_test} to test), and tuning "
+                            "needs 2: use more trajectories")
+    perm = rng.permutation(K)  # after the size checks: a bad K allocates nothing
     return {
         "train": np.sort(perm[:n_train]),
         "val": np.sort(perm[n_train : n_train + n_val]),
@@ -126,11 +145,28 @@ def _sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
-def save_dataset(ds: Dataset, path: str | Path) -> tuple[Path, Path]:
-    """Write ``path`` (.npz) and its JSON sidecar (``path`` with ``.json``), atomically.
+#: Sidecar fields about the file rather than the data: written by :func:`save_dataset`,
+#: checked and moved to :attr:`Dataset.file` by :func:`load_dataset`, so that a dataset's
+#: ``meta`` is the same whether it was just generated or read back from a file.
+FILE_FIELDS = ("dataset_hash", "npz_sha256", "shape", "cache_key", "meta_sha256")
 
-    The npz is written first; the sidecar (which carries its checksum) last, so a crash in
-    between leaves a file that fails verification rather than one that looks complete.
+
+def meta_checksum(meta: dict[str, Any]) -> str:
+    """SHA-256 of a sidecar's content without its own ``meta_sha256`` (canonical JSON)."""
+    body = {k: v for k, v in to_jsonable(meta).items() if k != "meta_sha256"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def save_dataset(ds: Dataset, path: str | Path, *, cache_key: str | None = None
+                 ) -> tuple[Path, Path]:
+    """Write ``path`` (.npz) and its JSON sidecar (``path`` with ``.json``) as one unit.
+
+    The sidecar carries the npz's SHA-256, the dataset hash, the ``cache_key`` (a cache
+    file: checked on load, so a file copied over another key's is caught) and its own
+    checksum (``meta_sha256``: an edited channel name is caught). Both files are written
+    to temporaries first and renamed together (:func:`~dadbench.fileio.atomic_write_group`):
+    an error or interrupt leaves neither.
     """
     path = Path(path)
     if path.suffix != ".npz":
@@ -138,13 +174,16 @@ def save_dataset(ds: Dataset, path: str | Path) -> tuple[Path, Path]:
     for name, a in ds.arrays().items():
         if a.dtype == object:
             raise ValueError(f"array {name} has dtype object")
-    atomic_write_npz(path, ds.arrays())
-    meta = dict(ds.meta)
+    data = npz_bytes(ds.arrays())
+    meta = {k: v for k, v in ds.meta.items() if k not in FILE_FIELDS}
     meta["dataset_hash"] = ds.hash
-    meta["npz_sha256"] = _sha256_file(path)
+    meta["npz_sha256"] = hashlib.sha256(data).hexdigest()
     meta["shape"] = list(ds.shape)
+    if cache_key is not None:
+        meta["cache_key"] = cache_key
+    meta["meta_sha256"] = meta_checksum(meta)
     side = path.with_suffix(".json")
-    atomic_write_json(side, meta)
+    atomic_write_group({path: data, side: json_text(meta).encode("utf-8")})
     return path, side
 
 
@@ -176,9 +215,13 @@ def load_dataset(path: str | Path, *, verify: bool = True,
         except (ValueError, UnicodeDecodeError) as exc:
             raise CorruptCache(f"{side}: metadata is not valid JSON ({exc})",
                                "regenerate the dataset, or delete the .json sidecar") from None
-        if require_sidecar and not meta.get("npz_sha256"):
-            raise CorruptCache(f"{side}: metadata has no npz_sha256 checksum",
-                               "regenerate the dataset")
+        if require_sidecar and not (meta.get("npz_sha256") and meta.get("meta_sha256")):
+            raise CorruptCache(f"{side}: metadata has no npz_sha256 / meta_sha256 checksum "
+                               "(an older or hand-made file)", "regenerate the dataset")
+        if verify and meta.get("meta_sha256") and meta["meta_sha256"] != meta_checksum(meta):
+            raise CorruptCache(f"{side}: the metadata does not match its checksum (the "
+                               "sidecar was edited)", "regenerate the dataset, or remove "
+                               "its meta_sha256 key to use the edited file unchecked")
         if verify and meta.get("npz_sha256") and meta["npz_sha256"] != _sha256_file(path):
             raise CorruptCache(f"{path}: checksum does not match its metadata (the file was "
                                "truncated or altered)", "regenerate it with 'dadbench generate'")
@@ -218,11 +261,18 @@ def load_dataset(path: str | Path, *, verify: bool = True,
     ds = Dataset(
         states=arrays["states"].astype(np.float64, copy=False),
         obs=arrays["obs"].astype(np.float64, copy=False),
-        splits={s: arrays[f"split_{s}"].astype(np.int64).ravel() for s in SPLITS},
-        meta=meta,
+        splits={s: arrays[f"split_{s}"].astype(np.int64).ravel()
+                for s in (*SPLITS, *OPTIONAL_SPLITS) if f"split_{s}" in arrays},
+        meta={k: v for k, v in meta.items() if k not in FILE_FIELDS},
         inputs=arrays.get("inputs"),
+        file={k: meta[k] for k in FILE_FIELDS if k in meta},
+        extra={k.removeprefix("extra_"): v for k, v in arrays.items()
+               if k.startswith("extra_")},
     )
     validate_dataset(ds, source=str(path))
+    if "dataset_hash" in ds.file and ds.file["dataset_hash"] != ds.hash:
+        raise CorruptCache(f"{path}: its arrays hash to {ds.hash}, its metadata says "
+                           f"{ds.file['dataset_hash']}", "regenerate it with 'dadbench generate'")
     return ds
 
 
@@ -243,6 +293,11 @@ def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None,
                 f"{source}: array {name!r} contains NaN or inf: remove or repair those "
                 "trajectories"
             )
+        if a.size and float(np.max(np.abs(a))) > MAX_VALUE:
+            raise DadbenchError(
+                f"{source}: array {name!r} holds values up to {float(np.max(np.abs(a))):.3g}, "
+                f"beyond +-{MAX_VALUE:g} (their squares would overflow the error metrics): "
+                "rescale the data to physical units")
     if ds.states.shape != ds.obs.shape:
         raise DadbenchError(
             f"{source}: states {ds.states.shape} and obs {ds.obs.shape} differ in shape"
@@ -273,7 +328,7 @@ def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None,
         raise DadbenchError(f"{source}: trajectories have {T} states, need at least 3: "
                             "use longer trajectories")
     seen: set[int] = set()
-    for s in SPLITS:
+    for s in (*SPLITS, *(o for o in OPTIONAL_SPLITS if o in ds.splits)):
         idx = ds.splits[s]
         if idx.size == 0 or idx.min() < 0 or idx.max() >= K:
             raise DadbenchError(f"{source}: split {s!r} is empty or out of range 0..{K - 1}: "

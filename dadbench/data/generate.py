@@ -14,11 +14,15 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from dadbench.budget import check_dataset_memory
 from dadbench.data.dataset import Dataset, make_splits
+from dadbench.data.video import generate_video
 from dadbench.errors import DadbenchError, DivergenceError
+from dadbench.sim import mjlog
 from dadbench.sim.simulate import streams
 from dadbench.sim.trajectories import simulate_task
 from dadbench.tasks.mjstate import SimBatch
+from dadbench.tasks.shift import shift_seed, shifted_task
 
 if TYPE_CHECKING:
     from dadbench.tasks.task import Task
@@ -44,17 +48,25 @@ def generate(task: Task, *, seed: int, trajectories: int | None = None, threads:
     Dataset with ``states`` and ``obs`` of shape (K, T, d), and ``inputs`` (K, T-1, n_u)
     for a controlled task (``None`` for an autonomous one).
     """
+    if task.kind == "video":  # rendered frames -> PCA coefficients (dadbench.data.video)
+        return generate_video(task, seed=seed, trajectories=trajectories, progress=progress)
     K = int(trajectories or task.spec.simulation.trajectories)
     T = task.spec.simulation.steps
+    check_dataset_memory(task, K)  # before anything of the dataset's size is allocated
+    make_splits(K, task.spec.split, np.random.default_rng(0))  # the split sizes work
     _, _, rng_sensor, rng_split, _ = streams(seed)
-    batch, U, extra = simulate_task(task, K, seed, threads=threads, progress=progress)
-    clean = observe_checked(task, batch, K, T)
+    with mjlog.captured():  # MuJoCo's warnings: one line, or none beside an error
+        batch, U, extra = simulate_task(task, K, seed, threads=threads, progress=progress)
+        clean = observe_checked(task, batch, K, T)
     obs = clean.copy()
     sensor = task.spec.noise.sensor
     if sensor > 0:
         scale = clean.reshape(-1, clean.shape[-1]).std(axis=0)
         obs = clean + rng_sensor.normal(size=clean.shape) * (sensor * scale)
     splits = make_splits(K, task.spec.split, rng_split)
+    if task.spec.shift is not None:  # the shifted test split, appended after the K
+        clean, obs, U, splits["shift"] = append_shift(task, seed, clean, obs, U,
+                                                      threads=threads)
     meta = {
         "task_id": task.id,
         "spec_hash": task.spec_hash,
@@ -75,7 +87,35 @@ def generate(task: Task, *, seed: int, trajectories: int | None = None, threads:
         meta["inputs"] = task.input_names
         meta["policy"] = task.policy.metadata()
     meta.update(extra)
+    if task.spec.shift is not None:
+        meta["shift"] = dict(task.spec.shift.model_dump(mode="json"),
+                             seed=shift_seed(seed))
     return Dataset(states=clean, obs=obs, splits=splits, meta=meta, inputs=U)
+
+
+def append_shift(task: Task, seed: int, clean: np.ndarray, obs: np.ndarray,
+                 U: np.ndarray | None, *, threads: int | None = None):
+    """Simulate ``task``'s shifted twin (:func:`~dadbench.tasks.shift.shifted_task`) and
+    append its trajectories; returns ``clean``, ``obs``, ``U`` and the shift split's indices.
+
+    Its sensor noise has the in-distribution channel scale (the same sensor), drawn from
+    the shifted seed's own stream.
+    """
+    twin = shifted_task(task)
+    sh = task.spec.shift
+    frac = sh.fraction if sh.fraction is not None else task.spec.split.test
+    Ks, T = max(1, int(round(frac * clean.shape[0]))), clean.shape[1]
+    s_seed = shift_seed(seed)
+    batch, U2, _ = simulate_task(twin, Ks, s_seed, threads=threads)
+    clean2 = observe_checked(twin, batch, Ks, T)
+    obs2 = clean2.copy()
+    if task.spec.noise.sensor > 0:
+        scale = clean.reshape(-1, clean.shape[-1]).std(axis=0)
+        obs2 = clean2 + streams(s_seed)[2].normal(size=clean2.shape) * (
+            task.spec.noise.sensor * scale)
+    idx = np.arange(clean.shape[0], clean.shape[0] + Ks)
+    U_all = None if U is None else np.concatenate([U, U2], axis=0)
+    return (np.concatenate([clean, clean2]), np.concatenate([obs, obs2]), U_all, idx)
 
 
 def observe_checked(task: Task, batch: SimBatch, K: int, T: int) -> np.ndarray:
@@ -112,5 +152,15 @@ def replay(task: Task, dataset: Dataset) -> np.ndarray:
     if dataset.n_inputs != task.n_inputs:
         raise DadbenchError(f"the dataset has {dataset.n_inputs} inputs, task {task.id} "
                             f"{task.n_inputs}: replay it with its own task")
-    batch, _, _ = simulate_task(task, K, int(seed), inputs=dataset.inputs)
-    return observe_checked(task, batch, K, T)
+    shift = dataset.splits.get("shift")
+    Ks = 0 if shift is None else len(shift)  # the shifted split: its twin, its own seed
+    U = dataset.inputs
+    with mjlog.captured():
+        batch, _, _ = simulate_task(task, K - Ks, int(seed),
+                                    inputs=None if U is None else U[: K - Ks])
+        out = observe_checked(task, batch, K - Ks, T)
+        if Ks:
+            batch, _, _ = simulate_task(shifted_task(task), Ks, shift_seed(int(seed)),
+                                        inputs=None if U is None else U[K - Ks:])
+            out = np.concatenate([out, observe_checked(task, batch, Ks, T)])
+        return out

@@ -87,6 +87,8 @@ def evaluate(model, truth: np.ndarray, *, inputs: np.ndarray | None = None,
         one_rmse = float(np.sqrt(np.mean(np.sum((one - truth[:, 1:]) ** 2, axis=2))))
     names = channel_names or [f"x{i}" for i in range(d)]
     div = ro.diverged_at
+    # a non-finite score is a divergence too (from step 1), never a silent NaN
+    div = np.where(~np.isfinite(per_traj) & (div < 0), 1, div)
     return {
         "nrmse_pct": float(per_traj.mean()),
         "nrmse_pct_median": float(np.median(per_traj)),

@@ -14,7 +14,6 @@ what makes DaD's aggregation cheap.
 
 from __future__ import annotations
 
-import importlib
 from typing import Any
 
 import numpy as np
@@ -25,6 +24,7 @@ from sklearn.multioutput import MultiOutputRegressor
 from sklearn.utils.validation import check_is_fitted, validate_data
 
 from dadbench.errors import DadbenchError, InvalidParameterError, unknown_name
+from dadbench.model.imports import import_regressor_class
 from dadbench.registry import Registry
 
 #: Rows per block of the Gram accumulation. A (2048, 1001) float64 block is 16 MB, against
@@ -62,6 +62,10 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 
     def _init_standardization(self, X: np.ndarray) -> None:
         """Column means and scales of X (a constant column keeps scale 1)."""
+        alpha = self.alpha
+        if isinstance(alpha, bool) or not isinstance(alpha, int | float | np.number) \
+                or not (np.isfinite(alpha) and alpha >= 0):
+            raise InvalidParameterError(f"alpha must be a finite number >= 0, got {alpha!r}")
         self.n_features_in_ = X.shape[1]
         self.mean_ = X.mean(axis=0)
         std = X.std(axis=0)
@@ -305,32 +309,6 @@ REGRESSORS.register("rff", RFFRidge, description="ridge on 500 random Fourier fe
 REGRESSORS.register("linear", LinearRidge, description="ridge on the raw state (a linear model)")
 
 
-def _import_object(path: str):
-    if ":" in path:
-        mod_name, attr = path.split(":", 1)
-    else:
-        mod_name, _, attr = path.rpartition(".")
-    if not mod_name or not attr:
-        raise DadbenchError(f"base regressor {path!r} is not an import path: write "
-                            "'package.module:Class'")
-    try:
-        mod = importlib.import_module(mod_name)
-    except ImportError as exc:
-        raise DadbenchError(
-            f"base regressor {path!r}: cannot import module {mod_name!r} ({exc}): "
-            "check the spelling or install the package"
-        ) from None
-    try:
-        obj = mod
-        for part in attr.split("."):
-            obj = getattr(obj, part)
-    except AttributeError:
-        raise DadbenchError(
-            f"base regressor {path!r}: module {mod_name!r} has no attribute {attr!r}: check the class name"
-        ) from None
-    return obj
-
-
 def _is_multioutput(est) -> bool:
     try:
         return bool(est.__sklearn_tags__().target_tags.multi_output)
@@ -361,11 +339,9 @@ def make_regressor(base: Any = "rff", params: dict[str, Any] | None = None, *,
         if base in REGRESSORS:
             cls = REGRESSORS.get(base)
         elif ":" in base or "." in base:
-            cls = _import_object(base)
+            cls = import_regressor_class(base)  # checked before anything is called
         else:
             raise unknown_name("base regressor", base, [*REGRESSORS.names(), "module:Class"])
-        if not callable(cls):
-            raise DadbenchError(f"base regressor {base!r} is not a class: name a regressor class")
         try:
             est = cls(**params)
         except TypeError as exc:

@@ -22,9 +22,16 @@ def _listed_task(path) -> dict[str, Any]:
                 "inputs": []}
 
 
-def catalogue() -> dict[str, dict]:
-    """``{"tasks": {id: description}, "learners": {name: description}, "bases": {...}}``."""
-    return {"tasks": {tid: _listed_task(p) for tid, p in discover_tasks().items()},
+def catalogue(task_files=()) -> dict[str, dict]:
+    """``{"tasks": {id: description}, "learners": {name: description}, "bases": {...}}``.
+
+    ``task_files``: further task TOML paths to list (``dadbench list --task FILE``); a
+    missing or unreadable one is an error.
+    """
+    tasks = {tid: _listed_task(p) for tid, p in discover_tasks().items()}
+    for f in task_files:
+        tasks[load_task(f).id] = _listed_task(f)
+    return {"tasks": tasks,
             "learners": {n: c.description for n, c in available_learners().items()},
             "bases": {**REGRESSORS.describe(),
                       "module:Class": "any scikit-learn regressor by import path"}}

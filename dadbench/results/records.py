@@ -22,7 +22,7 @@ import subprocess
 import warnings
 from importlib import metadata
 from pathlib import Path
-from typing import Any, TypedDict
+from typing import Any, NotRequired, TypedDict
 
 from threadpoolctl import threadpool_info
 
@@ -31,10 +31,12 @@ from dadbench.paths import RESULTS_DIR, RUNS_DIR
 
 __all__ = ["RECORD_VERSION", "RESULTS_DIR", "RUNS_DIR", "Baseline", "Config", "DatasetInfo",
            "LearnerInfo", "Metrics", "RunRecord", "SplitMetrics", "Timings", "base_label",
-           "baseline_metrics", "baseline_source", "build_record", "config_hash", "git_commit",
+           "baseline_metrics", "baseline_source", "build_record", "config_hash",
+           "control_result", "git_commit",
            "is_complete", "is_complete_file", "is_run_record", "load_records",
            "machine_info", "now_iso", "package_versions", "read_record", "record_filename",
-           "relative_change", "scored_against", "task_info", "test_metrics", "val_metrics",
+           "relative_change", "scored_against", "shift_metrics", "task_info",
+           "test_metrics", "val_metrics",
            "write_record"]
 
 RECORD_VERSION = 1
@@ -83,8 +85,9 @@ class Metrics(TypedDict):
     scored_against: str
     test: SplitMetrics
     val: SplitMetrics  # nrmse_pct and diverged_fraction only
-    baseline: Baseline
+    baseline: Baseline  # also "shift" where the task has a shifted test split
     relative_change: float
+    shift: NotRequired[SplitMetrics]  # the shifted test split ([shift]), where there is one
 
 
 class Timings(TypedDict):
@@ -134,6 +137,7 @@ class RunRecord(TypedDict, total=False):
     versions: dict[str, str | None]
     git_commit: str | None
     machine: dict[str, Any]
+    control: dict[str, Any]  # the control evaluation (dadbench run --control)
     path: str
 
 
@@ -171,8 +175,9 @@ def machine_info() -> dict[str, Any]:
     info = {"platform": platform.platform(), "python": platform.python_version(),
             "processor": platform.processor() or platform.machine(), "cpus": os.cpu_count()}
     try:
-        info["blas"] = [{k: t.get(k) for k in ("internal_api", "num_threads", "version")}
-                        for t in threadpool_info()]
+        info["blas"] = sorted(  # threadpoolctl's order varies between runs
+            ({k: t.get(k) for k in ("internal_api", "num_threads", "version")}
+             for t in threadpool_info()), key=lambda d: json.dumps(d, sort_keys=True))
     except Exception:  # pragma: no cover - informational only
         pass
     return info
@@ -202,7 +207,9 @@ def now_iso() -> str:
 def build_record(*, config: Config, est, learner: str, task: dict[str, Any], dataset,
                  cache_info: dict[str, Any], test: SplitMetrics, val: SplitMetrics,
                  baseline: SplitMetrics, baseline_source: str, example_rollout: dict,
-                 timings: Timings, command: str | None = None) -> RunRecord:
+                 timings: Timings, command: str | None = None,
+                 shift: SplitMetrics | None = None, baseline_shift: SplitMetrics | None = None,
+                 control: dict[str, Any] | None = None) -> RunRecord:
     """Assemble a run's record; provenance (versions, commit, machine) is added here.
 
     Parameters
@@ -217,10 +224,14 @@ def build_record(*, config: Config, est, learner: str, task: dict[str, Any], dat
         on the clean test states, of the learner on the validation trajectories, and of
         the single-step baseline on the clean test states
     baseline_source : "itself", "iterate 0" or "separate fit"
+    shift, baseline_shift : optional, the learner's and the baseline's scores on the
+        shifted test split (a task's ``[shift]``; ``metrics.shift``,
+        ``metrics.baseline.shift``)
+    control : optional, the control evaluation (:mod:`dadbench.control`; ``control``)
     """
     rel = ((test["nrmse_pct"] - baseline["nrmse_pct"]) / baseline["nrmse_pct"]
            if baseline["nrmse_pct"] > 0 else 0.0)
-    return {
+    record: RunRecord = {
         "record_version": RECORD_VERSION,
         "config": config,
         "config_hash": config_hash(config),
@@ -241,6 +252,8 @@ def build_record(*, config: Config, est, learner: str, task: dict[str, Any], dat
             "base_params_used": getattr(est, "base_params_", None),
             "tuning": getattr(est, "tuning_", None),
             "best_iteration": getattr(est, "best_iteration_", None),
+            "variant": getattr(est, "variant_", None),
+            "variants": getattr(est, "variants_", None),
         },
         "metrics": {
             "scored_against": "clean simulator states; rollouts start from the true x_0",
@@ -256,6 +269,12 @@ def build_record(*, config: Config, est, learner: str, task: dict[str, Any], dat
         "git_commit": git_commit(),
         "machine": machine_info(),
     }
+    if shift is not None:
+        record["metrics"]["shift"] = shift
+        record["metrics"]["baseline"]["shift"] = baseline_shift
+    if control is not None:
+        record["control"] = control
+    return record
 
 
 def write_record(record: RunRecord, out_dir: str | Path) -> Path:
@@ -328,6 +347,17 @@ def test_metrics(record: RunRecord) -> SplitMetrics:
 
 
 test_metrics.__test__ = False  # type: ignore[attr-defined]  # not a pytest test
+
+
+def shift_metrics(record: RunRecord, *, baseline: bool = False) -> SplitMetrics | None:
+    """The learner's (or the baseline's) scores on the shifted test split, or ``None``."""
+    m = record["metrics"]["baseline"] if baseline else record["metrics"]
+    return m.get("shift")
+
+
+def control_result(record: RunRecord) -> dict[str, Any] | None:
+    """The record's control evaluation (:mod:`dadbench.control`), or ``None``."""
+    return record.get("control")
 
 
 def val_metrics(record: RunRecord) -> SplitMetrics:

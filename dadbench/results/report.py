@@ -20,7 +20,10 @@ from typing import Any
 
 from dadbench.errors import DadbenchError
 from dadbench.fileio import atomic_write_text
+from dadbench.results.control_board import control_section, mismatch_figure, summary_lines
 from dadbench.results.figures import make_figures
+from dadbench.results.headline import table1_section
+from dadbench.results.html import write_html
 from dadbench.results.leaderboard import CONFIDENCE, PAPER_TABLE1, aggregate, current_records
 from dadbench.results.records import (
     RESULTS_DIR,
@@ -36,6 +39,7 @@ from dadbench.results.records import (
     scored_against,
     test_metrics,
 )
+from dadbench.results.table2 import table2_section
 from dadbench.tasks.ids import task_name
 
 
@@ -135,21 +139,8 @@ def render_markdown(rows: list[dict], prov: dict, *, figures: list[dict] | None 
           if r["base_full"] == "rff" and not r["several_settings"]}
     tasks = sorted({r["task"] for r in rows if task_name(r["task"]) in PAPER_TABLE1})
     if tasks:
-        w("\n## Beside the paper's Table 1 (base: RFF ridge)\n\n")
-        w("| task | paper single-step % | ours single-step % | paper DaD % | ours DaD % "
-          "| paper change % | ours change % |\n|---|---:|---:|---:|---:|---:|---:|\n")
-        for t in tasks:
-            p = PAPER_TABLE1[task_name(t)]
-            ss, dd = by.get((t, "single-step")), by.get((t, "dad"))
-            pch = 100.0 * (p["dad"] - p["single-step"]) / p["single-step"]
-            w(f"| {t} | {_f(p['single-step'])} "
-              f"| {_pm(ss['test_nrmse_pct'], ss['test_ci_half']) if ss else '—'} "
-              f"| {_f(p['dad'])} | {_pm(dd['test_nrmse_pct'], dd['test_ci_half']) if dd else '—'} "
-              f"| {pch:+.1f} "
-              f"| {_pm(dd['rel_change_pct'], dd['rel_ci_half'], '+.1f') if dd else '—'} |\n")
-        missing = sorted(set(PAPER_TABLE1) - {task_name(t) for t in tasks})
-        if missing:
-            w(f"\nNo records yet for the paper's {', '.join(missing)}.\n")
+        w(table1_section(by, tasks))
+    w(table2_section(by, sorted({r["task"] for r in rows})))  # video scenes, if any
     if controlled:  # the tasks beyond the paper: single-step against DaD
         w("\n## Controlled tasks: single-step against DaD (base: RFF ridge)\n\n")
         w("| task | source | n_u | single-step % | DaD % | change % |\n"
@@ -211,11 +202,11 @@ def render_csv(rows: list[dict]) -> str:
 def write_leaderboard(runs_dir: str | Path = RUNS_DIR, out_dir: str | Path = RESULTS_DIR, *,
                       command: str | None = None,
                       figures: bool = True, progress=None) -> dict[str, Any]:
-    """Aggregate ``runs_dir`` into ``out_dir``/leaderboard.md, .csv and figures/.
+    """Aggregate ``runs_dir`` into ``out_dir``/leaderboard.md, .csv, .html and figures/.
 
     Returns
     -------
-    dict with ``markdown``, ``csv`` (paths), ``figures`` (list), ``rows``, ``records``
+    dict with ``markdown``, ``csv``, ``html`` (paths), ``figures`` (list), ``rows``, ``records``
     and ``dropped`` (records of an older task spec, left out).
 
     Raises
@@ -232,13 +223,16 @@ def write_leaderboard(runs_dir: str | Path = RUNS_DIR, out_dir: str | Path = RES
     figs: list[dict] = []
     if figures and records:
         figs = make_figures(records, out_dir / "figures", progress=progress)
+        figs += mismatch_figure(records, out_dir / "figures")
         for f in figs:
             f["href"] = str(Path(f["path"]).resolve().relative_to(out_dir.resolve()))
     prov = provenance(command, records, runs_dir)
-    md = atomic_write_text(out_dir / "leaderboard.md",
-                           render_markdown(rows, prov, figures=figs, dropped=dropped))
+    md_text = render_markdown(rows, prov, figures=figs, dropped=dropped)
+    md_text += control_section(records)  # shifted test split and control scores, if any
+    md = atomic_write_text(out_dir / "leaderboard.md", md_text)
     cs = atomic_write_text(out_dir / "leaderboard.csv", render_csv(rows))
-    return {"markdown": md, "csv": cs, "figures": figs, "rows": rows,
+    page = write_html(md_text, rows, records, out_dir=out_dir)  # the same sections, as a page
+    return {"markdown": md, "csv": cs, "html": page, "figures": figs, "rows": rows,
             "records": len(records), "dropped": dropped}
 
 
@@ -279,4 +273,5 @@ def run_summary(record: RunRecord) -> str:
         format_table([row], RUN_COLUMNS),
         f"normalized multi-step RMSE on {test_metrics(record)['n_trajectories']} test "
         f"trajectories, scored against {scored_against(record)}",
+        *summary_lines(record),
         f"record: {row['record']}"])

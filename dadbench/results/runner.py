@@ -10,6 +10,7 @@ clean simulator states, and writes one JSON record atomically
 
 from __future__ import annotations
 
+import contextlib
 import inspect
 import time
 from collections.abc import Mapping, Sequence
@@ -19,14 +20,18 @@ from typing import Any
 import numpy as np
 
 from dadbench._version import __version__
+from dadbench.budget import check_dataset_memory
+from dadbench.control import control_config, evaluate_control
 from dadbench.data.cache import load_or_generate
 from dadbench.data.dataset import load_dataset, make_splits, validate_dataset
+from dadbench.data.video import video_scores
 from dadbench.errors import DadbenchError
-from dadbench.fileio import writable_dir
+from dadbench.fileio import output_dir, writable_dir
 from dadbench.learners import SingleStep, get_learner_class, make_learner
 from dadbench.learners.trial import check_base, check_learner, validate_learner
 from dadbench.model.metrics import evaluate
 from dadbench.model.regressors import base_name
+from dadbench.paths import CACHE_FLAG, explicit_cache_dir
 from dadbench.results.records import RUNS_DIR, RunRecord, build_record, write_record
 from dadbench.tasks.task import get_task
 
@@ -83,6 +88,9 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
     config = run_config(task, learner, seed=seed, trajectories=trajectories,
                         iterations=iterations, base=base, base_params=base_params,
                         learner_params=learner_params)
+    check_dataset_memory(task, config["trajectories"])  # before anything of its size
+    make_splits(config["trajectories"], task.spec.split, np.random.default_rng(0))
+    _check_integral(get_learner_class(learner), learner, config["learner_params"])
     params = dict(config["learner_params"], base=base, base_params=config["base_params"],
                   random_state=int(seed))
     est = make_learner(learner, **params)
@@ -97,6 +105,18 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
     check_learner(est, learner, steps=task.spec.simulation.steps, state_dim=task.state_dim,
                   n_inputs=task.n_inputs)
     return est
+
+
+def _check_integral(cls, learner: str, params: dict) -> None:
+    """A parameter whose default is an integer takes no fractional value (``--param
+    iterations=2.5`` was silently run as 2)."""
+    defaults = cls().get_params(deep=False)
+    for k, v in params.items():
+        d = defaults.get(k)
+        if isinstance(d, int) and not isinstance(d, bool) and isinstance(v, float) \
+                and not v.is_integer():
+            raise DadbenchError(f"learner {learner!r}: parameter {k} takes an integer, got "
+                                f"{v!r}: check the --param values, e.g. {k}={int(v)}")
 
 
 def check_supplied_dataset(task, dataset, *, source: str = "dataset") -> None:
@@ -125,13 +145,31 @@ def load_supplied_dataset(path: str | Path | None, *, trajectories: int | None =
     return load_dataset(path)
 
 
-def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int | None = None,
+def run_experiment(task_ref, learner: str, *, out_dir: str | Path | None = RUNS_DIR,
+                   cache: str | Path | None = None, **kwargs) -> RunRecord:
+    """Run one learner on one task and seed; return (and write) its record.
+
+    See :func:`_run_experiment` for the arguments. The ``out_dir`` folder and an explicit
+    cache folder (``cache`` or ``DADBENCH_CACHE``) must be writable: each is an error
+    otherwise, before any long work. A folder this run created is removed again if the
+    run fails or is interrupted before it wrote anything there.
+    """
+    with contextlib.ExitStack() as stack:
+        if out_dir is not None:
+            stack.enter_context(output_dir(out_dir))
+        explicit = explicit_cache_dir(cache)
+        if explicit is not None and kwargs.get("dataset") is None:
+            stack.enter_context(output_dir(explicit, flag=CACHE_FLAG))
+        return _run_experiment(task_ref, learner, out_dir=out_dir, cache=cache, **kwargs)
+
+
+def _run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int | None = None,
                    iterations: int | None = None, base: Any = "rff",
                    base_params: dict | None = None, learner_params: dict | None = None,
                    out_dir: str | Path | None = RUNS_DIR, cache: str | Path | None = None,
                    progress=None, command: str | None = None, dataset=None,
                    dataset_source: str | None = None, on_iteration=None,
-                   on_fitted=None) -> RunRecord:
+                   on_fitted=None, control: bool = False) -> RunRecord:
     """Run one learner on one task and seed; return (and write) its record.
 
     Parameters
@@ -154,6 +192,11 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     on_fitted : callable, optional
         Called as ``on_fitted(task=, dataset=, learner=, baseline=)`` once the learner and
         its single-step baseline are fit (e.g. to record them); the record is unchanged.
+    control : bool
+        Also score the fitted model as a controller in the true system
+        (:func:`dadbench.control.evaluate_control`, the record's ``control``, which holds
+        its own settings and version). The config is unchanged: the record is the same
+        sweep cell's, with the control score added.
 
     Every input is checked (:func:`preflight`) before the dataset is generated or the
     learner fit, so a bad option fails in about a second, not after the long work.
@@ -166,6 +209,8 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     config = run_config(task, learner, seed=seed, trajectories=trajectories,
                         iterations=iterations, base=base, base_params=base_params,
                         learner_params=learner_params)
+    if control:  # a task without inputs or [cost] fails here, before the long work
+        control_config(task)
     if dataset is not None:
         check_supplied_dataset(task, dataset, source=dataset_source or "dataset")
         if dataset_source is not None:  # a user's file: its content defines the run
@@ -209,13 +254,25 @@ def run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int |
     m_test = evaluate(est, test_clean, inputs=U_test, channel_names=names)
     m_base = evaluate(baseline_model, test_clean, inputs=U_test, channel_names=names)
     m_val = evaluate(est, val, inputs=U_val, channel_names=names)
+    extra = {}  # the shifted split's and the control scores, where asked for
+    if "shift" in ds.splits:  # the shifted test split ([shift]): both models, clean states
+        s_clean, s_inputs = ds.part("shift", clean=True), ds.part_inputs("shift")
+        extra = {"shift": evaluate(est, s_clean, inputs=s_inputs, channel_names=names),
+                 "baseline_shift": evaluate(baseline_model, s_clean, inputs=s_inputs,
+                                            channel_names=names)}
     example = example_rollout(est, baseline_model, test_clean, U_test)
+    if control:
+        t0 = time.perf_counter()
+        extra["control"] = evaluate_control(task, est, seed=seed, progress=progress)
+        extra["control"]["seconds"] = time.perf_counter() - t0
     record = build_record(
         config=config, est=est, learner=learner, task=task.describe(), dataset=ds,
         cache_info=cache_info, test=m_test, val=m_val, baseline=m_base,
-        baseline_source=baseline_src, example_rollout=example, command=command,
+        baseline_source=baseline_src, example_rollout=example, command=command, **extra,
         timings={"dataset_seconds": t_data, "fit_seconds": t_fit, "baseline_seconds": t_base,
                  "wall_seconds": time.perf_counter() - t_start})
+    if "video_basis" in ds.extra:  # a video task: pixel RMSE of the reconstructed frames
+        record["video"] = video_scores(ds, est, baseline_model)
     if out_dir is not None:
         record["path"] = str(write_record(record, out_dir))
     return record

@@ -22,8 +22,14 @@ if TYPE_CHECKING:
 M = TypeVar("M", bound=BaseModel)
 
 
+#: The largest magnitude of an initial-state offset (rad, m, rad/s, m/s): far beyond any
+#: physical start, and far below MuJoCo's instability threshold ``mjMAXVAL`` (1e10).
+MAX_START = 1e4
+
+
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+    # every float of a task file must be finite: inf / nan fail here, where they are read
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
 class SimulationSpec(Strict):
@@ -79,6 +85,11 @@ class InitialStateSpec(Strict):
                         raise ValueError(
                             f"{part}.{joint}: range [{lo}, {hi}] must be finite with lo <= hi"
                         )
+                    if max(abs(lo), abs(hi)) > MAX_START:
+                        raise ValueError(
+                            f"{part}.{joint}: range [{lo:g}, {hi:g}] is beyond +-{MAX_START:g}"
+                            ": give a physical range"
+                        )
         return self
 
 
@@ -89,11 +100,41 @@ class ChannelSpec(Strict):
 
 class NoiseSpec(Strict):
     sensor: float = Field(
-        0.0, ge=0, description="observation noise std, as a fraction of each channel's std"
+        0.0, ge=0, le=10, description="observation noise std, as a fraction of each channel's std"
     )
     process: float = Field(
         0.0, ge=0, description="std of random generalized forces, held over each interval"
     )
+
+
+class ShiftSpec(Strict):
+    """``[shift]``: how the shifted test split is drawn differently from train/val/test.
+
+    ``initial_state`` ranges replace the task's for the joints they list (the others keep
+    theirs); ``policy`` replaces the whole ``[policy]`` table; ``model`` sets compiled
+    model attributes, ``"<element>.<name>.<attribute>"`` (``body.pole.mass``,
+    ``joint.hinge.damping``, ``geom.floor.friction``, ``actuator.slide.gear``) or
+    ``"opt.<attribute>"`` (``opt.gravity``), to a number or a list.
+    """
+
+    fraction: float | None = Field(
+        None, gt=0, le=1, description="shifted test trajectories as a fraction of the "
+        "dataset's K (at least 1); default: the test split's fraction")
+    initial_state: InitialStateSpec = InitialStateSpec()
+    policy: dict[str, Any] | None = None
+    model: dict[str, float | list[float]] = Field(default_factory=dict, strict=False)
+
+
+class CostSpec(Strict):
+    """``[cost]``: a quadratic stage cost on the state channels and the inputs.
+
+    ``c(x, u) = sum_i state[i] (x_i - target[i])^2 + input * ||u||^2``, keys are channel
+    names (``dadbench list`` shows them); unlisted channels weigh 0 and target 0.
+    """
+
+    state: dict[str, float] = Field(default_factory=dict, strict=False)
+    target: dict[str, float] = Field(default_factory=dict, strict=False)
+    input: float = Field(0.0, ge=0, strict=False)
 
 
 class TaskSpec(Strict):
@@ -108,6 +149,8 @@ class TaskSpec(Strict):
     noise: NoiseSpec = NoiseSpec()
     controller: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
     policy: dict[str, Any] = Field(default_factory=lambda: {"type": "none"})
+    shift: ShiftSpec | None = None
+    cost: CostSpec | None = None
 
     @model_validator(mode="after")
     def _check_id(self):

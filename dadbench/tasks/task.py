@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import tomllib
+import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -24,13 +26,14 @@ import numpy as np
 from pydantic import ValidationError
 
 from dadbench.errors import DadbenchError, from_pydantic, unknown_name
-from dadbench.paths import models_dir, tasks_dir
+from dadbench.paths import models_dir, task_dirs
 from dadbench.tasks.channels import CHANNELS, Channel
 from dadbench.tasks.controllers import Controller, build_controller
 from dadbench.tasks.ids import task_name, task_version
 from dadbench.tasks.lqr import LQRController  # noqa: F401  (registers controller type 'lqr')
 from dadbench.tasks.mjstate import JOINT_NAMES, SimBatch, init_width
 from dadbench.tasks.policies import Policy, build_policy
+from dadbench.tasks.shift import shifted_task
 from dadbench.tasks.sources import (
     Source,
     build_model,
@@ -40,7 +43,15 @@ from dadbench.tasks.sources import (
 )
 from dadbench.tasks.spec import TaskSpec
 
+#: Most MuJoCo steps per recorded interval (``dt / timestep``): beyond, a run never ends.
+MAX_SUBSTEPS = 100_000
+
 __all__ = ["Task", "TaskSpec", "discover_tasks", "get_task", "load_task", "resolve_task_id"]
+
+#: Task kinds besides plain dynamics: ``kind`` key -> (spec schema, Task class); the video
+#: kind registers itself from :mod:`dadbench.tasks.video_spec`.
+TASK_KINDS: dict[str, tuple[type, type]] = {}
+
 
 @dataclass
 class Task:
@@ -51,6 +62,8 @@ class Task:
     model_path: Path | None
     xml: bytes = field(repr=False)
     source: Source = Source("mjcf", "")
+    #: ``"dynamics"``, or a key of :data:`TASK_KINDS` (``"video"``)
+    kind = "dynamics"
 
     @property
     def id(self) -> str:
@@ -136,7 +149,14 @@ class Task:
     def substeps(self) -> int:
         """MuJoCo steps per recorded interval (``dt / timestep``, must be an integer)."""
         ts = float(self.model.opt.timestep)
+        if not (math.isfinite(ts) and ts > 0):
+            raise DadbenchError(f"{self.path}: the model's timestep is {ts:g}: set "
+                                "<option timestep=\"...\"/> in the MJCF to a positive value")
         n = self.spec.simulation.dt / ts
+        if not math.isfinite(n) or n > MAX_SUBSTEPS:
+            raise DadbenchError(
+                f"{self.path}: key 'simulation.dt' = {self.spec.simulation.dt:g} is {n:.3g} "
+                f"model timesteps of {ts:g} s, more than {MAX_SUBSTEPS}: lower dt")
         if abs(n - round(n)) > 1e-6 or round(n) < 1:
             raise DadbenchError(
                 f"{self.path}: key 'simulation.dt' = {self.spec.simulation.dt} is not a "
@@ -151,11 +171,12 @@ class Task:
         spec = self.spec.model_dump(mode="json")
         # keys added with exogenous inputs hash only when used, so that the spec hash of
         # every earlier task (and so its records and cached datasets) is unchanged
-        for key, default in (("source", None), ("policy", {"type": "none"})):
+        for key, default in (("source", None), ("policy", {"type": "none"}), ("shift", None)):
             if spec.get(key) == default:
                 spec.pop(key, None)
         if spec.get("model") is None:
             spec.pop("model", None)
+        spec.pop("cost", None)  # scores controllers, never changes the data
         h.update(json.dumps(spec, sort_keys=True).encode())
         h.update(b"\0")
         h.update(self.xml)
@@ -225,7 +246,28 @@ class Task:
                 raise DadbenchError(
                     f"{self.path}: key 'initial_state.act.{a}': give one range"
                 )
+        if self.source.kind != "gymnasium":
+            self._check_variety(m)
+        if self.spec.shift is not None:
+            shifted_task(self)  # an unknown joint or attribute in [shift] fails at load
         return self
+
+    def _check_variety(self, m: mujoco.MjModel) -> None:
+        """Warn about a task whose trajectories are all the same, and about joints that
+        the initial-state table leaves at rest (a legitimate choice, but often a slip)."""
+        init = self.spec.initial_state
+        drawn = set(init.qpos) | set(init.qvel) | set(init.attitude)
+        if not (drawn or init.act or self.spec.noise.process > 0 or self.n_inputs):
+            warnings.warn(
+                f"{self.path}: key 'initial_state': no joint has a start range, no process "
+                "noise and no policy, so every trajectory is the same: add an "
+                "[initial_state] table, e.g. qpos = { <joint> = [-1.0, 1.0] }", stacklevel=3)
+        rest = [m.joint(i).name for i in range(m.njnt)
+                if m.jnt_dofadr[i] >= 0 and m.joint(i).name not in drawn]
+        if drawn and rest:
+            warnings.warn(f"{self.path}: joints {', '.join(rest)} are not in "
+                          "[initial_state], so they start at rest in every trajectory",
+                          stacklevel=3)
 
     def describe(self) -> dict[str, Any]:
         """The task in one dict (plain values): what ``dadbench list`` shows."""
@@ -254,8 +296,13 @@ def load_task(path: str | Path) -> Task:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise DadbenchError(f"{path}: not valid TOML ({exc}): fix the syntax") from None
+    kind = raw.get("kind")
+    if kind is not None and kind not in TASK_KINDS:
+        known = unknown_name("task kind", str(kind), TASK_KINDS)
+        raise DadbenchError(f"{path}: key 'kind': {known}")
+    schema, cls = TASK_KINDS.get(kind, (TaskSpec, Task))
     try:
-        spec = TaskSpec.model_validate(raw)
+        spec = schema.model_validate(raw)
     except ValidationError as exc:
         raise from_pydantic(exc, where=str(path)) from None
     if spec.source is not None:
@@ -272,20 +319,22 @@ def load_task(path: str | Path) -> Task:
             f"{path}: key 'model': file {spec.model!r} not found (looked next to the task "
             f"file and in {models_dir()}): fix the path"
         )
-    return Task(spec=spec, path=path, model_path=model_path, xml=model_path.read_bytes())
+    return cls(spec=spec, path=path, model_path=model_path, xml=model_path.read_bytes())
 
 
 def discover_tasks(folder: Path | None = None) -> dict[str, Path]:
-    """Map every task id in ``folder`` (default: the bundled tasks) to its file."""
-    folder = folder or tasks_dir()
+    """Map every task id in ``folder`` (default: :func:`dadbench.paths.task_dirs`, i.e.
+    ``$DADBENCH_TASKS``, ``./tasks`` and the bundled tasks; the first file of an id wins)
+    to its file."""
     out: dict[str, Path] = {}
-    for p in sorted(folder.glob("*.toml")):
-        try:
-            raw = tomllib.loads(p.read_text(encoding="utf-8"))
-            tid = raw.get("id") or p.stem
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError):
-            tid = p.stem
-        out[str(tid)] = p
+    for d in [folder] if folder else task_dirs():
+        for p in sorted(d.glob("*.toml")):
+            try:
+                raw = tomllib.loads(p.read_text(encoding="utf-8"))
+                tid = raw.get("id") or p.stem
+            except (tomllib.TOMLDecodeError, UnicodeDecodeError):
+                tid = p.stem
+            out.setdefault(str(tid), p)
     return out
 
 
