@@ -36,7 +36,8 @@ def cli(debug):
 @cli.command("list")
 @click.option("--json", "as_json", is_flag=True, help="Print as JSON.")
 @click.option("--task", "-t", "task_files", multiple=True, metavar="FILE.toml",
-              help="Also list this task file (repeatable).")
+              help="Also list this task file (repeatable), with its split sizes and the hash of "
+                   "its seed-0 dataset (generated into the cache if needed).")
 def list_cmd(as_json, task_files):
     """List tasks, learners and base regressors."""
     from dadbench.results.catalogue import catalogue, format_catalogue

@@ -515,6 +515,12 @@ def test_list_shows_a_task_file(ws, capsys):
     p = _write(ws, "probe.toml", GOOD_TOML)
     code, out, err = _cli(["list", "--task", p], capsys)
     assert code == 0 and "probe-v0" in out
+    # a file given by path also shows its splits and its seed-0 dataset hash (issue 20)
+    from dadbench.data import load_or_generate
+    from dadbench.tasks import load_task
+    ds, _ = load_or_generate(load_task(p).validate(), seed=0)
+    sizes = ", ".join(f"{k} {len(v)}" for k, v in ds.splits.items())
+    assert f"splits: {sizes}; seed-0 dataset hash {ds.hash}" in out
 
 
 def test_tasks_env_folder_is_discovered(ws, monkeypatch, capsys):

@@ -182,6 +182,29 @@ def test_leaderboard_ignores_temporary_and_foreign_files(runs, tmp_path):
         assert len(load_records(d)) == 4
 
 
+def test_a_record_with_a_non_finite_score_is_skipped_with_the_fix(runs, tmp_path):
+    """A null / NaN test score (a record from before scores were made finite, or edited)
+    is skipped with one warning naming the file and the fix; the leaderboard still builds."""
+    import shutil
+
+    from click.testing import CliRunner
+
+    from dadbench.cli import cli
+
+    d = tmp_path / "runs"
+    shutil.copytree(runs, d)
+    victim = sorted(d.glob("*.json"))[0]
+    rec = json.loads(victim.read_text())
+    rec["metrics"]["test"]["nrmse_pct"] = None
+    victim.write_text(json.dumps(rec))
+    with pytest.warns(UserWarning, match=r"not a finite number: delete it and re-run"):
+        assert len(load_records(d)) == 3
+    r = CliRunner().invoke(cli, ["leaderboard", "--runs", str(d), "-o", str(tmp_path / "lb"),
+                                 "--no-figures", "-q"])
+    assert r.exit_code == 0, r.output
+    assert "3 records" in r.output
+
+
 def test_leaderboard_cli(runs, tmp_path):
     from click.testing import CliRunner
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
+import math
 import os
 import platform
 import subprocess
@@ -330,8 +331,12 @@ def load_records(runs_dir: str | Path) -> list[RunRecord]:
         except (OSError, ValueError) as exc:
             warnings.warn(f"skipping unreadable record {p} ({exc})", stacklevel=2)
             continue
-        if not is_run_record(rec):
-            warnings.warn(f"skipping {p}: not a dadbench run record", stacklevel=2)
+        score = (rec["metrics"].get("test") or {}).get("nrmse_pct") if is_run_record(rec) \
+            and isinstance(rec["metrics"], dict) else "absent"
+        if not isinstance(score, (int, float)) or not math.isfinite(score):
+            why = "not a dadbench run record" if score == "absent" else \
+                f"its test score is {score!r}, not a finite number: delete it and re-run the cell"
+            warnings.warn(f"skipping {p}: {why}", stacklevel=2)
             continue
         rec.setdefault("path", str(p))
         out.append(rec)
