@@ -3,8 +3,8 @@
     dadbench sweep && dadbench leaderboard && python benchmarks/update_readme.py
 
 The README's numbers are therefore never typed by hand: they are the leaderboard's own
-"Beside the paper's Table 1" and "Controlled tasks" sections, regenerated from the run
-records.
+"Beside the paper's Table 1", "Beside the paper's Table 2" and "Controlled tasks" sections,
+regenerated from the run records.
 """
 
 from __future__ import annotations
@@ -16,7 +16,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"
 #: Leaderboard sections copied, in order; the first is the headline itself.
-SECTIONS = ("## Beside the paper's Table 1", "## Controlled tasks")
+SECTIONS = ("## Beside the paper's Table 1", "## Beside the paper's Table 2",
+            "## Controlled tasks")
 
 
 def _section(leaderboard: str, heading: str) -> str | None:

@@ -10,7 +10,7 @@ from dadbench.cli import main
 from dadbench.data import generate
 from dadbench.errors import DadbenchError
 from dadbench.learners import DaD
-from dadbench.learners.dad import _Reservoir
+from dadbench.learners.aggregate import Reservoir
 from dadbench.model.regressors import LinearRidge, RFFRidge, base_name, make_regressor
 from dadbench.tasks import get_task
 
@@ -81,7 +81,7 @@ def test_reservoir_is_uniform_over_all_iterations():
     """Each iteration keeps pairs in proportion to how many it added (not geometric decay,
     as re-subsampling the previous subset would give)."""
     rng = np.random.default_rng(0)
-    res = _Reservoir(600, 1, 1)
+    res = Reservoir(600, 1, 1)
     sizes = [1000, 1000, 1000]
     for i, n in enumerate(sizes):
         res.add(np.full((n, 1), float(i)), np.zeros((n, 1)), rng)
@@ -92,7 +92,7 @@ def test_reservoir_is_uniform_over_all_iterations():
 
 def test_reservoir_keeps_everything_below_the_cap():
     rng = np.random.default_rng(0)
-    res = _Reservoir(100, 2, 2)
+    res = Reservoir(100, 2, 2)
     X = np.arange(60.0).reshape(30, 2)
     res.add(X, X, rng)
     np.testing.assert_array_equal(res.X, X)

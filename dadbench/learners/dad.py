@@ -54,7 +54,6 @@ from typing import ClassVar
 import numpy as np
 
 from dadbench.learners.aggregate import Reservoir
-from dadbench.learners.aggregate import Reservoir as _Reservoir  # noqa: F401 (old name)
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,
     POSITIVE,
