@@ -220,13 +220,15 @@ def write_leaderboard(runs_dir: str | Path = RUNS_DIR, out_dir: str | Path = RES
     out_dir = Path(out_dir)
     records, dropped = current_records(load_records(runs_dir))
     rows = aggregate(records)
+    # provenance first: the commit (and whether the checkout is dirty) as it was before
+    # this call rewrote any tracked figure
+    prov = provenance(command, records, runs_dir)
     figs: list[dict] = []
     if figures and records:
         figs = make_figures(records, out_dir / "figures", progress=progress)
         figs += mismatch_figure(records, out_dir / "figures")
         for f in figs:
             f["href"] = str(Path(f["path"]).resolve().relative_to(out_dir.resolve()))
-    prov = provenance(command, records, runs_dir)
     md_text = render_markdown(rows, prov, figures=figs, dropped=dropped)
     md_text += control_section(records)  # shifted test split and control scores, if any
     md = atomic_write_text(out_dir / "leaderboard.md", md_text)
