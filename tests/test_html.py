@@ -144,3 +144,32 @@ def test_leaderboard_writes_the_page_beside_the_markdown(runs, tmp_path):
     # sortable tables: every table has a heading row, and the page carries the sorter
     assert page.tables and all(t["head"] for t in page.tables)
     assert "<script>" in html_path.read_text()  # (figure inlining: the test above)
+
+
+def test_inlined_figures_are_compact_palette_pngs_of_the_same_picture(tmp_path):
+    """The page inlines each figure as a palette PNG: same size in pixels, fewer bytes,
+    and close to the original colours (plots are a few flat colours)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+    from PIL import Image
+
+    from dadbench.results.html import _compact_png
+
+    fig, ax = plt.subplots(figsize=(6, 3))
+    ax.plot(np.sin(np.linspace(0, 6, 200)), label="a")
+    ax.fill_between(range(200), -0.5, 0.5, alpha=0.2)
+    ax.legend()
+    src = tmp_path / "f.png"
+    fig.savefig(src)
+    plt.close(fig)
+    small = _compact_png(src)
+    assert len(small) < src.stat().st_size
+    a = np.asarray(Image.open(src).convert("RGB"), dtype=float)
+    b = np.asarray(Image.open(io.BytesIO(small)).convert("RGB"), dtype=float)
+    assert a.shape == b.shape
+    assert np.abs(a - b).mean() < 2.0  # mean error in 0..255 levels

@@ -20,12 +20,14 @@ from __future__ import annotations
 
 import base64
 import html
+import io
 import json
 import os
 import re
 from pathlib import Path
 
 import markdown
+from PIL import Image  # a matplotlib dependency
 
 from dadbench.errors import DadbenchError
 from dadbench.fileio import atomic_write_text
@@ -80,6 +82,19 @@ def _strip_tags(s: str) -> str:
     return html.unescape(re.sub(r"<[^>]+>", "", s)).strip()
 
 
+#: Colours of an inlined figure: plots are a few flat colours, so a 64-colour palette
+#: PNG looks the same and is about a quarter of matplotlib's RGBA file.
+INLINE_COLOURS = 64
+
+
+def _compact_png(path: Path) -> bytes:
+    """The figure at ``path`` as a palette PNG (:data:`INLINE_COLOURS`), for inlining."""
+    buf = io.BytesIO()
+    with Image.open(path) as im:
+        im.convert("RGB").quantize(INLINE_COLOURS).save(buf, "PNG", optimize=True)
+    return buf.getvalue()
+
+
 def _inline_figures(body: str, out_dir: Path) -> str:
     """PNG references become base64 images, each file embedded once; links to a PNG jump
     to its figure. Missing files keep their relative reference."""
@@ -88,7 +103,7 @@ def _inline_figures(body: str, out_dir: Path) -> str:
     for ref in refs:
         p = out_dir / ref
         if p.is_file():
-            data[ref] = "data:image/png;base64," + base64.b64encode(p.read_bytes()).decode()
+            data[ref] = "data:image/png;base64," + base64.b64encode(_compact_png(p)).decode()
     placed: set[str] = set()
 
     def img(m: re.Match) -> str:
