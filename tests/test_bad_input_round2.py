@@ -15,13 +15,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from _cli_helper import run_cli as _cli
-from test_bad_input import GOOD_TOML, _check_error, _files, _replace, _write
+from test_bad_input import FAST, GOOD_TOML, PENDULUM_XML, _check_error, _files, _replace, _write
+from test_bad_input import _run_argv as _run
+from test_bad_input import _run_case as run
+from test_bad_input import _xml_case as xml
 
 from dadbench.budget import MEMORY_ENV
 from dadbench.paths import models_dir
-
-PENDULUM_XML = models_dir() / "pendulum.xml"
-FAST = ["-k", "12", "-n", "1", "--base", "linear", "--quiet"]
 
 
 @pytest.fixture
@@ -37,11 +37,6 @@ def _gen(task, ws, *extra, k="12"):
     return ["generate", "--task", task, "-k", k, "--out", ws / "out" / "d.npz", *extra]
 
 
-def _run(task, ws, *extra, fast=FAST):
-    return ["run", "--task", task, "--learner", "dad", *fast, "--out", ws / "out",
-            "--cache-dir", ws / "cache", *extra]
-
-
 def toml(text, cmd="generate", fast=FAST):
     def build(ws):
         p = _write(ws, "task.toml", text)
@@ -51,18 +46,6 @@ def toml(text, cmd="generate", fast=FAST):
 
 def sub(old, new, cmd="generate", fast=FAST):
     return toml(_replace(old, new), cmd, fast)
-
-
-def xml(xml_text):
-    def build(ws):
-        x = _write(ws, "model.xml", xml_text)
-        p = _write(ws, "task.toml", _replace(f'model = "{PENDULUM_XML}"', f'model = "{x}"'))
-        return _gen(p, ws)
-    return build
-
-
-def run(*extra, task="pendulum", fast=FAST):
-    return lambda ws: _run(task, ws, *extra, fast=fast)
 
 
 def sweep(*extra, tasks="pendulum", learners="dad", bases="linear", seeds="1"):
@@ -485,7 +468,6 @@ def test_mujoco_warning_summary_is_one_line():
 
 def test_missing_joint_in_initial_state_warns(ws, capsys):
     """Group 12: joints left out of [initial_state] start at rest: one warning."""
-    from dadbench.paths import models_dir
     p = _write(ws, "cp.toml", (Path(models_dir()).parent / "tasks" / "cartpole.toml")
                .read_text().replace("slider = [-0.5, 0.5], ", "").replace(
                    "slider = [-6.0, 6.0], ", "").replace(
