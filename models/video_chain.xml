@@ -5,7 +5,7 @@
 <mujoco model="video_chain">
   <option timestep="0.01" density="1.2" viscosity="0.00002" wind="0 0 0" integrator="implicitfast"/>
   <visual>
-    <quality shadowsize="0" offsamples="0"/>
+    <quality shadowsize="0" offsamples="4"/>
     <global offwidth="128" offheight="128"/>
     <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5"/>
   </visual>

@@ -5,7 +5,7 @@
 <mujoco model="video_fire">
   <option timestep="0.01" wind="0 0 6" density="1.2" viscosity="0.00002" gravity="0 0 -1"/>
   <visual>
-    <quality shadowsize="0" offsamples="0"/>
+    <quality shadowsize="0" offsamples="4"/>
     <global offwidth="128" offheight="128"/>
     <headlight ambient="0.6 0.6 0.6" diffuse="0.4 0.4 0.4"/>
   </visual>

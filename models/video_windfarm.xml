@@ -1,17 +1,18 @@
 <!-- windfarm-v0's scene: three turbines under one drifting wind. Each rotor is a hinge
      with damping; the task's [[drive]] sets one wind speed as the torque of all three
      motors, so each rotor spins at torque / damping after its own lag (rotor inertia /
-     damping): the speeds drift together but not in step. -->
+     damping): the speeds drift together but not in step. The blades are 0.14 m wide so
+     that 32 x 32 frames resolve them. -->
 <mujoco model="video_windfarm">
   <option timestep="0.01" gravity="0 0 0"/>
   <visual>
-    <quality shadowsize="0" offsamples="0"/>
+    <quality shadowsize="0" offsamples="4"/>
     <global offwidth="128" offheight="128"/>
     <headlight ambient="0.5 0.5 0.5" diffuse="0.5 0.5 0.5"/>
   </visual>
   <default>
     <geom contype="0" conaffinity="0"/>
-    <default class="blade"><geom type="box" size="0.03 0.01 0.35" rgba="0.95 0.95 0.95 1" mass="0.5"/></default>
+    <default class="blade"><geom type="box" size="0.07 0.01 0.35" rgba="0.95 0.95 0.95 1" mass="0.5"/></default>
   </default>
   <worldbody>
     <light pos="0 -3 3" dir="0 1 -1" directional="true"/>
@@ -27,14 +28,14 @@
       <geom class="blade" pos="-0.303 0 -0.175" euler="0 240 0"/>
     </body>
     <body name="rotor2" pos="0 0 0.35">
-      <joint name="rotor2" type="hinge" axis="0 1 0" damping="1.3"/>
+      <joint name="rotor2" type="hinge" axis="0 1 0" damping="1.1"/>
       <geom type="sphere" size="0.05" rgba="0.8 0.8 0.8 1" mass="0.2"/>
       <geom class="blade" pos="0 0 0.35" euler="0 0 0"/>
       <geom class="blade" pos="0.303 0 -0.175" euler="0 120 0"/>
       <geom class="blade" pos="-0.303 0 -0.175" euler="0 240 0"/>
     </body>
     <body name="rotor3" pos="0.9 0 0.1">
-      <joint name="rotor3" type="hinge" axis="0 1 0" damping="0.8"/>
+      <joint name="rotor3" type="hinge" axis="0 1 0" damping="0.9"/>
       <geom type="sphere" size="0.05" rgba="0.8 0.8 0.8 1" mass="0.2"/>
       <geom class="blade" pos="0 0 0.35" euler="0 0 0"/>
       <geom class="blade" pos="0.303 0 -0.175" euler="0 120 0"/>
