@@ -263,13 +263,18 @@ def _write_recording(path: str, runs: list[tuple[str, dict]], lead: str, *,
 @click.option("--out", "-o", required=True, type=ct.RrdPath(), metavar="PATH.rrd",
               help="Recording file to write.")
 @click.option("--spawn", is_flag=True, help="Open the rerun viewer on it (needs a display).")
+@click.option("--mpc", "mpc", type=click.IntRange(1, 10), default=None, metavar="E",
+              help="Instead of test rollouts, record E MPC episodes of each learner's model "
+                   "(and the oracle's) in the true simulator, each step's plan as ghosts.")
 @ct.memory_option
 @ct.cache_option
 @ct.quiet_option
 @ct.blas_option
 def record(task, learners, seed, trajectories, iterations, base, base_param, learner_param,
-           trajectory, out, spawn, cache_dir, quiet, blas_threads):
-    """Record true and predicted test rollouts of one or more learners to a rerun file."""
+           trajectory, out, spawn, mpc, cache_dir, quiet, blas_threads):
+    """Record true and predicted test rollouts of one or more learners to a rerun file.
+
+    With --mpc, record MPC episodes in the true simulator instead (an MPC task)."""
     from dadbench import viz
     from dadbench.progress import TqdmProgress
     from dadbench.results.runner import n_test_trajectories, run_many
@@ -281,6 +286,14 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
     runs = [(name, _recording_hooks()) for name in learners]
 
     def ready(t):  # once every learner's options passed, before the long work
+        if mpc is not None:
+            from dadbench.control import control_config
+
+            control_config(t)  # a task without inputs or [cost] fails here
+            if t.policy.type == "lqr":
+                raise DadbenchError(f"task {t.id} is scored with an LQR designed on the "
+                                    "learned model, which plans nothing: --mpc records MPC "
+                                    "tasks (dmc-cartpole, gym-inverted-double-pendulum)")
         if chosen:
             viz.pick_trajectories(n_test_trajectories(t, trajectories), chosen)
         _check_rrd_folder(out)  # creates the folder: after every other check
@@ -290,7 +303,32 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
                  base=base, base_params=dict(base_param), learner_params=dict(learner_param),
                  hooks=[h for _, h in runs], ready=ready, out_dir=None, cache=cache_dir,
                  progress=TqdmProgress(enabled=not quiet))
+    if mpc is not None:
+        click.echo(_write_mpc(out, runs, mpc, seed=seed, spawn=spawn, quiet=quiet))
+        return
     click.echo(_write_recording(out, runs, "wrote", trajectories=chosen, spawn=spawn))
+
+
+def _write_mpc(out: str, runs: list[tuple[str, dict]], episodes: int, *, seed: int,
+               spawn: bool, quiet: bool) -> str:
+    """MPC episodes of the oracle and each run's fitted model, recorded to ``out``."""
+    from dadbench.control import mpc_episodes, task_cost
+    from dadbench.progress import TqdmProgress
+    from dadbench.viz.mpc_recording import write_mpc_recording
+
+    task = runs[-1][1]["on_fitted"].got["task"]
+    planners = [("oracle", None)] + [(n, h["on_fitted"].got["learner"]) for n, h in runs]
+    bar = TqdmProgress(enabled=not quiet).task("MPC episodes", len(planners) * episodes)
+    got = {}
+    for name, model in planners:
+        got[name] = mpc_episodes(task, model, seed=seed, episodes=episodes)
+        bar.advance(episodes)
+    bar.close()
+    info = write_mpc_recording(out, task, got, cost=task_cost(task), spawn=spawn)
+    costs = ", ".join(f"{n} {float(e['costs'].mean()):.4g}" for n, e in got.items())
+    return (f"wrote {info.path} ({info.bytes / 1e6:.2f} MB, {episodes} MPC episode(s) per "
+            f"planner; summed cost: {costs}; {info.seconds:.2f} s); open it with: rerun "
+            f"{info.path}")
 
 
 def _error_line(exc: Exception) -> tuple[str, int]:

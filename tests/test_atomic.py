@@ -243,6 +243,7 @@ WRITE_PATTERNS = [
 #: Writes that do not go through dadbench.fileio, each with why it is still atomic.
 ALLOWED_WRITES = {
     ("recording.py", r"\.save\("): "rerun streams into a hidden temp file, then os.replace",
+    ("mpc_recording.py", r"\.save\("): "rerun streams into a hidden temp file (atomic_path), then os.replace",
     ("html.py", r"\.save\("): "PIL encodes an inlined figure into memory (io.BytesIO), no file",
 }
 

@@ -13,6 +13,7 @@ from dadbench.control.evaluate import (
     CONTROL_VERSION,
     control_config,
     evaluate_control,
+    mpc_episodes,
     references,
     score,
 )
@@ -20,5 +21,5 @@ from dadbench.control.mpc import MPCSettings, cem_plan, run_episodes
 from dadbench.control.truth import TrueModel, TrueSystem, start_states
 
 __all__ = ["CONTROL_VERSION", "MPCSettings", "QuadraticCost", "TrueModel", "TrueSystem",
-           "cem_plan", "control_config", "evaluate_control", "references", "run_episodes", "score",
-           "start_states", "task_cost"]
+           "cem_plan", "control_config", "evaluate_control", "mpc_episodes", "references",
+           "run_episodes", "score", "start_states", "task_cost"]

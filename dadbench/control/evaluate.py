@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from dadbench.tasks.task import Task
 
 __all__ = ["CONTROL_VERSION", "control_config", "evaluate_control", "evaluate_lqr",
-           "references", "score"]
+           "mpc_episodes", "references", "score"]
 
 #: Bump when the planner or the episodes change in a way that alters control scores.
 CONTROL_VERSION = 1
@@ -91,6 +91,42 @@ def references(task: Task, *, seed: int = 0, settings: MPCSettings = MPCSettings
     return _REFS[key]
 
 
+def _planner(model, H: int):
+    """``make(x) -> predict(U)`` for :func:`run_episodes`: plan with ``model`` (anything
+    with ``rollout(x0, steps, inputs=)``) from the observed state ``x``."""
+    def make(x):
+        def predict(U):
+            x0 = np.broadcast_to(x, (len(U), len(x)))
+            return model.rollout(x0, H, inputs=U).states[:, 1:]
+        return predict
+    return make
+
+
+def mpc_episodes(task: Task, model, *, seed: int = 0, episodes: int = 1,
+                 settings: MPCSettings = MPCSettings()) -> dict[str, Any]:
+    """The first ``episodes`` MPC episodes of a control evaluation (the same starts and
+    draws as :func:`evaluate_control`), with every step's plan: what ``dadbench record
+    --mpc`` shows. ``model=None`` plans with the true simulator (the oracle).
+
+    Returns :func:`run_episodes`'s dict with ``keep_plans`` (``states``, ``inputs``,
+    ``costs``, ``plans``, ``planned_inputs``) and ``dt``, the seconds per interval.
+    """
+    if _is_lqr(task):
+        raise DadbenchError(f"task {task.id} is scored with an LQR designed on the learned "
+                            "model, which plans nothing: record MPC episodes of an MPC task "
+                            "(dadbench list shows the controlled tasks)")
+    cost, lo, hi = _setup(task)
+    if not 1 <= int(episodes) <= settings.episodes:
+        raise DadbenchError(f"episodes = {episodes}: choose 1 to {settings.episodes} (the "
+                            "control evaluation's episodes)")
+    starts = start_states(task, settings.episodes, seed)[:int(episodes)]
+    planner = "oracle" if model is None else _planner(model, settings.horizon)
+    out = run_episodes(TrueSystem(task), starts, planner, cost, lo=lo, hi=hi,
+                       settings=settings, seed=seed, keep_plans=True)
+    out["dt"] = float(task.spec.simulation.dt)
+    return out
+
+
 def evaluate_control(task: Task, model, *, seed: int = 0,
                      settings: MPCSettings = MPCSettings(), progress=None) -> dict[str, Any]:
     """Control score of ``model`` (anything with ``rollout(x0, steps, inputs=)``).
@@ -104,17 +140,9 @@ def evaluate_control(task: Task, model, *, seed: int = 0,
     ref = references(task, seed=seed, settings=settings, progress=progress)
     system = TrueSystem(task)
     starts = start_states(task, settings.episodes, seed)
-    H = settings.horizon
-
-    def make(x):
-        def predict(U):
-            x0 = np.broadcast_to(x, (len(U), len(x)))
-            return model.rollout(x0, H, inputs=U).states[:, 1:]
-        return predict
-
     bar = progress.task("control: MPC episodes", settings.episodes) if progress else None
-    res = run_episodes(system, starts, make, cost, lo=lo, hi=hi, settings=settings,
-                       seed=seed, bar=bar)
+    res = run_episodes(system, starts, _planner(model, settings.horizon), cost, lo=lo, hi=hi,
+                       settings=settings, seed=seed, bar=bar)
     if bar is not None:
         bar.close()
     j = {"model": float(res["costs"].mean()), "oracle": float(ref["oracle"].mean()),

@@ -71,7 +71,7 @@ def cem_plan(predict: Callable[[np.ndarray], np.ndarray], cost: QuadraticCost,
 
 def run_episodes(system: TrueSystem, starts: np.ndarray, planner: str | Callable, cost:
                  QuadraticCost, *, lo: np.ndarray, hi: np.ndarray, settings: MPCSettings,
-                 seed: int, bar=None) -> dict:
+                 seed: int, bar=None, keep_plans: bool = False) -> dict:
     """Control episodes in the true system; the summed cost of each.
 
     Parameters
@@ -84,17 +84,25 @@ def run_episodes(system: TrueSystem, starts: np.ndarray, planner: str | Callable
         :func:`cem_plan`
     seed : the planners' random draws (the same for every planner)
     bar : optional progress bar, advanced once per episode
+    keep_plans : also return, per step, the states the planner predicted for its chosen
+        input sequence (one more prediction per step; the episodes are unchanged: the
+        prediction draws no random numbers)
 
     Returns
     -------
     dict: ``costs`` (E,) summed stage costs, ``states`` (E, steps + 1, d) and ``inputs``
-    (E, steps, n_u) of the executed episodes.
+    (E, steps, n_u) of the executed episodes; with ``keep_plans``, ``plans``
+    (E, steps, horizon, d) and ``planned_inputs`` (E, steps, horizon, n_u) (NaN for the
+    floor, which plans nothing).
     """
     H, n_u = settings.horizon, len(lo)
     E, L = len(starts), settings.steps
     costs = np.zeros(E)
     xs = np.empty((E, L + 1, system.observe(starts[:1]).shape[-1]))
     us = np.zeros((E, L, n_u))
+    if keep_plans:
+        plans = np.full((E, L, H, xs.shape[-1]), np.nan)
+        plan_u = np.full((E, L, H, n_u), np.nan)
     for e in range(E):
         rng = np.random.default_rng([int(seed), e])
         state = starts[e]
@@ -111,6 +119,8 @@ def run_episodes(system: TrueSystem, starts: np.ndarray, planner: str | Callable
                     predict = planner(xs[e, t])
                 mean = cem_plan(predict, cost, mean, lo=lo, hi=hi, settings=settings,
                                 rng=rng)
+                if keep_plans:
+                    plans[e, t], plan_u[e, t] = predict(mean[None])[0], mean
                 u = mean[0].copy()
                 mean = np.concatenate([mean[1:], mean[-1:]])
             state = system.roll(state, u[None, None])[0, -1]
@@ -119,4 +129,7 @@ def run_episodes(system: TrueSystem, starts: np.ndarray, planner: str | Callable
             costs[e] += float(cost(xs[e, t + 1], u))
         if bar is not None:
             bar.advance(1)
-    return {"costs": costs, "states": xs, "inputs": us}
+    out = {"costs": costs, "states": xs, "inputs": us}
+    if keep_plans:
+        out.update(plans=plans, planned_inputs=plan_u)
+    return out
