@@ -191,6 +191,7 @@ def test_learners_run_unchanged(flag_ds, learner):
 def test_leaderboard_table2_section_and_fig3(tmp_path):
     """Records of the bundled flag (tiny: 12 windows, linear base) -> the Table 2 section
     and the Fig. 3 analogue."""
+    from dadbench.results.records import load_records
     from dadbench.results.report import write_leaderboard
 
     runs = tmp_path / "runs"
@@ -202,8 +203,14 @@ def test_leaderboard_table2_section_and_fig3(tmp_path):
     assert "## Beside the paper's Table 2" in md
     row = next(ln for ln in md.splitlines() if ln.startswith("| flag-v0 | Flag |"))
     assert "80.7 → 67.2" in row
-    fig = [f for f in res["figures"] if f["kind"] == "fig3"]
-    assert len(fig) == 1 and Path(fig[0]["path"]).stat().st_size > 1000
+    recs = {r["config"]["learner"]: r for r in load_records(runs)}
+    assert "| single-step px | DaD px |" in md  # (RFF rows only: tests/test_video_figures)
+    for kind in ("fig3", "fig6"):
+        fig = [f for f in res["figures"] if f["kind"] == kind]
+        assert len(fig) == 1 and Path(fig[0]["path"]).stat().st_size > 1000
+    curves = recs["dad"]["video"]["mean_distance"]
+    assert len(curves["truth"]) == len(curves["model"]) == len(
+        recs["dad"]["example_rollout"]["truth"])
 
 
 def test_recording_has_predicted_frames_beside_true_ones(flag_ds, tmp_path):

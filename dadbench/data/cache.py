@@ -56,8 +56,11 @@ def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
                 raise CorruptCache(f"{path}: it holds the dataset of cache key "
                                    f"{ds.file.get('cache_key')!r}, not {key!r} (copied over "
                                    "another file?)")
-            validate_dataset(ds, source=str(path), state_dim=task.state_dim,
-                             n_inputs=task.n_inputs)
+            validate_dataset(ds, source=str(path), n_inputs=task.n_inputs,
+                             state_dim=task.state_dim if task.fixed_dim else None)
+            if task.channels_of(ds.states.shape[2]) is None:
+                raise CorruptCache(f"{path}: state dimension {ds.states.shape[2]} is more "
+                                   f"than the task's {task.state_dim}")
             info["cache_hit"] = True
             return ds, info
         except DadbenchError as exc:  # the cache is disposable: any bad file is rebuilt

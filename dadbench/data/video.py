@@ -6,7 +6,9 @@
 into windows of ``windows.steps`` kept frames (``stride`` apart). A window never
 straddles two splits: all windows of an episode share its split.
 
-The dataset's states are the PCA coefficients (K windows, T steps, k components). Its
+The dataset's states are the PCA coefficients (K windows, T steps, k components; with
+``[pca] variance`` the fewest components reaching that share on the training frames,
+:func:`components_for`, and ``meta["channels"]`` names them). Its
 ``extra`` arrays keep what is needed to look at frames again, compactly:
 
 ``video_mean`` (P,) and ``video_basis`` (k, P)   the PCA (pixels scaled to [0, 1])
@@ -15,7 +17,8 @@ The dataset's states are the PCA coefficients (K windows, T steps, k components)
 ``video_window`` (K, 2) int64                     each window's (episode, first frame)
 
 :func:`frames_of` reconstructs frames from coefficients (the Fig. 3 analogue and the
-recordings) and :func:`pixel_rmse` scores predicted frames against the rendered ones.
+recordings), :func:`pixel_rmse` scores predicted frames against the rendered ones and
+:func:`mean_distance` measures how far they stay from the mean frame (Fig. 6).
 """
 
 from __future__ import annotations
@@ -65,18 +68,45 @@ def window_index(E: int, N: int, T: int, stride: int, K: int) -> np.ndarray:
     return np.array(sorted(allw[:K]), dtype=np.int64).reshape(K, 2)
 
 
-def fit_pca(X: np.ndarray, k: int, *, where: str = "task") -> tuple[np.ndarray, np.ndarray]:
+def fit_pca(X: np.ndarray, k: int, *, where: str = "task",
+            variance: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """PCA of the rows of ``X`` (n, P): ``(mean (P,), basis (k, P))``, orthonormal rows,
-    each component's sign fixed so that its largest-magnitude entry is positive."""
+    each component's sign fixed so that its largest-magnitude entry is positive.
+
+    With ``variance``, ``k`` is the most: the basis has the fewest components whose
+    explained share of the variance of ``X`` is at least ``variance``
+    (:func:`components_for`)."""
     n, P = X.shape
     if k > min(n, P):
         raise DadbenchError(f"{where}: key 'pca.components' = {k} is more than the "
                             f"{n} training frames or {P} pixels allow: lower it")
     mean = X.mean(axis=0)
-    _, _, vt = np.linalg.svd(X - mean, full_matrices=False)
+    _, sv, vt = np.linalg.svd(X - mean, full_matrices=False)
+    if variance is not None:
+        k = components_for(sv, k, variance, where=where)
     basis = vt[:k]
     sign = np.sign(basis[np.arange(k), np.abs(basis).argmax(axis=1)])
     return mean, basis * sign[:, None]
+
+
+def components_for(sv: np.ndarray, most: int, variance: float, *,
+                   where: str = "task") -> int:
+    """The fewest leading components (at most ``most``) whose share of the variance, from
+    the singular values ``sv`` of the centred data, is at least ``variance``."""
+    v = float(variance)
+    if not (math.isfinite(v) and 0 < v <= 1):
+        raise DadbenchError(f"{where}: key 'pca.variance' = {variance!r} is not a share in "
+                            "(0, 1]: give e.g. 0.95")
+    e = np.asarray(sv, dtype=np.float64) ** 2
+    total = float(e.sum())
+    share = np.cumsum(e) / total if total > 0 else np.ones_like(e)
+    k = int(np.searchsorted(share, v - 1e-12)) + 1  # share is non-decreasing
+    if k > most:
+        raise DadbenchError(
+            f"{where}: key 'pca.variance' = {v:g}: the {most} components of "
+            f"'pca.components' explain only {share[most - 1]:.4g} of the training frames' "
+            "variance: lower pca.variance or raise pca.components")
+    return k
 
 
 def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = None,
@@ -96,7 +126,8 @@ def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = Non
     ep_split = make_splits(E, s.split, split_rng)
     X = frames.reshape(E, N, -1).astype(np.float64) / 255.0
     mean, basis = fit_pca(X[ep_split["train"]].reshape(-1, X.shape[-1]), k,
-                          where=str(task.path))
+                          where=str(task.path), variance=s.pca.variance)
+    k = basis.shape[0]  # [pca] variance: the data chose k <= components
     coeffs = (X - mean) @ basis.T  # (E, N, k)
     win = window_index(E, N, T, s.stride, K)
     states = np.stack([coeffs[e, st:st + T] for e, st in win])
@@ -109,7 +140,7 @@ def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = Non
                                 f"least {E} trajectories or more episodes")
     meta = {
         "task_id": task.id, "spec_hash": task.spec_hash, "seed": int(seed),
-        "trajectories": K, "steps": T, "dt": s.dt, "channels": task.channel_names,
+        "trajectories": K, "steps": T, "dt": s.dt, "channels": task.channel_names[:k],
         "generator_version": VIDEO_GENERATOR_VERSION, "mujoco_version": mujoco.__version__,
         "sensor_noise": 0.0, "process_noise": 0.0, "controller": {"type": "none"},
         "kind": "video", "episodes": E, "frames_per_episode": N,
@@ -117,6 +148,8 @@ def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = Non
         "frame_shape": list(task.frame_shape),
         "explained_variance": float(_explained(X[ep_split["train"]], mean, basis)),
     }
+    if s.pca.variance is not None:  # only then: the bundled scenes' datasets are unchanged
+        meta["pca_variance"] = float(s.pca.variance)
     extra = {"video_mean": mean, "video_basis": basis, "video_frames": frames,
              "video_qpos": qpos, "video_window": win}
     return Dataset(states=states, obs=states.copy(), splits=splits, meta=meta, extra=extra)
@@ -150,13 +183,29 @@ def pixel_rmse(ds: Dataset, windows: np.ndarray, pred: np.ndarray) -> float:
     return float(np.sqrt(np.mean((guess - truth) ** 2)))
 
 
+def mean_distance(coeffs: np.ndarray) -> np.ndarray:
+    """(T,) the distance of frames from the PCA mean frame at each step, mean over windows:
+    ``||c_t||`` of coefficients ``coeffs`` (n, T, k), the L2 distance in pixels (the basis
+    is orthonormal) of the reconstruction before clipping. A rollout that decays to the
+    mean frame (the paper's Fig. 6) falls to zero; non-finite windows are left out."""
+    d = np.linalg.norm(np.asarray(coeffs, dtype=np.float64), axis=-1)  # (n, T)
+    d = d.reshape(-1, d.shape[-1])
+    ok = np.all(np.isfinite(d), axis=1)
+    return d[ok].mean(axis=0) if ok.any() else np.full(d.shape[-1], np.nan)
+
+
 def video_scores(ds: Dataset, model, baseline) -> dict:
     """The record's ``video`` entry: pixel RMSE of the test frames reconstructed from the
-    rollouts of ``model`` and ``baseline`` (anything with ``simulate(x0s).states``), and
-    the PCA's own share of explained variance."""
+    rollouts of ``model`` and ``baseline`` (anything with ``simulate(x0s).states``), the
+    PCA's own share of explained variance, and each rollout's :func:`mean_distance`
+    against the step (``mean_distance``: ``truth``, ``model``, ``baseline``)."""
     idx = ds.splits["test"]
     truth = ds.states[idx]
-    return {"pixel_rmse": pixel_rmse(ds, idx, model.simulate(truth).states),
-            "baseline_pixel_rmse": pixel_rmse(ds, idx, baseline.simulate(truth).states),
+    pred, base = model.simulate(truth).states, baseline.simulate(truth).states
+    curves = {n: [float(f"{v:.6g}") for v in mean_distance(c)]
+              for n, c in (("truth", truth), ("model", pred), ("baseline", base))}
+    return {"pixel_rmse": pixel_rmse(ds, idx, pred),
+            "baseline_pixel_rmse": pixel_rmse(ds, idx, base),
             "projection_pixel_rmse": pixel_rmse(ds, idx, truth),
-            "explained_variance": ds.meta.get("explained_variance")}
+            "explained_variance": ds.meta.get("explained_variance"),
+            "mean_distance": curves}

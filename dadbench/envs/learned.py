@@ -91,6 +91,11 @@ class LearnedDynamicsEnv(HookMixin, gymnasium.Env):
         d = t.state_dim
         self.bounds = None if bounds is None else (np.asarray(bounds[0], dtype=np.float64),
                                                    np.asarray(bounds[1], dtype=np.float64))
+        if not t.fixed_dim:  # [pca] variance: the model's data chose the dimension
+            seen = (self.bounds[0].size if self.bounds is not None else
+                    np.shape(initial_states)[-1] if initial_states is not None else d)
+            d = seen if t.channels_of(seen) is not None else d
+        self.state_dim = d
         if self.bounds is not None and self.bounds[0].shape != (d,):
             raise DadbenchError(f"the model's bounds have {self.bounds[0].size} channels, task "
                                 f"{t.id} {d}: wrap a model fitted on this task")
@@ -125,9 +130,9 @@ class LearnedDynamicsEnv(HookMixin, gymnasium.Env):
         x0 = reset_option(options, "x0", "LearnedDynamicsEnv")
         if x0 is not None:
             x0 = np.asarray(x0, dtype=np.float64)
-            if x0.shape != (self.task.state_dim,):
+            if x0.shape != (self.state_dim,):
                 raise DadbenchError(f"options['x0'] has shape {x0.shape}, the state "
-                                    f"({self.task.state_dim},): pass one state vector")
+                                    f"({self.state_dim},): pass one state vector")
         self._x = np.array(self._start() if x0 is None else x0, dtype=np.float64)
         self._t = 0
         return self._x.copy(), {"step": 0}

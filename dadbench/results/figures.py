@@ -12,6 +12,9 @@ Per task:
   learner x base, mean over seeds.
 * ``<task>_rollout.png`` -- one test trajectory (the lowest seed's first), truth against
   each learner, for up to four channels.
+* video tasks only (:mod:`dadbench.results.video_figures`): ``<task>_fig3.png`` (truth,
+  single-step and DaD frames) and ``<task>_fig6.png`` (their distance from the mean
+  frame against the step).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 
 from dadbench.fileio import atomic_write_bytes, writable_dir
 from dadbench.results.records import base_label, task_info, test_metrics
-from dadbench.results.video_figures import fig3_frames
+from dadbench.results.video_figures import fig3_frames, fig6_mean_distance
 
 MAX_CHANNELS = 4
 
@@ -242,6 +245,8 @@ def make_figures(records: list[dict], out_dir: str | Path, *, progress=None) -> 
                 ("rollout", rollout, f"{tid}: example test rollout, truth against each learner"),
                 ("fig3", fig3_frames, f"{tid}: Fig. 3 analogue, truth / single-step / DaD "
                  "frames at steps 1, 9, 16"),  # video tasks only
+                ("fig6", fig6_mean_distance, f"{tid}: Fig. 6 analogue, distance of the "
+                 "frames from the mean frame against the step, truth / single-step / DaD"),
         ):
             p = fn(tid, recs, out_dir / f"{tid}_{kind}.png")
             if p is not None:

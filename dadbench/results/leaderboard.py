@@ -13,6 +13,9 @@ more than the seed):
   iterate 0); computed per seed, then averaged, with the same interval
   (:func:`paired_baseline`);
 * per-channel NRMSE, the share of diverged test rollouts, fit time, number of seeds;
+* for a video task, the pixel RMSE of the reconstructed test frames, the learner's and
+  its own single-step baseline's (``video.pixel_rmse``, ``video.baseline_pixel_rmse``),
+  mean over seeds (``None`` unless every seed's record has it);
 * the paper's Table 1 beside our single-step and DaD rows (base ``rff``).
 """
 
@@ -115,6 +118,12 @@ def paired_baseline(record: dict, ss_index: dict[str, dict]) -> tuple[float, str
 # --------------------------------------------------------------------------------------
 # aggregation
 # --------------------------------------------------------------------------------------
+def _video_mean(recs: list[dict], key: str) -> float | None:
+    """Mean over seeds of a video record's ``video[key]`` (``None`` unless all have it)."""
+    vals = [(r.get("video") or {}).get(key) for r in recs]
+    return None if not vals or None in vals else float(np.mean(vals))
+
+
 def aggregate(records: list[RunRecord], *, confidence: float = CONFIDENCE) -> list[dict]:
     """Group records by task x learner x base x settings and summarize over seeds.
 
@@ -169,6 +178,8 @@ def aggregate(records: list[RunRecord], *, confidence: float = CONFIDENCE) -> li
             "diverged_pct": 100.0 * float(np.mean(div)),
             "fit_seconds": float(np.mean(fit)), "wall_seconds": float(np.mean(wall)),
             "channel_nrmse": {k: float(np.mean(v)) for k, v in chans.items()},
+            "pixel_rmse": _video_mean(recs, "pixel_rmse"),
+            "baseline_pixel_rmse": _video_mean(recs, "baseline_pixel_rmse"),
             "paper_nrmse_pct": paper,
             "dataset_hashes": [r["dataset"]["hash"] for r in recs],
             # records made before tasks could carry inputs have none of these keys

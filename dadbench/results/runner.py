@@ -122,13 +122,14 @@ def _check_integral(cls, learner: str, params: dict) -> None:
 def check_supplied_dataset(task, dataset, *, source: str = "dataset") -> None:
     """Validate a user-supplied dataset against ``task`` (shape, channels, inputs,
     finiteness)."""
-    validate_dataset(dataset, source=source, state_dim=task.state_dim,
-                     n_inputs=task.n_inputs)
+    validate_dataset(dataset, source=source, n_inputs=task.n_inputs,
+                     state_dim=task.state_dim if task.fixed_dim else None)
+    own = task.channels_of(dataset.states.shape[2])  # [pca] variance: the data chose it
     names = dataset.meta.get("channels")
-    if names is not None and list(names) != list(task.channel_names):
+    if own is None or (names is not None and list(names) != own):
         raise DadbenchError(
-            f"{source}: channels {list(names)} differ from task {task.id}'s "
-            f"{task.channel_names}: use the dataset with its own task"
+            f"{source}: channels {list(names or [])} differ from task {task.id}'s "
+            f"{own or task.channel_names}: use the dataset with its own task"
         )
 
 
@@ -250,7 +251,7 @@ def _run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int 
     if on_fitted is not None:
         on_fitted(task=task, dataset=ds, learner=est, baseline=baseline_model)
 
-    names = ds.meta.get("channels") or task.channel_names
+    names = ds.meta.get("channels") or task.channels_of(ds.states.shape[2]) or task.channel_names
     m_test = evaluate(est, test_clean, inputs=U_test, channel_names=names)
     m_base = evaluate(baseline_model, test_clean, inputs=U_test, channel_names=names)
     m_val = evaluate(est, val, inputs=U_val, channel_names=names)
@@ -266,7 +267,7 @@ def _run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int 
         extra["control"] = evaluate_control(task, est, seed=seed, progress=progress)
         extra["control"]["seconds"] = time.perf_counter() - t0
     record = build_record(
-        config=config, est=est, learner=learner, task=task.describe(), dataset=ds,
+        config=config, est=est, learner=learner, task=_described(task, names), dataset=ds,
         cache_info=cache_info, test=m_test, val=m_val, baseline=m_base,
         baseline_source=baseline_src, example_rollout=example, command=command, **extra,
         timings={"dataset_seconds": t_data, "fit_seconds": t_fit, "baseline_seconds": t_base,
@@ -276,6 +277,14 @@ def _run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int 
     if out_dir is not None:
         record["path"] = str(write_record(record, out_dir))
     return record
+
+
+def _described(task, names: list[str]) -> dict:
+    """The record's task entry: with the dimension the data chose (``[pca] variance``)."""
+    out = task.describe()
+    if not task.fixed_dim:
+        out.update(state_dim=len(names), channels=list(names))
+    return out
 
 
 def single_step_baseline(est, train, val, fit_inputs: dict, *, base: Any,

@@ -64,6 +64,9 @@ class Task:
     source: Source = Source("mjcf", "")
     #: ``"dynamics"``, or a key of :data:`TASK_KINDS` (``"video"``)
     kind = "dynamics"
+    #: False where the data decide the state dimension (a video task's ``[pca] variance``):
+    #: ``state_dim`` is then the most, and a dataset's ``meta["channels"]`` its own
+    fixed_dim = True
 
     @property
     def id(self) -> str:
@@ -145,6 +148,13 @@ class Task:
     def state_dim(self) -> int:
         return len(self.channel_names)
 
+    def channels_of(self, d: int) -> list[str] | None:
+        """The channel names of this task's states of dimension ``d``: ``channel_names``,
+        their first ``d`` where the data decide the dimension, ``None`` if ``d`` cannot be."""
+        if d == self.state_dim or (not self.fixed_dim and 1 <= d <= self.state_dim):
+            return list(self.channel_names)[:d]
+        return None
+
     @cached_property
     def substeps(self) -> int:
         """MuJoCo steps per recorded interval (``dt / timestep``, must be an integer)."""
@@ -177,6 +187,8 @@ class Task:
         if spec.get("model") is None:
             spec.pop("model", None)
         spec.pop("cost", None)  # scores controllers, never changes the data
+        if isinstance(spec.get("pca"), dict) and spec["pca"].get("variance", 0) is None:
+            spec["pca"].pop("variance")  # a video task's share of variance: only when used
         h.update(json.dumps(spec, sort_keys=True).encode())
         h.update(b"\0")
         h.update(self.xml)

@@ -10,7 +10,10 @@ each kept frame. Its tables:
                is kept): the recorded step is ``keep / fps`` seconds
 ``[episodes]`` ``count`` continuous runs of ``seconds`` each, after ``warmup`` seconds
 ``[windows]``  ``steps`` per training trajectory (the paper: 16-26) and ``stride``
-``[pca]``      ``components``: the state dimension; fitted on training episodes only
+``[pca]``      ``components``: the state dimension; fitted on training episodes only.
+               With ``variance`` (a share in (0, 1]), ``components`` is the most: the
+               dataset keeps the fewest components whose explained share of the
+               training frames' variance is at least ``variance``
 ``[split]``    the train / val / test fractions, drawn *by episode*
 ``[[drive]]``  an Ornstein-Uhlenbeck signal (``mean``, ``std``, ``tau`` seconds) fed to
                ``target``: ``"wind"`` (3 components) or ``"ctrl:<actuator>"`` (a list
@@ -18,6 +21,13 @@ each kept frame. Its tables:
 
 :class:`VideoTask` is a :class:`~dadbench.tasks.task.Task`, so every stage downstream of
 the data (learners, metrics, records) takes it unchanged.
+
+With ``[pca] variance`` the state dimension ``k`` is known only once the training frames
+are rendered (it may differ between seeds), so :attr:`VideoTask.fixed_dim` is False:
+``state_dim`` and ``channel_names`` give the most (``components``), and the consumers of
+a dataset read its own ``meta["channels"]`` (``pc1`` .. ``pck``, a prefix of the task's,
+:meth:`~dadbench.tasks.task.Task.channels_of`). Without ``variance`` (the bundled scenes)
+nothing changes: ``k = components``, and the spec hash is the same as before the key.
 """
 
 from __future__ import annotations
@@ -68,7 +78,11 @@ class WindowsSpec(Strict):
 
 
 class PCASpec(Strict):
-    components: int = Field(16, ge=1)
+    components: int = Field(16, ge=1, description="the state dimension (with variance: "
+                            "the most)")
+    variance: float | None = Field(None, gt=0, le=1, allow_inf_nan=False,
+                                   description="keep the fewest components explaining "
+                                   "this share of the training frames' variance")
 
 
 class DriveSpec(Strict):
@@ -176,6 +190,11 @@ class VideoTask(Task):
     kind = "video"
 
     @property
+    def fixed_dim(self) -> bool:
+        """False with ``[pca] variance``: the training frames decide the dimension."""
+        return self.spec.pca.variance is None
+
+    @property
     def channel_names(self) -> list[str]:
         return [f"pc{i + 1}" for i in range(self.spec.pca.components)]
 
@@ -259,6 +278,8 @@ class VideoTask(Task):
         r = self.spec.render
         out.update(kind="video", source=f"video:{self.model_path.name}",
                    frame=f"{r.width}x{r.height} {r.color}", episodes=self.spec.episodes.count)
+        if not self.fixed_dim:  # state_dim / channels: the most; a dataset has its own
+            out["pca_variance"] = self.spec.pca.variance
         return out
 
 

@@ -33,7 +33,7 @@ def states_to_qpos(task, states: np.ndarray) -> np.ndarray:
     (n, nq) qpos; joints no channel determines stay at ``model.qpos0``.
     """
     states = np.asarray(states, dtype=np.float64)
-    if states.ndim != 2 or states.shape[1] != task.state_dim:
+    if states.ndim != 2 or task.channels_of(states.shape[1]) is None:
         raise DadbenchError(f"states must have shape (n, {task.state_dim}) for task "
                             f"{task.id}, got {states.shape}")
     qpos = np.tile(task.model.qpos0, (len(states), 1))

@@ -91,7 +91,7 @@ class _Log:
 def _check_arrays(task, truth, predictions, trajectory_ids, dad, inputs):
     """The validated ``truth``, predictions, trajectory ids and inputs (``None``: none)."""
     truth = np.asarray(truth, dtype=np.float64)
-    if truth.ndim != 3 or truth.shape[2] != task.state_dim:
+    if truth.ndim != 3 or task.channels_of(truth.shape[2]) is None:
         raise DadbenchError(f"truth must have shape (N, T, {task.state_dim}), got {truth.shape}")
     if not predictions:
         raise DadbenchError("nothing to record: pass at least one learner's predictions")
@@ -180,7 +180,7 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
     who_parts = {TRUTH: TRUTH, **dict(zip(labels, unique_parts(labels), strict=True))}
     colors = {TRUTH: TRUTH_COLOR, **{n: color(i) for i, n in enumerate(labels)}}
     ghost = {TRUTH: TRUTH_COLOR, **{n: color(i, GHOST_ALPHA) for i, n in enumerate(labels)}}
-    ch_names = list(task.channel_names)
+    ch_names = task.channels_of(truth.shape[2])  # [pca] variance: the data chose d
     ch_parts = unique_parts(ch_names)
     body_parts = element_names(m, mujoco.mjtObj.mjOBJ_BODY, m.nbody, "body")
     geom_parts = element_names(m, mujoco.mjtObj.mjOBJ_GEOM, m.ngeom, "geom")
