@@ -178,3 +178,20 @@ def test_e_runs_fresh_then_cached_and_a_smoke_run_never_meets_the_target():
     # the same dataset (from the cache the first run filled) gives the same result
     assert warm["test_nrmse_pct"] == e["test_nrmse_pct"]
     assert e["met"] is False  # K given: a smoke run, not the default configuration
+
+
+def test_anchor_figure_runs_the_three_fits_side_by_side(tmp_path):
+    """(k): the released loop (refit from scratch, capped), dadbench's incremental
+    dad-paper and dad, on the same data and base parameters (timings not asserted)."""
+    res = run_bench(mode="tiny", out=tmp_path / "bench", only="k", task_ref="pendulum",
+                    cache=tmp_path / "cache")
+    k = res["figures"]["k"]
+    assert "error" not in k, k.get("error")
+    assert set(k["arms"]) == {"released", "dad-paper", "dad"}
+    assert k["iterations"] == perf.SIZES["tiny"]["k_N"]
+    for name, arm in k["arms"].items():
+        assert arm["test_nrmse_pct"] > 0 and arm["cpu_s"] >= 0, name
+        assert arm["iterations_run"] <= k["iterations"]
+    # the uncapped incremental loop keeps every row it aggregated
+    assert k["arms"]["dad-paper"]["refit_rows"][-1] == k["arms"]["dad-paper"]["pairs_seen"]
+    assert "| k |" in (tmp_path / "bench" / "bench.md").read_text()

@@ -19,7 +19,10 @@ and ``bench.md``, one module per question:
     cells run now (shared tuning, the sweep's order) against the committed records;
 (i) :mod:`.sweep_cost`: the BPTT objective's fast path against its plain loop;
 (j) :mod:`.control`: one control evaluation (MPC or learned LQR) at the default settings.
-(h), (i) and (j) run when asked for by letter (``--only hij``).
+(k) :mod:`.anchor`: the authors' released loop (refit from scratch, 200k-row cap) against
+    dadbench's incremental ``dad-paper`` and its ``dad``, at the default K, time and test
+    error side by side.
+(h), (i), (j) and (k) run when asked for by letter (``--only hijk``).
 
 :mod:`.harness` runs them and writes the results, :mod:`.report` renders the markdown.
 
@@ -51,6 +54,7 @@ FIGURES: dict[str, str] = {
     "h": "sweep",  # run with --only h (not in the default set)
     "i": "bptt_kernel",  # run with --only i (not in the default set)
     "j": "control",  # run with --only j (not in the default set)
+    "k": "anchor",  # run with --only k (not in the default set)
 }
 
 #: What each question's figure is held to, keyed by question (see :data:`FIGURES`).
@@ -65,6 +69,8 @@ TARGETS: dict[str, str] = {
     "sweep": "<= 20 min wall on 2 cores (default sweep, projected)",
     "bptt_kernel": ">= 2x the plain loop on every task",
     "control": "<= 60 s wall on 2 cores per control evaluation (oracle and floor included)",
+    "anchor": "dadbench's dad-paper takes less CPU time than the released loop; test errors "
+              "side by side",
 }
 
 # Sizes of each figure. "full" is the committed run (a few minutes on 2 shared cores);
@@ -74,17 +80,18 @@ SIZES: dict[str, dict[str, Any]] = {
     "full": {"a_K": 200, "a_N": 5, "a_repeats": 2, "b_K": 100, "b_N": (5, 50),
              "c_K": 100, "c_N": 20, "d_K": 300, "d_repeats": 2, "d_raw_traj": 60,
              "f_K": (250, 500, 1000, 2000), "f_N": 3, "e": True, "rate_repeats": 5,
-             "h_task": "pendulum", "i_tasks": ("pendulum", "helicopter"), "i_pairs": 3},
+             "h_task": "pendulum", "i_tasks": ("pendulum", "helicopter"), "i_pairs": 3,
+             "k_K": 1000, "k_N": 20},
     "quick": {"a_K": 40, "a_N": 3, "a_repeats": 1, "b_K": 20, "b_N": (2, 6),
               "c_K": 12, "c_N": 4, "d_K": 100, "d_repeats": 1, "d_raw_traj": 20,
               "f_K": (40, 80), "f_N": 1, "e": True, "e_K": 60, "rate_repeats": 3,
               "h_task": "pendulum", "h_learners": ("single-step", "dad-paper"),
-              "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 60},
+              "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 60, "k_K": 60, "k_N": 3},
     "tiny": {"a_K": 12, "a_N": 2, "a_repeats": 1, "b_K": 10, "b_N": (1, 2),
              "c_K": 8, "c_N": 2, "d_K": 12, "d_repeats": 1, "d_raw_traj": 4,
              "f_K": (10, 20), "f_N": 1, "e": False, "rate_repeats": 1, "n_features": 50,
              "d_tasks": ("cartpole",), "h_task": "pendulum", "h_learners": ("single-step",),
-             "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 12},
+             "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 12, "k_K": 12, "k_N": 2},
 }
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from . import FIGURES, SIZES
+from .anchor import anchor_figure
 from .common import loadavg, machine
 from .control import control_figure
 from .end_to_end import end_to_end_figure
@@ -83,6 +84,8 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
             "control": lambda: control_figure(
                 S.get("j_tasks", ("dmc-cartpole", "gym-inverted-double-pendulum",
                                   "helicopter-inputs")), K=S.get("j_K", 200), cache=cache),
+            "anchor": lambda: anchor_figure(main_task, K=S["k_K"], N=S["k_N"], cache=cache,
+                                            n_features=nf),
         }
         for key, name in FIGURES.items():
             if key not in only or (name == "end_to_end" and not S["e"]):

@@ -101,7 +101,31 @@ def markdown(res: dict[str, Any]) -> str:
             f"{tid}: **{v['cold']['wall_s']:.1f} s** wall ({v['method']}; "
             f"{v['warm']['wall_s']:.1f} s with the oracle memoised)"
             for tid, v in f["tasks"].items()))
+    if "k" in F:  # run on its own (--only k)
+        row("k", "the authors' released loop vs dadbench", lambda f: (
+            f"released {f['arms']['released']['cpu_s']:.1f} s CPU, test "
+            f"{f['arms']['released']['test_nrmse_pct']:.2f} %; dad-paper "
+            f"**{f['arms']['dad-paper']['released_cpu_over_this']:.2f}x** faster, test "
+            f"{f['arms']['dad-paper']['test_nrmse_pct']:.2f} %; dad "
+            f"{f['arms']['dad']['released_cpu_over_this']:.2f}x, test "
+            f"{f['arms']['dad']['test_nrmse_pct']:.2f} % ({f['task']}, K={f['trajectories']}"
+            f", N={f['iterations']})"))
     lines.append("")
+    if "k" in F and "error" not in F["k"]:
+        f = F["k"]
+        lines += [f"## (k) The authors' released loop against dadbench ({f['task']}, "
+                  f"K={f['trajectories']}, N={f['iterations']}, base {f['base_params']})", "",
+                  "| fit | CPU s | wall s | released CPU / this | test % | single-step test % "
+                  "| best iterate (run) | rows of the last refit | pairs seen |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for name, a in f["arms"].items():
+            lines.append(
+                f"| {name}{' (' + a['variant'] + ')' if a.get('variant') else ''} | "
+                f"{a['cpu_s']:.1f} | {a['wall_s']:.1f} | "
+                f"{fmt(a.get('released_cpu_over_this'), '.2f')} | {a['test_nrmse_pct']:.3f} | "
+                f"{a['single_step_test_nrmse_pct']:.3f} | {a['best_iteration']} "
+                f"({a['iterations_run']}) | {a['refit_rows'][-1]} | {a['pairs_seen']} |")
+        lines.append("")
     if "h" in F and "error" not in F["h"]:
         f = F["h"]
         lines += ["## (h) The default sweep's cells of one dataset, run now", "",
@@ -255,6 +279,20 @@ def explain(F: dict[str, Any]) -> list[str]:
                 f"({c['aggregate_rows'][-1]} rows at N={c['iterations']}); at the default "
                 f"K=1000 the aggregate passes it after {cap_it} iterations, and refitting "
                 "then discards data.")
+    k = F.get("k")
+    if k and "error" not in k:
+        r, p, d = (k["arms"][n] for n in ("released", "dad-paper", "dad"))
+        notes.append(
+            f"(k) The released loop refits from scratch every iteration on at most "
+            f"{k['released_cap']} rows ({r['refit_rows'][-1]} of the {r['pairs_seen']} it "
+            f"aggregated by N={k['iterations']}): {r['cpu_s']:.1f} s CPU against "
+            f"{p['cpu_s']:.1f} s for dadbench's incremental dad-paper, which keeps all "
+            f"{p['pairs_seen']} rows ({p['released_cpu_over_this']:.2f}x), and "
+            f"{d['cpu_s']:.1f} s for dad, which also runs its restart variants "
+            f"({d['released_cpu_over_this']:.2f}x). Test error {r['test_nrmse_pct']:.2f} % "
+            f"(released), {p['test_nrmse_pct']:.2f} % (dad-paper), {d['test_nrmse_pct']:.2f} %"
+            f" (dad, variant {d['variant']}); single-step {r['single_step_test_nrmse_pct']:.2f}"
+            " %.")
     e = F.get("e")
     if e and "error" not in e:
         rt = e.get("record_timings") or {}

@@ -315,11 +315,12 @@ class DaD(IterativeLearner):
         return self
 
     def _run(self, reg, X0, Y0, data, t0, *, starts, horizon, truncate, patience=None,
-             floor=None, on_iteration=None, progress=None):
+             floor=None, on_iteration=None, progress=None, start_scores=None):
         """The restart iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0);
         leaves ``history_`` and the selection for :meth:`_finish`. Stops early once
         ``patience`` iterations pass without a validation error below the best so far
-        (and below ``floor``, another variant's best, when given)."""
+        (and below ``floor``, another variant's best, when given). ``start_scores``:
+        iterate 0's train / val errors, when another variant already scored it."""
         train, val, U_tr, U_va = data
         rng = np.random.default_rng(self.random_state + 104729)
         incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
@@ -328,10 +329,10 @@ class DaD(IterativeLearner):
                           Y0.shape[1])
         model = self._wrap(reg)
 
-        def record(it, seconds, info):
+        def record(it, seconds, info, scores=None):
             rec = {
                 "iteration": it,
-                **self._scores(model, train, val, U_tr, U_va),
+                **(scores or self._scores(model, train, val, U_tr, U_va)),
                 "aggregate_loss": self._aggregate_loss(
                     reg, *((None, None) if incremental else
                            (np.concatenate(agg_X), np.concatenate(agg_Y)))),
@@ -342,7 +343,8 @@ class DaD(IterativeLearner):
             rec.update(info)
             return rec
 
-        self._start(model, record(0, time.perf_counter() - t0, {"added": int(len(X0))}))
+        self._start(model, record(0, time.perf_counter() - t0, {"added": int(len(X0))},
+                                  start_scores))
         if floor is not None and floor < self._selection["val"]:
             self._selection["val"] = floor  # only an iterate beating the family's best counts
         if on_iteration is not None:

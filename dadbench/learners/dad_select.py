@@ -81,20 +81,23 @@ def select_variant(est, reg, X0, Y0, data, t0, *, on_iteration=None, progress=No
     ``results/dad_select_cost.md``)."""
     best = None  # (val, name, selection)
     runs = {}
+    start = None  # iterate 0's train / val errors, scored by the first variant only
     for name in variant_names(est.variants):
         kind = FAMILY[name]
         models = {}
         keep = None if on_iteration is None else (
             lambda it, m, models=models: models.__setitem__(it, copy.deepcopy(m)))
         runner = est if kind[0] == "restart" else _paper_runner(est, reg)
-        kw = {"starts": "every", "horizon": kind[1], "truncate": None} \
-            if kind[0] == "restart" else {}
+        kw = {"starts": "every", "horizon": kind[1], "truncate": None,
+              "start_scores": start} if kind[0] == "restart" else {}
         runner._run(copy.deepcopy(reg), X0, Y0, data, t0, patience=est.patience,
                     floor=None if best is None else best[0], on_iteration=keep,
                     progress=progress, **kw)
         sel = runner._selection
         del runner._selection
         runs[name] = (runner.history_, runner.single_step_model_, models)
+        start = start or {k: runner.history_[0][k] for k in ("train_nrmse_pct",
+                                                             "val_nrmse_pct")}
         if best is None or sel["val"] < best[0]:  # beat the family's best (ties: earlier)
             best = (sel["val"], name, sel)
     _, name, selection = best
