@@ -4,7 +4,8 @@
 
 The README's numbers are therefore never typed by hand: they are the leaderboard's own
 "Beside the paper's Table 1", "Beside the paper's Table 2" and "Controlled tasks" sections,
-regenerated from the run records.
+and the generated objective-mismatch paragraph of its "Control and distribution shift"
+section, regenerated from the run records.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"
 #: Leaderboard sections copied, in order; the first is the headline itself.
 SECTIONS = ("## Beside the paper's Table 1", "## Beside the paper's Table 2",
             "## Controlled tasks")
+#: The section whose generated paragraph (its lines starting "On ") is copied too.
+CONTROL = "## Control and distribution shift"
 
 
 def _section(leaderboard: str, heading: str) -> str | None:
@@ -36,6 +39,11 @@ def headline(leaderboard: str) -> str:
         if body is not None:  # the later sections keep their heading (as bold text)
             title = leaderboard[leaderboard.index(heading) + 3:].split("\n", 1)[0]
             parts.append(body if i == 0 else f"**{title}**\n\n{body}")
+    control = _section(leaderboard, CONTROL)
+    said = [ln for ln in (control or "").splitlines() if ln.startswith("On ")]
+    if said:
+        parts.append("**Does lower multi-step error mean better control?** (from the "
+                     "leaderboard's control section)\n\n" + "\n".join(said))
     stamp = re.search(r"^- generated: (.*)$", leaderboard, flags=re.M)
     src = f"\n_From `results/leaderboard.md` ({stamp.group(1) if stamp else 'undated'})._\n"
     return "\n\n".join(parts) + "\n" + src

@@ -207,6 +207,7 @@ def test_paragraph_says_what_the_numbers_say(tmp_path):
     md = control_section([_rec("dad", 0, 10.0, 0.7, shifted=33.0),
                           _rec("dad", 1, 12.0, 0.8, shifted=35.0)])
     assert "| dmc-cartpole-v0 | dad | rff | 2 |" in md and "34.00 ±" in md
+    assert "| 1 | 0.5 | 2 |" in md  # the mean J_model, J_oracle, J_floor the score is made of
     assert control_section([{"config": agree[0]["config"], "metrics": {"test": {}}}]) == ""
     figs = mismatch_figure(agree, tmp_path)
     assert len(figs) == 1 and (tmp_path / "objective_mismatch.png").stat().st_size > 1000

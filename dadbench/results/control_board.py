@@ -134,16 +134,21 @@ def control_section(records: list[RunRecord]) -> str:
            "hover linearization, the oracle is the task's own LQR, the floor holds the trim "
            "(*J_oracle/J_model* shows how far the learned LQR is from the oracle). Mean ± "
            "95 % t-interval over seeds.\n\n",
+           "*J_model*, *J_oracle*, *J_floor*: the mean summed episode costs the score is "
+           "made of (the oracle and the floor depend only on the task and the seed).\n\n",
            "| task | learner | base | seeds | test % | shifted % | control | "
-           "J_oracle/J_model |\n", "|---|---|---|---:|---:|---:|---:|---:|\n"]
+           "J_oracle/J_model | J_model | J_oracle | J_floor |\n",
+           "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"]
     for (tid, learner, base), recs in sorted(groups.items()):
         shifted = [shift_metrics(r)["nrmse_pct"] for r in recs if shift_metrics(r)]
         ctl = [control_result(r) for r in recs if control_result(r)]
         ratio = [c["cost_ratio"] for c in ctl if c.get("cost_ratio") is not None]
+        costs = " | ".join(_num(float(np.mean([c[k] for c in ctl])), ".4g") if ctl else "—"
+                           for k in ("cost_model", "cost_oracle", "cost_floor"))
         out.append(f"| {tid} | {learner} | {base} | {len(recs)} "
                    f"| {_pm([test_metrics(r)['nrmse_pct'] for r in recs])} "
                    f"| {_pm(shifted)} | {_pm([c['score'] for c in ctl], '.3f')} "
-                   f"| {_pm(ratio, '.3f')} |\n")
+                   f"| {_pm(ratio, '.3f')} | {costs} |\n")
     points = control_points(records)
     if points:
         out.append("\n" + mismatch_paragraph(points) + "\n")
