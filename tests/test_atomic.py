@@ -135,8 +135,10 @@ def test_run_interrupted_while_writing_the_record_leaves_none(tmp_path, monkeypa
 # --------------------------------------------------------------------------------------
 # a real `dadbench run` process, interrupted
 # --------------------------------------------------------------------------------------
-SLOW_RUN = ["run", "-t", "cartpole", "-l", "dad", "-k", "60", "-n", "30",
-            "--base-param", "n_features=300"]
+#: Long enough to be interrupted mid-fit on a quiet machine: dad's early stopping is
+#: switched off (patience = iterations), so every variant runs all 60 iterations.
+SLOW_RUN = ["run", "-t", "cartpole", "-l", "dad", "-k", "60", "-n", "60",
+            "--base-param", "n_features=300", "--param", "patience=60"]
 
 
 def _env(tmp_path):

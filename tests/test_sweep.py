@@ -137,8 +137,11 @@ def test_a_record_with_another_hash_or_truncated_is_not_done(tmp_path):
 
 
 # --------------------------------------------------------------- interruption (real kill)
+#: dad's cells run all 30 iterations (patience = iterations), so that cells are still
+#: running when the first record appears, even on a quiet machine.
 SWEEP_ARGS = ["sweep", "--tasks", "pendulum", "--learners", "single-step,dad", "--bases",
-              "rff,linear", "--seeds", "2", "-k", "20", "-n", "2", "-q"]
+              "rff,linear", "--seeds", "2", "-k", "20", "-n", "30", "--param", "patience=30",
+              "-q"]
 N_CELLS = 8
 
 
