@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _cli_helper import default_sigint
 
 import dadbench
 from dadbench import fileio as dio
@@ -150,7 +151,7 @@ def _env(tmp_path):
 def _start(args, tmp_path):
     return subprocess.Popen([sys.executable, "-m", "dadbench.cli", *map(str, args)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=_env(tmp_path))
+                            env=_env(tmp_path), preexec_fn=default_sigint)
 
 
 def _wait_for(proc, text: str, timeout: float = 120.0) -> None:

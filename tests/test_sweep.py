@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
+from _cli_helper import default_sigint
 
 from dadbench.cli_types import parse_seeds
 from dadbench.results.sweep import (
@@ -155,7 +156,7 @@ def _env(tmp_path):
 def _start(tmp_path, out, *extra):
     return subprocess.Popen([sys.executable, "-m", "dadbench.cli", *SWEEP_ARGS, "-o", str(out),
                              *extra], env=_env(tmp_path), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint)
 
 
 def _wait_for_records(proc, out, n, timeout=120.0):
