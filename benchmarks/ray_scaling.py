@@ -1,0 +1,83 @@
+"""Ray with 2 workers against 1, and against the local process pool, on one grid.
+
+Each configuration runs the same ``dadbench sweep`` grid into a fresh output folder, with
+one warm dataset cache (and its shared tuning memo) filled by an untimed first run, in
+alternated repeats. Reported: wall time per configuration (best and median), the ratio
+Ray(1) / Ray(2) and Ray(2) / local(2), and whether every configuration wrote the same
+records (same files, same test errors).
+
+Usage (Ray installed: ``pip install ".[ray]"``)::
+
+    python -m benchmarks.ray_scaling [--repeats 2] [--out results/bench/ray_scaling.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from dadbench.fileio import atomic_write_json
+
+GRID = ["--tasks", "pendulum,cartpole", "--learners", "single-step,dad", "--bases", "rff",
+        "--seeds", "4", "-k", "200", "-q"]
+CONFIGS = {"ray-1": ["--executor", "ray", "-j", "1"], "ray-2": ["--executor", "ray", "-j", "2"],
+           "local-2": ["-j", "2"]}
+
+
+def _sweep(extra: list[str], out: Path, env: dict) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "dadbench.cli", "sweep", *GRID, *extra, "-o",
+                    str(out)], env=env, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def _scores(out: Path) -> dict[str, float]:
+    return {p.name: json.loads(p.read_text())["metrics"]["test"]["nrmse_pct"]
+            for p in sorted(out.glob("*.json"))}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--out", default=None, help="also write the result as JSON here")
+    a = ap.parse_args(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, DADBENCH_CACHE=str(Path(tmp) / "cache"), MUJOCO_GL="disable")
+        warm = _sweep(CONFIGS["local-2"], Path(tmp) / "warm", env)
+        print(f"warm-up (local-2, fills the dataset cache and tuning memo): {warm:.1f} s",
+              flush=True)
+        ref = _scores(Path(tmp) / "warm")
+        times: dict[str, list[float]] = {k: [] for k in CONFIGS}
+        same = True
+        for r in range(a.repeats):
+            for name, extra in CONFIGS.items():
+                out = Path(tmp) / f"{name}-{r}"
+                times[name].append(_sweep(extra, out, env))
+                same &= _scores(out) == ref
+                print(f"repeat {r}: {name} {times[name][-1]:.1f} s", flush=True)
+    best = {k: min(v) for k, v in times.items()}
+    res = {"grid": GRID, "cells": len(ref), "repeats": a.repeats, "seconds": times,
+           "best_s": best, "median_s": {k: statistics.median(v) for k, v in times.items()},
+           "ray2_speedup_vs_ray1": best["ray-1"] / best["ray-2"],
+           "ray2_vs_local2": best["ray-2"] / best["local-2"], "records_identical": same,
+           "load_average": list(os.getloadavg()), "cpus": os.cpu_count(),
+           "python": platform.python_version()}
+    print(f"{len(ref)} cells: Ray 2 workers {res['ray2_speedup_vs_ray1']:.2f}x one worker; "
+          f"Ray(2) takes {res['ray2_vs_local2']:.2f}x the local pool's time; records "
+          f"identical: {same}")
+    if a.out:
+        atomic_write_json(a.out, res)
+        print(f"wrote {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
