@@ -8,7 +8,11 @@ seed's dataset, linearizes each at hover exactly as the control score does
 - the relative Frobenius error of the learned A and of the learned B;
 - the norm of the learned gain K against the true gain's;
 - the spectral radius of the *true* closed loop A - B K_learned (above 1: unstable);
-- the record's control score and multi-step test error, if a matching record exists.
+- J_oracle / J_model of the LQR flights (the control score's cost ratio) and the
+  multi-step test error.
+
+A learner may carry parameters after a colon: ``dad:variants=restart-3`` fits dad with
+only its horizon-3 restart variant.
 
 Usage::
 
@@ -24,6 +28,7 @@ import sys
 
 import numpy as np
 
+from dadbench.control.evaluate import evaluate_lqr
 from dadbench.control.lqr import learned_gain
 from dadbench.data.cache import load_or_generate
 from dadbench.fileio import atomic_write_text
@@ -39,22 +44,26 @@ def rows(task, seed: int, learners: list[str]):
     U = {s: ds.part_inputs(s) for s in ("train", "val", "test")}
     true = task.policy.ctrl.design
     A0, B0, K0 = np.asarray(true["A"]), np.asarray(true["B"]), np.asarray(true["K"])
-    out = [{"seed": seed, "learner": "(true model)", "err": float("nan"), "dA": 0.0,
+    out = [{"seed": seed, "learner": "(true model)", "err": float("nan"), "dA": 0.0, "ratio": 1.0,
             "dB": 0.0, "K": float(np.linalg.norm(K0)),
             "rho": float(np.max(np.abs(np.linalg.eigvals(A0 - B0 @ K0))))}]
-    for name in learners:
-        est = make_learner(name, random_state=seed)
+    for label in learners:
+        name, _, kv = label.partition(":")
+        params = dict(p.split("=", 1) for p in kv.split(";") if p)
+        est = make_learner(name, random_state=seed, **params)
         est.fit(tr, va, train_inputs=U["train"], val_inputs=U["val"])
         g = learned_gain(task, est)
-        out.append({"seed": seed, "learner": name,
+        ratio = evaluate_lqr(task, est, seed=seed)["cost_ratio"]
+        out.append({"seed": seed, "learner": label, "ratio": float(ratio),
                     "err": evaluate(est, te, inputs=U["test"])["nrmse_pct"],
                     "dA": float(np.linalg.norm(g["A"] - A0) / np.linalg.norm(A0)),
                     "dB": float(np.linalg.norm(g["B"] - B0) / np.linalg.norm(B0)),
                     "K": float(np.linalg.norm(g["K"])),
                     "rho": float(np.max(np.abs(np.linalg.eigvals(A0 - B0 @ g["K"]))))})
         r = out[-1]
-        print(f"seed {seed} {name}: test {r['err']:.2f} %, |dA|/|A| {r['dA']:.4f}, "
-              f"|dB|/|B| {r['dB']:.4f}, |K| {r['K']:.3f}, rho {r['rho']:.4f}", flush=True)
+        print(f"seed {seed} {label}: test {r['err']:.2f} %, |dA|/|A| {r['dA']:.4f}, "
+              f"|dB|/|B| {r['dB']:.4f}, |K| {r['K']:.3f}, rho {r['rho']:.4f}, "
+              f"J_oracle/J_model {r['ratio']:.3f}", flush=True)
     return out
 
 
@@ -62,7 +71,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--task", default="helicopter-inputs-v0")
     ap.add_argument("--seeds", default="0")
-    ap.add_argument("--learners", default="single-step,dad,dad-paper,lagged-error,bptt")
+    ap.add_argument("--learners", default="single-step,dad,dad:variants=restart-3,"
+                    "dad:variants=restart-5,dad-paper,lagged-error,bptt")
     ap.add_argument("--out", default=None, help="also write the table as Markdown here")
     a = ap.parse_args(argv)
     task = get_task(a.task)
@@ -75,13 +85,15 @@ def main(argv=None) -> int:
              "relative Frobenius errors against MuJoCo's linearization (the task's own "
              "LQR design); rho is the spectral radius of the **true** closed loop A - B K "
              "with the gain K designed on the learned model (above 1: the flight "
-             "diverges).\n\n",
-             "| seed | learner | test error % | dA | dB | norm of K | rho(A - B K) |\n",
-             "|---:|---|---:|---:|---:|---:|---:|\n"]
+             "diverges); J_oracle/J_model: the cost ratio of the LQR flights, as in the "
+             "leaderboard's control section (0: the flights hit the cost cap).\n\n",
+             "| seed | learner | test error % | dA | dB | norm of K | rho(A - B K) "
+             "| J_oracle/J_model |\n",
+             "|---:|---|---:|---:|---:|---:|---:|---:|\n"]
     for r in table:
         err = "—" if r["err"] != r["err"] else f"{r['err']:.2f}"
         lines.append(f"| {r['seed']} | {r['learner']} | {err} | {r['dA']:.4f} | "
-                     f"{r['dB']:.4f} | {r['K']:.3f} | {r['rho']:.4f} |\n")
+                     f"{r['dB']:.4f} | {r['K']:.3f} | {r['rho']:.4f} | {r['ratio']:.3f} |\n")
     if a.out:
         atomic_write_text(a.out, "".join(lines))
         print(f"wrote {a.out}")
