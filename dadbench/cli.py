@@ -287,13 +287,9 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
 
     def ready(t):  # once every learner's options passed, before the long work
         if mpc is not None:
-            from dadbench.control import control_config
+            from dadbench.control import check_mpc_task
 
-            control_config(t)  # a task without inputs or [cost] fails here
-            if t.policy.type == "lqr":
-                raise DadbenchError(f"task {t.id} is scored with an LQR designed on the "
-                                    "learned model, which plans nothing: --mpc records MPC "
-                                    "tasks (dmc-cartpole, gym-inverted-double-pendulum)")
+            check_mpc_task(t)  # an LQR task, or one without inputs or [cost], fails here
         if chosen:
             viz.pick_trajectories(n_test_trajectories(t, trajectories), chosen)
         _check_rrd_folder(out)  # creates the folder: after every other check

@@ -11,6 +11,7 @@
 from dadbench.control.cost import QuadraticCost, task_cost
 from dadbench.control.evaluate import (
     CONTROL_VERSION,
+    check_mpc_task,
     control_config,
     evaluate_control,
     mpc_episodes,
@@ -21,5 +22,5 @@ from dadbench.control.mpc import MPCSettings, cem_plan, run_episodes
 from dadbench.control.truth import TrueModel, TrueSystem, start_states
 
 __all__ = ["CONTROL_VERSION", "MPCSettings", "QuadraticCost", "TrueModel", "TrueSystem",
-           "cem_plan", "control_config", "evaluate_control", "mpc_episodes", "references",
+           "cem_plan", "check_mpc_task", "control_config", "evaluate_control", "mpc_episodes", "references",
            "run_episodes", "score", "start_states", "task_cost"]

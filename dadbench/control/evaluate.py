@@ -22,8 +22,8 @@ from dadbench.errors import DadbenchError
 if TYPE_CHECKING:
     from dadbench.tasks.task import Task
 
-__all__ = ["CONTROL_VERSION", "control_config", "evaluate_control", "evaluate_lqr",
-           "mpc_episodes", "references", "score"]
+__all__ = ["CONTROL_VERSION", "check_mpc_task", "control_config", "evaluate_control",
+           "evaluate_lqr", "mpc_episodes", "references", "score"]
 
 #: Bump when the planner or the episodes change in a way that alters control scores.
 CONTROL_VERSION = 1
@@ -102,6 +102,16 @@ def _planner(model, H: int):
     return make
 
 
+def check_mpc_task(task: Task):
+    """The task's (cost, lo, hi) for MPC, or the one-line error: an LQR-scored task plans
+    nothing, and a task without inputs, ``[cost]`` or input bounds cannot be planned on."""
+    if _is_lqr(task):
+        raise DadbenchError(f"task {task.id} is scored with an LQR designed on the learned "
+                            "model, which plans nothing: record MPC episodes of an MPC task "
+                            "(dmc-cartpole, gym-inverted-double-pendulum)")
+    return _setup(task)
+
+
 def mpc_episodes(task: Task, model, *, seed: int = 0, episodes: int = 1,
                  settings: MPCSettings = MPCSettings()) -> dict[str, Any]:
     """The first ``episodes`` MPC episodes of a control evaluation (the same starts and
@@ -111,11 +121,7 @@ def mpc_episodes(task: Task, model, *, seed: int = 0, episodes: int = 1,
     Returns :func:`run_episodes`'s dict with ``keep_plans`` (``states``, ``inputs``,
     ``costs``, ``plans``, ``planned_inputs``) and ``dt``, the seconds per interval.
     """
-    if _is_lqr(task):
-        raise DadbenchError(f"task {task.id} is scored with an LQR designed on the learned "
-                            "model, which plans nothing: record MPC episodes of an MPC task "
-                            "(dadbench list shows the controlled tasks)")
-    cost, lo, hi = _setup(task)
+    cost, lo, hi = check_mpc_task(task)
     if not 1 <= int(episodes) <= settings.episodes:
         raise DadbenchError(f"episodes = {episodes}: choose 1 to {settings.episodes} (the "
                             "control evaluation's episodes)")
