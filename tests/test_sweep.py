@@ -120,6 +120,9 @@ def test_sweep_skips_finished_cells_and_reports_a_failing_one(tmp_path):
     res = run_sweep(cells, out_dir=tmp_path, jobs=1)
     assert (res.cells, res.done, len(res.failed), res.skipped) == (3, 2, 1, 0)
     assert "linear" in res.failed[0]["cell"] and res.failed[0]["error"]
+    # the cells' span: dispatch of the first to the end of the last, inside the whole run
+    assert 0.0 < res.cells_seconds <= res.seconds - res.datasets_seconds
+    assert res.as_dict()["cells_seconds"] == res.cells_seconds
     assert len(_records(tmp_path)) == 2
     assert [is_done(c, tmp_path) for c in cells] == [False, True, True]
     again = run_sweep(plan(good), out_dir=tmp_path, jobs=1)
@@ -262,8 +265,10 @@ def test_a_killed_worker_costs_only_its_cell(tmp_path):
 
 
 # ---------------------------------------------------------------------------- Ray parity
+#: ``shared`` says whether a cell's tuning came from the memo of an earlier cell: which
+#: cell computes it depends on the executor's order, never the result (test_sharing.py)
 VOLATILE = {"created", "timings", "path", "machine", "command", "cache_hit", "cache_path",
-            "cache_regenerated", "seconds", "fit_seconds", "git_commit"}
+            "cache_regenerated", "seconds", "fit_seconds", "git_commit", "shared"}
 
 
 def _stable(obj):
@@ -297,3 +302,4 @@ def test_ray_executor_gives_the_same_records_as_local(tmp_path):
         assert _stable(ra) == _stable(rb), pa.name
     again = run_sweep(cells, out_dir=tmp_path / "ray", executor="ray", jobs=2)
     assert again.skipped == len(cells) and again.ran == 0
+    assert 0.0 < ray_res.cells_seconds <= ray_res.seconds and again.cells_seconds == 0.0

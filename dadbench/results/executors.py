@@ -90,6 +90,9 @@ class SweepResult:
     failed: list[dict] = field(default_factory=list)
     seconds: float = 0.0
     datasets_seconds: float = 0.0
+    #: From the first cell's dispatch to the last cell's end, as the driver saw them:
+    #: ``seconds`` less dataset preparation and the executor's start-up and shutdown.
+    cells_seconds: float = 0.0
 
     @property
     def ran(self) -> int:
@@ -99,6 +102,7 @@ class SweepResult:
         return {"cells": self.cells, "skipped": self.skipped, "done": self.done,
                 "failed": len(self.failed), "seconds": self.seconds,
                 "datasets_seconds": self.datasets_seconds,
+                "cells_seconds": self.cells_seconds,
                 "failures": [{k: f[k] for k in ("cell", "error")} for f in self.failed]}
 
     def summary(self, out_dir: str | Path) -> str:
@@ -113,6 +117,7 @@ class Tracker:
 
     def __init__(self, progress, total: int, result: SweepResult):
         self.progress, self.result, self.running = progress, result, 0
+        self._first: float | None = None
         self.bar = progress.task("sweep cells", total=total) if progress and total else None
 
     def _post(self):
@@ -120,11 +125,15 @@ class Tracker:
                 "failed": len(self.result.failed)}
 
     def started(self, n: int = 1):
+        if self._first is None:
+            self._first = time.perf_counter()
         self.running += n
         if self.bar:
             self.bar.advance(0, **self._post())
 
     def finished(self, cell: Cell, res: dict):
+        if self._first is not None:
+            self.result.cells_seconds = time.perf_counter() - self._first
         self.running = max(0, self.running - 1)
         if res["status"] == "ok":
             self.result.done += 1
