@@ -195,3 +195,67 @@ def test_anchor_figure_runs_the_three_fits_side_by_side(tmp_path):
     # the uncapped incremental loop keeps every row it aggregated
     assert k["arms"]["dad-paper"]["refit_rows"][-1] == k["arms"]["dad-paper"]["pairs_seen"]
     assert "| k |" in (tmp_path / "bench" / "bench.md").read_text()
+
+
+def test_sweep_wall_runs_the_sweep_and_compares_each_cell_with_the_committed(tmp_path):
+    from benchmarks.perf import sweep_wall
+    from benchmarks.perf.common import machine
+    from dadbench.results.sweep import Grid, plan, run_sweep
+
+    S = perf.SIZES["tiny"]
+    # run mode: a fresh memo, the figure's own sweep; nothing committed to compare with
+    fig = sweep_wall.sweep_wall_figure(S["l_tasks"], seeds=S["l_seeds"],
+                                       trajectories=S["l_K"], learners=S["l_learners"],
+                                       committed=tmp_path / "none")
+    assert fig["cells"] == 2 * S["l_seeds"] and fig["failed"] == 0  # rff and tree bases
+    assert set(fig["per_learner"]) == {"single-step (rff)", "single-step (ExtraTreesRegressor)"}
+    assert 0 < fig["cells_seconds"] <= fig["sweep_seconds"] <= fig["wall_s"]
+    assert fig["compared_with_committed"] == 0 and fig["met"] is True
+    # analyse mode: a sweep's records against "committed" copies, one of them altered
+    runs = tmp_path / "runs"
+    cells = plan([Grid(tasks=["pendulum"], learners=["single-step"], bases=["linear"],
+                       seeds=[0, 1], trajectories=12)])
+    summary = run_sweep(cells, out_dir=runs, jobs=1).as_dict()
+    (tmp_path / "summary.json").write_text(json.dumps(summary))
+    committed = tmp_path / "committed"
+    committed.mkdir()
+    recs = sorted(runs.glob("*.json"))
+    for i, p in enumerate(recs):
+        rec = json.loads(p.read_text())
+        if i == 1:
+            rec["metrics"]["test"]["nrmse_pct"] += 1e-9
+        (committed / p.name).write_text(json.dumps(rec))
+    (committed / "not-a-record.json").write_text("[1, 2]")
+    res = sweep_wall.sweep_wall_figure(("pendulum",), runs=runs,
+                                       summary=tmp_path / "summary.json", committed=committed)
+    walls = [json.loads(p.read_text())["timings"]["wall_seconds"] for p in recs]
+    assert res["cells"] == 2 and res["compared_with_committed"] == 2
+    assert res["cell_seconds"] == sum(walls) and res["wall_s"] == summary["seconds"]
+    second = json.loads(recs[1].read_text())["config"]["seed"]
+    assert res["metrics_differing"] == [f"pendulum-v0/single-step/linear/{second}"]
+    assert list(res["per_learner"]) == ["single-step (linear)"]
+    md = report.markdown({"machine": machine(1), "mode": "tiny",
+                          "command": "x", "created": "now", "git_commit": "g",
+                          "figures": {"l": res}, "notes": []})
+    assert "| l | default sweep, measured |" in md and "single-step (linear) | 2 |" in md
+
+
+def test_profile_figure_names_each_cells_costliest_functions(tmp_path):
+    from benchmarks.perf import profile_cells
+
+    S = perf.SIZES["tiny"]
+    fig = profile_cells.cell_profile_figure(S["m_task"], trajectories=S["m_K"], top=3,
+                                            cells=(("dad", "tree"), ("lagged-error", "rff")))
+    assert [c["cell"].split("/")[1:3] for c in fig["cells"]] == [
+        ["dad", "tree"], ["lagged-error", "rff"]]
+    for c in fig["cells"]:
+        own = [t["tottime_s"] for t in c["top"]]
+        assert len(own) == 3 and own == sorted(own, reverse=True)
+        assert 0 < sum(t["share"] for t in c["top"]) <= 1.0 + 1e-9
+    # the tree cell's time is in scikit-learn's trees, the RFF cell's in dadbench/numpy
+    assert any(t["function"].startswith("sklearn/") for t in fig["cells"][0]["top"])
+    md = report.markdown({"machine": __import__("benchmarks.perf.common",
+                                                fromlist=["machine"]).machine(1),
+                          "mode": "tiny", "command": "x", "created": "now",
+                          "git_commit": "g", "figures": {"m": fig}, "notes": []})
+    assert "| m | where a sweep cell's time goes |" in md and "pendulum-v0/dad/tree" in md

@@ -22,7 +22,12 @@ and ``bench.md``, one module per question:
 (k) :mod:`.anchor`: the authors' released loop (refit from scratch, 200k-row cap) against
     dadbench's incremental ``dad-paper`` and its ``dad``, at the default K, time and test
     error side by side.
-(h), (i), (j) and (k) run when asked for by letter (``--only hijk``).
+(l) :mod:`.sweep_wall`: the default sweep itself, on 2 workers: wall time, cell-seconds per
+    learner, each cell's metrics against the committed record (``--sweep-runs DIR
+    --sweep-summary FILE`` analyses a sweep run by hand instead).
+(m) :mod:`.profile_cells`: cProfile of the costliest sweep cells of one dataset (tree
+    DaD, DaD, BPTT, lagged-error): each cell's functions with the largest own time.
+(h) to (m) run when asked for by letter (``--only hijklm``).
 
 :mod:`.harness` runs them and writes the results, :mod:`.report` renders the markdown.
 
@@ -55,6 +60,8 @@ FIGURES: dict[str, str] = {
     "i": "bptt_kernel",  # run with --only i (not in the default set)
     "j": "control",  # run with --only j (not in the default set)
     "k": "anchor",  # run with --only k (not in the default set)
+    "l": "sweep_wall",  # run with --only l (not in the default set; about an hour)
+    "m": "profile",  # run with --only m (not in the default set)
 }
 
 #: What each question's figure is held to, keyed by question (see :data:`FIGURES`).
@@ -67,6 +74,8 @@ TARGETS: dict[str, str] = {
     "scaling": "linear in K",
     "rendering": "our offscreen frames >= 70 % of a bare mujoco.Renderer loop's rate",
     "sweep": "<= 20 min wall on 2 cores (default sweep, projected)",
+    "sweep_wall": "<= 20 min wall on 2 cores (default sweep, measured)",
+    "profile": "where the time goes (no target)",
     "bptt_kernel": ">= 2x the plain loop on every task",
     "control": "<= 60 s wall on 2 cores per control evaluation (oracle and floor included)",
     "anchor": "dadbench's dad-paper takes less CPU time than the released loop; test errors "
@@ -81,6 +90,7 @@ SIZES: dict[str, dict[str, Any]] = {
              "c_K": 100, "c_N": 20, "d_K": 300, "d_repeats": 2, "d_raw_traj": 60,
              "f_K": (250, 500, 1000, 2000), "f_N": 3, "e": True, "rate_repeats": 5,
              "h_task": "pendulum", "i_tasks": ("pendulum", "helicopter"), "i_pairs": 3,
+             "m_task": "helicopter",
              "k_K": 1000, "k_N": 20},
     "quick": {"a_K": 40, "a_N": 3, "a_repeats": 1, "b_K": 20, "b_N": (2, 6),
               "c_K": 12, "c_N": 4, "d_K": 100, "d_repeats": 1, "d_raw_traj": 20,
@@ -91,7 +101,9 @@ SIZES: dict[str, dict[str, Any]] = {
              "c_K": 8, "c_N": 2, "d_K": 12, "d_repeats": 1, "d_raw_traj": 4,
              "f_K": (10, 20), "f_N": 1, "e": False, "rate_repeats": 1, "n_features": 50,
              "d_tasks": ("cartpole",), "h_task": "pendulum", "h_learners": ("single-step",),
-             "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 12, "k_K": 12, "k_N": 2},
+             "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 12, "k_K": 12, "k_N": 2,
+             "l_tasks": ("pendulum",), "l_seeds": 2, "l_K": 12,
+             "l_learners": ("single-step",), "m_task": "pendulum", "m_K": 12},
 }
 
 

@@ -30,6 +30,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--child-rss", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--merge", action="store_true",
                     help="keep the figures not in --only from the existing bench.json")
+    ap.add_argument("--sweep-runs", default=None, metavar="DIR",
+                    help="(l): analyse this finished sweep's records instead of running it")
+    ap.add_argument("--sweep-summary", default=None, metavar="FILE",
+                    help="(l): that sweep's --json output (needed with --sweep-runs)")
     ap.add_argument("--render", default=None, metavar="BENCH_JSON",
                     help="re-render bench.md (and its notes) from an existing bench.json")
     args = ap.parse_args(argv)
@@ -41,10 +45,13 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(child_rss(spec["task"], spec["K"], spec["N"], spec["cache"],
                                    spec["n_features"])))
         return 0
+    if (args.sweep_runs is None) != (args.sweep_summary is None):
+        ap.error("--sweep-runs and --sweep-summary go together")
     mode = "quick" if args.quick else "tiny" if args.tiny else "full"
     res = run_bench(mode=mode, out=args.out, threads=args.threads, only=args.only,
                     task_ref=args.task, cache=args.cache, e_threads=args.e_threads,
-                    merge=args.merge,
+                    merge=args.merge, sweep_runs=args.sweep_runs,
+                    sweep_summary=args.sweep_summary,
                     progress=lambda s: print(s, file=sys.stderr, flush=True))
     print(markdown(res))
     return 0

@@ -18,11 +18,13 @@ from .end_to_end import end_to_end_figure
 from .generation import generation_figure
 from .incremental import incremental_figure
 from .memory import memory_figure
+from .profile_cells import cell_profile_figure
 from .rendering import rendering_figure
 from .report import explain, markdown
 from .roofline import roofline_figure
 from .scaling import scaling_figure
 from .sweep_cost import bptt_kernel_figure, sweep_cost_figure
+from .sweep_wall import PAPER_TASKS, sweep_wall_figure
 
 COMMAND = "python -m benchmarks.perf"
 
@@ -30,6 +32,7 @@ COMMAND = "python -m benchmarks.perf"
 def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads: int = 1,
               only: str = "abcdef", task_ref: str | None = None, cache=None,
               e_threads: int | None = None, merge: bool = False,
+              sweep_runs: str | Path | None = None, sweep_summary: str | Path | None = None,
               progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run the figures in ``only`` (letters of :data:`~benchmarks.perf.FIGURES`) and write
     ``bench.json`` / ``bench.md`` under ``out``."""
@@ -86,6 +89,12 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
                                   "helicopter-inputs")), K=S.get("j_K", 200), cache=cache),
             "anchor": lambda: anchor_figure(main_task, K=S["k_K"], N=S["k_N"], cache=cache,
                                             n_features=nf),
+            "sweep_wall": lambda: sweep_wall_figure(
+                S.get("l_tasks", PAPER_TASKS), seeds=S.get("l_seeds"),
+                trajectories=S.get("l_K"), learners=S.get("l_learners"), runs=sweep_runs,
+                summary=sweep_summary),
+            "profile": lambda: cell_profile_figure(S.get("m_task", "helicopter"),
+                                                   trajectories=S.get("m_K"), cache=cache),
         }
         for key, name in FIGURES.items():
             if key not in only or (name == "end_to_end" and not S["e"]):

@@ -110,6 +110,20 @@ def markdown(res: dict[str, Any]) -> str:
             f"{f['arms']['dad']['released_cpu_over_this']:.2f}x, test "
             f"{f['arms']['dad']['test_nrmse_pct']:.2f} % ({f['task']}, K={f['trajectories']}"
             f", N={f['iterations']})"))
+    if "l" in F:  # run on its own (--only l)
+        row("l", "default sweep, measured", lambda f: (
+            f"**{f['wall_s'] / 60:.1f} min** wall on 2 workers for {f['cells']} cells "
+            f"(cells' span {fmt((f.get('cells_seconds') or 0) / 60 or None, '.1f')} min, "
+            f"datasets {f['datasets_seconds']:.0f} s); {f['cell_seconds']:.0f} cell-seconds "
+            f"against the issue's {f['issue_cell_seconds']:.0f} "
+            f"(**{fmt(f['speedup_vs_issue'], '.2f')}x**); metrics identical to the committed "
+            f"record in {f['compared_with_committed'] - len(f['metrics_differing'])} of "
+            f"{f['compared_with_committed']} cells"))
+    if "m" in F:  # run on its own (--only m)
+        row("m", "where a sweep cell's time goes", lambda f: "; ".join(
+            f"{c['cell'].split('/', 1)[1].rsplit('/', 1)[0]} {c['cpu_s']:.0f} s: "
+            f"**{100 * c['top'][0]['share']:.0f} %** in `{c['top'][0]['function']}`"
+            for c in f["cells"]))
     lines.append("")
     if "k" in F and "error" not in F["k"]:
         f = F["k"]
@@ -125,6 +139,38 @@ def markdown(res: dict[str, Any]) -> str:
                 f"{fmt(a.get('released_cpu_over_this'), '.2f')} | {a['test_nrmse_pct']:.3f} | "
                 f"{a['single_step_test_nrmse_pct']:.3f} | {a['best_iteration']} "
                 f"({a['iterations_run']}) | {a['refit_rows'][-1]} | {a['pairs_seen']} |")
+        lines.append("")
+    if "l" in F and "error" not in F["l"]:
+        f = F["l"]
+        lines += [f"## (l) The default sweep, measured ({', '.join(f['tasks'])}; "
+                  f"{f['source']})", "",
+                  f"Wall {f['wall_s']:.0f} s; {f['cell_seconds']:.0f} cell-seconds, "
+                  f"{fmt(f['parallel_efficiency'], '.2f')} of 2 workers' time busy. "
+                  "Committed cell-seconds were timed under other loads of the shared "
+                  "machine.", "",
+                  "| learner (base) | cells | cell-seconds now | committed | ratio |",
+                  "|---|---|---|---|---|"]
+        for name, r in f["per_learner"].items():
+            c = r["committed_cell_seconds"]
+            lines.append(f"| {name} | {r['cells']} | {r['cell_seconds']:.0f} | {c:.0f} | "
+                         f"{fmt(c / r['cell_seconds'] if r['cell_seconds'] else None, '.2f')}"
+                         " |")
+        if f["metrics_differing"]:
+            lines += ["", "Metrics differing from the committed record: "
+                      + ", ".join(f["metrics_differing"])]
+        lines.append("")
+    if "m" in F and "error" not in F["m"]:
+        f = F["m"]
+        lines += [f"## (m) Where a sweep cell's time goes ({f['task']}, seed {f['seed']}; "
+                  "cProfile, own time)", "",
+                  "| cell | CPU s | function | calls | own s | share |",
+                  "|---|---|---|---|---|---|"]
+        for c in f["cells"]:
+            for i, t in enumerate(c["top"]):
+                lines.append(f"| {c['cell'] if i == 0 else ''} | "
+                             f"{format(c['cpu_s'], '.1f') if i == 0 else ''} | "
+                             f"`{t['function']}` | {t['calls']} | {t['tottime_s']:.1f} | "
+                             f"{fmt(None if t['share'] is None else 100 * t['share'], '.0f')} % |")
         lines.append("")
     if "h" in F and "error" not in F["h"]:
         f = F["h"]
@@ -293,6 +339,7 @@ def explain(F: dict[str, Any]) -> list[str]:
             f"(released), {p['test_nrmse_pct']:.2f} % (dad-paper), {d['test_nrmse_pct']:.2f} %"
             f" (dad, variant {d['variant']}); single-step {r['single_step_test_nrmse_pct']:.2f}"
             " %.")
+    notes += _sweep_notes(F)
     e = F.get("e")
     if e and "error" not in e:
         rt = e.get("record_timings") or {}
@@ -329,3 +376,32 @@ def explain(F: dict[str, Any]) -> list[str]:
             f"{fmt(f['loglog_exponent'], '.2f')}, is below 1, and it is not a departure from "
             "linearity.")
     return notes
+
+
+def _sweep_notes(F: dict[str, Any]) -> list[str]:
+    """(l) why the sweep takes what it takes, with (m)'s profile and the rejected levers."""
+    sw, pr = F.get("l"), F.get("m")
+    if not sw or "error" in sw:
+        return []
+    per = sw["per_learner"]
+    total = sw["cell_seconds"] or 1.0
+    head = ", ".join(f"{k} {v['cell_seconds']:.0f} ({100 * v['cell_seconds'] / total:.0f} %)"
+                     for k, v in list(per.items())[:4])
+    note = (f"(l) {sw['cells']} cells took {sw['wall_s'] / 60:.1f} min on 2 workers "
+            f"({'met' if sw['met'] else 'missed'}: target 20 min): {total:.0f} cell-seconds, "
+            f"{sw['issue_cell_seconds'] / total:.2f}x fewer than the issue's "
+            f"{sw['issue_cell_seconds']:.0f}, and 2 workers busy "
+            f"{100 * (sw['parallel_efficiency'] or 0):.0f} % of the time. Largest: {head}.")
+    if pr and "error" not in pr:
+        note += " Profile (m): " + "; ".join(
+            f"{c['cell'].split('/', 1)[1].rsplit('/', 1)[0]} spends "
+            f"{100 * c['top'][0]['share']:.0f} % in `{c['top'][0]['function']}`"
+            for c in pr["cells"]) + "."
+    rows = sw.get("tree_cap")
+    if rows:
+        worst = max(rows, key=lambda r: r["change"])
+        fast = [r["old_wall_s"] / r["new_wall_s"] for r in rows]
+        note += (f" Capping tree DaD's aggregate lower (results/bench/tree_aggregate_cap.md) "
+                 f"made its cells {min(fast):.1f}-{max(fast):.1f}x faster but raised test "
+                 f"error by up to {worst['change']:+.1f} points ({worst['task']}): rejected.")
+    return [note]
