@@ -111,7 +111,9 @@ def render_markdown(rows: list[dict], prov: dict, *, figures: list[dict] | None 
       "dataset hashes checked), and the relative change against it computed per seed, then "
       "averaged (same interval); without such a record, the run's own single-step baseline "
       "(DaD's iterate 0). *diverged*: share of test rollouts that left the data "
-      "bounds. *fit s*: mean fit time per seed. *paper*: Table 1 of Venkatraman et al. "
+      "bounds. *fit s*: mean fit time per seed, as the sweep ran it (a tuning shared by the "
+      "cells of a dataset counts in the cell that computed it, so a cell that reused it "
+      "shows less). *paper*: Table 1 of Venkatraman et al. "
       "(2015), same task and learner, RFF base only.\n\n")
     if not rows:
         w("_No records yet: run `dadbench sweep`._\n")
