@@ -53,6 +53,55 @@ def _scores(out: Path) -> dict[str, float]:
             for p in sorted(out.glob("*.json"))}
 
 
+def measure(*, repeats: int = 2, seeds: int = 4, trajectories: int = 200,
+            progress=print) -> dict:
+    """Ray(1), Ray(2) and the local pool(2) on the grid, alternated (module docstring)."""
+    grid = list(GRID)
+    grid[grid.index("--seeds") + 1] = str(seeds)
+    grid[grid.index("-k") + 1] = str(trajectories)
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, DADBENCH_CACHE=str(Path(tmp) / "cache"), MUJOCO_GL="disable")
+        warm, _ = _sweep(CONFIGS["local-2"], Path(tmp) / "warm", env, grid)
+        progress(f"warm-up (local-2, fills the dataset cache and tuning memo): {warm:.1f} s")
+        ref = _scores(Path(tmp) / "warm")
+        times: dict[str, list[float]] = {k: [] for k in CONFIGS}
+        spans: dict[str, list[float]] = {k: [] for k in CONFIGS}
+        same = True
+        for r in range(repeats):
+            for name, extra in CONFIGS.items():
+                out = Path(tmp) / f"{name}-{r}"
+                wall, span = _sweep(extra, out, env, grid)
+                times[name].append(wall)
+                spans[name].append(span)
+                same &= _scores(out) == ref
+                progress(f"repeat {r}: {name} {wall:.1f} s (cells {span:.1f} s)")
+    best = {k: min(v) for k, v in times.items()}
+    best_span = {k: min(v) for k, v in spans.items()}
+    fixed = {k: statistics.median(w - c for w, c in zip(times[k], spans[k], strict=True))
+             for k in CONFIGS}
+    return {"grid": grid, "cells": len(ref), "repeats": repeats, "seconds": times,
+            "cells_seconds": spans, "best_s": best, "best_cells_s": best_span,
+            "median_s": {k: statistics.median(v) for k, v in times.items()},
+            "fixed_cost_s": fixed,
+            "ray2_speedup_vs_ray1": best["ray-1"] / best["ray-2"],
+            "ray2_vs_local2": best["ray-2"] / best["local-2"],
+            "ray2_cells_speedup_vs_ray1": best_span["ray-1"] / best_span["ray-2"],
+            "ray2_cells_vs_local2": best_span["ray-2"] / best_span["local-2"],
+            "records_identical": same,
+            "load_average": list(os.getloadavg()), "cpus": os.cpu_count(),
+            "python": platform.python_version()}
+
+
+def summary(res: dict) -> str:
+    """One line: both ratios, the fixed costs and whether the records agree."""
+    return (f"{res['cells']} cells: Ray 2 workers {res['ray2_speedup_vs_ray1']:.2f}x one "
+            f"worker (cells' span: {res['ray2_cells_speedup_vs_ray1']:.2f}x); Ray(2) takes "
+            f"{res['ray2_vs_local2']:.2f}x the local pool's time (span: "
+            f"{res['ray2_cells_vs_local2']:.2f}x); fixed cost per sweep (median, s): "
+            + ", ".join(f"{k} {v:.1f}" for k, v in res["fixed_cost_s"].items())
+            + f"; records identical: {res['records_identical']}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=2)
@@ -60,46 +109,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=4,
                     help="seeds of the grid (cells = 4 x seeds)")
     a = ap.parse_args(argv)
-    grid = list(GRID)
-    grid[grid.index("--seeds") + 1] = str(a.seeds)
-    with tempfile.TemporaryDirectory() as tmp:
-        env = dict(os.environ, DADBENCH_CACHE=str(Path(tmp) / "cache"), MUJOCO_GL="disable")
-        warm, _ = _sweep(CONFIGS["local-2"], Path(tmp) / "warm", env, grid)
-        print(f"warm-up (local-2, fills the dataset cache and tuning memo): {warm:.1f} s",
-              flush=True)
-        ref = _scores(Path(tmp) / "warm")
-        times: dict[str, list[float]] = {k: [] for k in CONFIGS}
-        spans: dict[str, list[float]] = {k: [] for k in CONFIGS}
-        same = True
-        for r in range(a.repeats):
-            for name, extra in CONFIGS.items():
-                out = Path(tmp) / f"{name}-{r}"
-                wall, span = _sweep(extra, out, env, grid)
-                times[name].append(wall)
-                spans[name].append(span)
-                same &= _scores(out) == ref
-                print(f"repeat {r}: {name} {wall:.1f} s (cells {span:.1f} s)", flush=True)
-    best = {k: min(v) for k, v in times.items()}
-    best_span = {k: min(v) for k, v in spans.items()}
-    fixed = {k: statistics.median(w - c for w, c in zip(times[k], spans[k], strict=True))
-             for k in CONFIGS}
-    res = {"grid": grid, "cells": len(ref), "repeats": a.repeats, "seconds": times,
-           "cells_seconds": spans, "best_s": best, "best_cells_s": best_span,
-           "median_s": {k: statistics.median(v) for k, v in times.items()},
-           "fixed_cost_s": fixed,
-           "ray2_speedup_vs_ray1": best["ray-1"] / best["ray-2"],
-           "ray2_vs_local2": best["ray-2"] / best["local-2"],
-           "ray2_cells_speedup_vs_ray1": best_span["ray-1"] / best_span["ray-2"],
-           "ray2_cells_vs_local2": best_span["ray-2"] / best_span["local-2"],
-           "records_identical": same,
-           "load_average": list(os.getloadavg()), "cpus": os.cpu_count(),
-           "python": platform.python_version()}
-    print(f"{len(ref)} cells: Ray 2 workers {res['ray2_speedup_vs_ray1']:.2f}x one worker "
-          f"(cells' span: {res['ray2_cells_speedup_vs_ray1']:.2f}x); Ray(2) takes "
-          f"{res['ray2_vs_local2']:.2f}x the local pool's time (span: "
-          f"{res['ray2_cells_vs_local2']:.2f}x); fixed cost per sweep (median, s): "
-          + ", ".join(f"{k} {v:.1f}" for k, v in fixed.items())
-          + f"; records identical: {same}")
+    res = measure(repeats=a.repeats, seeds=a.seeds,
+                  progress=lambda s: print(s, flush=True))
+    print(summary(res))
     if a.out:
         atomic_write_json(a.out, res)
         print(f"wrote {a.out}")

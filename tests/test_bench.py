@@ -259,3 +259,23 @@ def test_profile_figure_names_each_cells_costliest_functions(tmp_path):
                           "mode": "tiny", "command": "x", "created": "now",
                           "git_commit": "g", "figures": {"m": fig}, "notes": []})
     assert "| m | where a sweep cell's time goes |" in md and "pendulum-v0/dad/tree" in md
+
+
+def test_ray_figure_times_both_executors_and_checks_the_records(tmp_path):
+    import pytest
+
+    pytest.importorskip("ray", reason="Ray is not installed (pip install 'dadbench[ray]')")
+    from benchmarks.perf.ray import ray_figure
+
+    S = perf.SIZES["tiny"]
+    fig = ray_figure(repeats=S["n_repeats"], seeds=S["n_seeds"], trajectories=S["n_K"])
+    assert fig["cells"] == 2 * 2 * S["n_seeds"] and fig["records_identical"] is True
+    for k in ("ray-1", "ray-2", "local-2"):
+        assert 0 < fig["best_cells_s"][k] < fig["best_s"][k]  # the span is inside the run
+        assert fig["fixed_cost_s"][k] > 0
+    assert fig["met"] == (fig["ray2_cells_speedup_vs_ray1"] >= 1.8)
+    md = report.markdown({"machine": __import__("benchmarks.perf.common",
+                                                fromlist=["machine"]).machine(1),
+                          "mode": "tiny", "command": "x", "created": "now",
+                          "git_commit": "g", "figures": {"n": fig}, "notes": []})
+    assert "| n | Ray, 2 workers vs 1 |" in md

@@ -27,7 +27,9 @@ and ``bench.md``, one module per question:
     --sweep-summary FILE`` analyses a sweep run by hand instead).
 (m) :mod:`.profile_cells`: cProfile of the costliest sweep cells of one dataset (tree
     DaD, DaD, BPTT, lagged-error): each cell's functions with the largest own time.
-(h) to (m) run when asked for by letter (``--only hijklm``).
+(n) :mod:`.ray`: Ray with 2 workers against 1 and against the local pool
+    (:mod:`benchmarks.ray_scaling`'s measurement).
+(h) to (n) run when asked for by letter (``--only hijklmn``).
 
 :mod:`.harness` runs them and writes the results, :mod:`.report` renders the markdown.
 
@@ -62,6 +64,7 @@ FIGURES: dict[str, str] = {
     "k": "anchor",  # run with --only k (not in the default set)
     "l": "sweep_wall",  # run with --only l (not in the default set; about an hour)
     "m": "profile",  # run with --only m (not in the default set)
+    "n": "ray",  # run with --only n (not in the default set; needs Ray)
 }
 
 #: What each question's figure is held to, keyed by question (see :data:`FIGURES`).
@@ -76,6 +79,8 @@ TARGETS: dict[str, str] = {
     "sweep": "<= 20 min wall on 2 cores (default sweep, projected)",
     "sweep_wall": "<= 20 min wall on 2 cores (default sweep, measured)",
     "profile": "where the time goes (no target)",
+    "ray": ">= 1.8x one worker with 2 (over the cells' span, which is what remains of a "
+           "default sweep; end to end beside it)",
     "bptt_kernel": ">= 2x the plain loop on every task",
     "control": "<= 60 s wall on 2 cores per control evaluation (oracle and floor included)",
     "anchor": "dadbench's dad-paper takes less CPU time than the released loop; test errors "
@@ -103,7 +108,8 @@ SIZES: dict[str, dict[str, Any]] = {
              "d_tasks": ("cartpole",), "h_task": "pendulum", "h_learners": ("single-step",),
              "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 12, "k_K": 12, "k_N": 2,
              "l_tasks": ("pendulum",), "l_seeds": 2, "l_K": 12,
-             "l_learners": ("single-step",), "m_task": "pendulum", "m_K": 12},
+             "l_learners": ("single-step",), "m_task": "pendulum", "m_K": 12,
+             "n_seeds": 1, "n_K": 12, "n_repeats": 1},
 }
 
 

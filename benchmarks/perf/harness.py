@@ -19,6 +19,7 @@ from .generation import generation_figure
 from .incremental import incremental_figure
 from .memory import memory_figure
 from .profile_cells import cell_profile_figure
+from .ray import ray_figure
 from .rendering import rendering_figure
 from .report import explain, markdown
 from .roofline import roofline_figure
@@ -95,6 +96,8 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
                 summary=sweep_summary),
             "profile": lambda: cell_profile_figure(S.get("m_task", "helicopter"),
                                                    trajectories=S.get("m_K"), cache=cache),
+            "ray": lambda: ray_figure(repeats=S.get("n_repeats", 2), seeds=S.get("n_seeds", 6),
+                                      trajectories=S.get("n_K", 200)),
         }
         for key, name in FIGURES.items():
             if key not in only or (name == "end_to_end" and not S["e"]):

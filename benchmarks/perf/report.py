@@ -119,6 +119,15 @@ def markdown(res: dict[str, Any]) -> str:
             f"(**{fmt(f['speedup_vs_issue'], '.2f')}x**); metrics identical to the committed "
             f"record in {f['compared_with_committed'] - len(f['metrics_differing'])} of "
             f"{f['compared_with_committed']} cells"))
+    if "n" in F:  # run on its own (--only n)
+        row("n", "Ray, 2 workers vs 1", lambda f: (
+            f"**{f['ray2_cells_speedup_vs_ray1']:.2f}x** over the cells' span, "
+            f"{f['ray2_speedup_vs_ray1']:.2f}x end to end; Ray(2) "
+            f"{f['ray2_cells_vs_local2']:.2f}x the local pool over the span "
+            f"({f['ray2_vs_local2']:.2f}x end to end); fixed cost per sweep "
+            f"{f['fixed_cost_s']['ray-2']:.1f} s against the pool's "
+            f"{f['fixed_cost_s']['local-2']:.1f} s ({f['cells']} cells, records identical: "
+            f"{f['records_identical']})"))
     if "m" in F:  # run on its own (--only m)
         row("m", "where a sweep cell's time goes", lambda f: "; ".join(
             f"{c['cell'].split('/', 1)[1].rsplit('/', 1)[0]} {c['cpu_s']:.0f} s: "
