@@ -114,3 +114,56 @@ def test_cli_dad_over_extra_trees_and_knn(tmp_path, capsys):
     recs = [json.loads(p.read_text()) for p in tmp_path.glob("*.json")]
     assert {r["learner"]["params"]["base_params"].get("n_estimators") for r in recs} == {5,
                                                                                         None}
+
+
+# ------------------------------------------------------------- refresh: the rolling forest
+def test_refresh_replaces_the_oldest_trees_and_leaves_the_old_forest_alone():
+    from sklearn.ensemble import ExtraTreesRegressor
+
+    from dadbench.learners.aggregate import refit
+
+    rng = np.random.default_rng(0)
+    X, Y = rng.normal(size=(200, 3)), rng.normal(size=(200, 2))
+    est = DaD(base="sklearn.ensemble:ExtraTreesRegressor", base_params={"n_estimators": 6},
+              refresh=1 / 3)
+    est.base_params_ = {"n_estimators": 6}
+    old = ExtraTreesRegressor(6, random_state=0).fit(X, Y)
+    before = list(old.estimators_)
+    new = refit(est, old, X + 1.0, Y, iteration=1)
+    assert old.estimators_ == before  # the current iterate is not modified
+    assert len(new.estimators_) == 6 and new.estimators_[:4] == before[2:]
+    assert all(t not in before for t in new.estimators_[4:])  # two new trees, fit now
+    again = refit(est, new, X + 1.0, Y, iteration=2)
+    assert again.estimators_[:4] == new.estimators_[2:]  # first in, first out
+    mean = np.mean([t.predict(X.astype(np.float32)) for t in new.estimators_], axis=0)
+    np.testing.assert_allclose(new.predict(X), mean, rtol=1e-12)
+    # refresh = 1 is a new regressor fit from scratch, as before the option existed
+    est.refresh = 1.0
+    full = refit(est, old, X, Y, iteration=1)
+    assert full is not old and all(t not in before for t in full.estimators_)
+
+
+def test_refresh_needs_a_forest_and_a_share(pend):
+    train, val = pend
+    with pytest.raises(DadbenchError, match="not a forest"):
+        DaD(base="rff", refresh=0.5, iterations=1, variants=None).fit(train, val)
+    for bad in (0.0, 1.5):
+        with pytest.raises(DadbenchError, match="refresh"):
+            DaD(refresh=bad).fit(train, val)
+    dad = DaD(base="sklearn.ensemble:ExtraTreesRegressor",
+              base_params={"n_estimators": 4, "min_samples_leaf": 3}, refresh=0.5,
+              iterations=2, variants=None, max_aggregate=2000).fit(train, val)
+    assert len(dad.history_) == 3 and len(dad.model_.regressor.estimators_) == 4
+
+
+def test_refresh_at_its_default_keeps_the_config_hash_of_earlier_cells():
+    from dadbench.results.runner import run_config
+
+    task = get_task("pendulum")
+    plain = run_config(task, "dad", learner_params={"max_aggregate": 50_000})
+    same = run_config(task, "dad", learner_params={"max_aggregate": 50_000, "refresh": 1.0})
+    other = run_config(task, "dad", learner_params={"max_aggregate": 50_000, "refresh": 0.5})
+    assert "refresh" not in plain["resolved_params"]
+    assert same["resolved_params"] == plain["resolved_params"]
+    assert other["resolved_params"]["refresh"] == 0.5
+    assert "refresh" not in run_config(task, "dad-paper")["resolved_params"]

@@ -1,8 +1,14 @@
-"""The capped aggregate of DaD pairs for base regressors that refit from scratch."""
+"""The capped aggregate of DaD pairs for base regressors that refit from scratch, and the
+refit itself (:func:`refit`, with the rolling forest of ``refresh < 1``)."""
 
 from __future__ import annotations
 
+import copy
+import math
+
 import numpy as np
+
+from dadbench.errors import DadbenchError
 
 
 class Reservoir:
@@ -28,3 +34,37 @@ class Reservoir:
                 np.empty(0, dtype=np.int64)
             AX, AY, keys = AX[keep], AY[keep], keys[keep]
         self.X, self.Y, self.keys = AX, AY, keys
+
+
+def check_refresh(learner, reg) -> None:
+    """``refresh < 1`` needs a forest base (iterate 0 ``reg`` has ``estimators_``)."""
+    refresh = float(getattr(learner, "refresh", 1.0))
+    if refresh < 1.0 and not (hasattr(reg, "estimators_") and hasattr(reg, "get_params")
+                              and "n_estimators" in reg.get_params()):
+        raise DadbenchError(f"refresh={refresh:g} refits part of a forest each iteration, and "
+                            f"the base {learner.base!r} is not a forest: use a forest base "
+                            "(for example sklearn.ensemble:ExtraTreesRegressor) or refresh=1")
+
+
+def refit(learner, reg, X: np.ndarray, Y: np.ndarray, *, iteration: int):
+    """The base regressor of DaD iteration ``iteration``, fit on the aggregate ``(X, Y)``.
+
+    ``learner.refresh == 1`` (the default): a new regressor fit from scratch, as Algorithm 1
+    says. ``refresh < 1`` on a forest (a fitted ``estimators_`` list, such as
+    ``ExtraTreesRegressor``): only ``ceil(refresh * n_trees)`` new trees are fit on the
+    aggregate (seeded by the iteration) and replace the oldest trees of the current
+    forest ``reg``, so every tree is at most ``ceil(1 / refresh)`` iterations old and an
+    iteration costs that share of a full refit.
+    """
+    refresh = float(getattr(learner, "refresh", 1.0))
+    new = learner._new_regressor(learner.base_params_)
+    if refresh >= 1.0:
+        return new.fit(X, Y)
+    trees = reg.estimators_  # check_refresh made sure that reg is a forest
+    k = min(len(trees), max(1, math.ceil(refresh * len(trees))))
+    seed = int(learner.random_state or 0) + 1_000_003 * int(iteration)
+    new.set_params(n_estimators=k, random_state=seed % (2**32))
+    new.fit(X, Y)
+    out = copy.copy(reg)  # the kept trees are shared, never modified
+    out.estimators_ = list(trees[k:]) + list(new.estimators_)
+    return out

@@ -79,6 +79,7 @@ def one_of(*options: str, text: str | None = None) -> Constraint:
 POSITIVE_INT = Constraint("a positive integer", lambda v: int(v) >= 1)
 NON_NEGATIVE_INT = Constraint(">= 0", lambda v: int(v) >= 0)
 POSITIVE = Constraint("positive", lambda v: float(v) > 0)
+REFRESH = Constraint("a share in (0, 1]", lambda v: 0.0 < float(v) <= 1.0)
 STARTS = one_of("first", "every")
 
 

@@ -53,11 +53,12 @@ from typing import ClassVar
 
 import numpy as np
 
-from dadbench.learners.aggregate import Reservoir
+from dadbench.learners.aggregate import Reservoir, check_refresh, refit
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,
     POSITIVE,
     POSITIVE_INT,
+    REFRESH,
     STARTS,
     Constraint,
     IterativeLearner,
@@ -234,6 +235,9 @@ class DaD(IterativeLearner):
     max_aggregate : int
         Row cap of the aggregate for non-incremental base regressors (uniform over all
         iterations; the original pairs are always kept).
+    refresh : float in (0, 1]
+        Share of a forest base's trees refit each iteration, replacing the oldest
+        (:func:`~dadbench.learners.aggregate.refit`); 1 refits the whole regressor.
 
     Attributes
     ----------
@@ -258,6 +262,7 @@ class DaD(IterativeLearner):
         "horizon": [POSITIVE_INT, None],
         "truncate": [POSITIVE, None],
         "max_aggregate": [Constraint("positive", lambda v: int(v) >= 1)],
+        "refresh": [REFRESH],
         "variants": [VARIANTS_CONSTRAINT, None],
         "patience": [POSITIVE_INT, None],
     }
@@ -266,10 +271,14 @@ class DaD(IterativeLearner):
     #: ``partial_fit`` (the reference; a class attribute, not a parameter, so that run
     #: configurations do not change; tests set it to compare the two).
     _solver: ClassVar[str] = "auto"
+    #: Parameters whose default reproduces the behaviour from before they existed: left out
+    #: of the run configuration at that default (:func:`dadbench.results.runner.run_config`).
+    _hash_neutral: ClassVar[dict] = {"refresh": 1.0}
 
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
                  iterations=30, starts="every", stride=1, horizon=3, truncate=None,
-                 max_aggregate=200_000, variants="auto", patience=5, random_state=0):
+                 max_aggregate=200_000, refresh=1.0, variants="auto", patience=5,
+                 random_state=0):
         self.base = base
         self.base_params = base_params
         self.target = target
@@ -280,6 +289,7 @@ class DaD(IterativeLearner):
         self.horizon = horizon
         self.truncate = truncate
         self.max_aggregate = max_aggregate
+        self.refresh = refresh
         self.variants = variants
         self.patience = patience
         self.random_state = random_state
@@ -303,6 +313,7 @@ class DaD(IterativeLearner):
                                                   need_val=True)
         t0 = time.perf_counter()
         reg, X0, Y0 = self._fit_single_step(train, val, U_tr, U_va)
+        check_refresh(self, reg)
         data = (train, val, U_tr, U_va)
         if self.variants is None:
             self._run(reg, X0, Y0, data, t0, starts=self.starts, horizon=self.horizon,
@@ -368,8 +379,8 @@ class DaD(IterativeLearner):
                 else:
                     pool.add(Xh, Yh, rng)
                     agg_X, agg_Y = [X0, pool.X], [Y0, pool.Y]
-                    reg = self._new_regressor(self.base_params_)
-                    reg.fit(np.concatenate(agg_X), np.concatenate(agg_Y))
+                    reg = refit(self, reg, np.concatenate(agg_X), np.concatenate(agg_Y),
+                                iteration=it)
                     model = self._wrap(reg)
             info["pairs_seen"] = int(len(X0) + pool.seen) if not incremental else None
             rec = record(it, time.perf_counter() - t1, info)

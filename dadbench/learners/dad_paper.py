@@ -59,10 +59,12 @@ from typing import ClassVar
 
 import numpy as np
 
+from dadbench.learners.aggregate import check_refresh, refit
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,
     POSITIVE,
     POSITIVE_INT,
+    REFRESH,
     IterativeLearner,
     Learner,
     register,
@@ -139,6 +141,9 @@ class DaDPaper(IterativeLearner):
     max_train_size : int or None
         Refit on a uniform subsample of at most this many aggregate rows (the release:
         200_000); ``None``: every row.
+    refresh : float in (0, 1]
+        As for :class:`~dadbench.learners.dad.DaD` (a forest base's share of trees refit
+        each iteration; 1, the release's behaviour, refits everything).
 
     Attributes
     ----------
@@ -156,13 +161,16 @@ class DaDPaper(IterativeLearner):
         "traj_pwr_filter": [POSITIVE, None],
         "rollout_err_filter": [POSITIVE, None],
         "max_train_size": [POSITIVE_INT, None],
+        "refresh": [REFRESH],
     }
+    #: Left out of the run configuration at this default (see :class:`DaD`).
+    _hash_neutral: ClassVar[dict] = {"refresh": 1.0}
     #: 1 brings back the release's off-by-one (filter and selection) for measurement.
     _released_offset: ClassVar[int] = 0
 
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
                  iterations=20, traj_pwr_filter=1.0, rollout_err_filter=1.5,
-                 max_train_size=None, random_state=0):
+                 max_train_size=None, refresh=1.0, random_state=0):
         self.base = base
         self.base_params = base_params
         self.target = target
@@ -171,6 +179,7 @@ class DaDPaper(IterativeLearner):
         self.traj_pwr_filter = traj_pwr_filter
         self.rollout_err_filter = rollout_err_filter
         self.max_train_size = max_train_size
+        self.refresh = refresh
         self.random_state = random_state
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None,
@@ -181,6 +190,7 @@ class DaDPaper(IterativeLearner):
                                                   need_val=True)
         t0 = time.perf_counter()
         reg, X0, Y0 = self._fit_single_step(train, val, U_tr, U_va)
+        check_refresh(self, reg)
         self._run(reg, X0, Y0, (train, val, U_tr, U_va), t0, on_iteration=on_iteration,
                   progress=progress)
         self._finish(t0)
@@ -248,8 +258,7 @@ class DaDPaper(IterativeLearner):
                 if cap is not None and len(X) > cap:
                     idx = rng.choice(len(X), cap, replace=False)
                     X, Y = X[idx], Y[idx]
-                reg = self._new_regressor(self.base_params_)
-                reg.fit(X, Y)
+                reg = refit(self, reg, X, Y, iteration=it)
                 model = self._wrap(reg)
                 n_agg = len(X)
             ro, scores, sel = score(model)

@@ -60,7 +60,8 @@ def _paper_runner(est, reg) -> DaDPaper:
     incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
     run = DaDPaper(base=est.base, base_params=est.base_params, target=est.target,
                    tune=est.tune, iterations=est.iterations, random_state=est.random_state,
-                   max_train_size=None if incremental else est.max_aggregate)
+                   max_train_size=None if incremental else est.max_aggregate,
+                   refresh=est.refresh)
     for attr in ("bounds_", "n_inputs_", "base_params_", "tuning_"):
         setattr(run, attr, getattr(est, attr))
     return run

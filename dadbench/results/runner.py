@@ -47,9 +47,14 @@ def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = 
     # Every learner parameter, defaults included, and the package version: a change of a
     # default or of the code's version changes the hash, so a sweep never reuses a record
     # made under other defaults.
+    # A parameter added later with a default that keeps the earlier behaviour is named in
+    # the class's ``_hash_neutral`` (name -> that default): at that default it is left out,
+    # so the cells made before it existed keep their hashes.
+    neutral = getattr(cls, "_hash_neutral", {})
     try:
         resolved = {k: v for k, v in cls(**lp).get_params(deep=False).items()
-                    if k not in ("base", "base_params", "random_state")}
+                    if k not in ("base", "base_params", "random_state")
+                    and not (k in neutral and v == neutral[k])}
     except Exception:  # bad parameters are reported by the caller's own checks
         resolved = dict(lp)
     return {
