@@ -1,9 +1,12 @@
-"""Tree DaD with a smaller aggregate cap, against the committed leaderboard cells (issue 19).
+"""Tree DaD's two cost levers against the committed leaderboard cells (issue 19): a smaller
+aggregate cap (``--cap``) and a partial forest refit (``--refresh``).
 
 The default sweep's tree DaD (``dad`` over ExtraTreesRegressor) refits its forest from
 scratch on at most ``max_aggregate = 50_000`` rows every iteration
 (:data:`dadbench.results.sweep.TREE_LEARNER_PARAMS`); the forest's fit is most of its
-time. This script runs the same cells with another cap through ``dadbench sweep`` (into
+time. ``--refresh R`` refits only that share of the trees each iteration
+(:func:`dadbench.learners.aggregate.refit`). This script runs the same cells with the
+other setting through ``dadbench sweep`` (into
 ``--out``; finished cells there are kept, so a rerun only reports) and sets each beside
 the committed record of the same task and seed: test error, the paired change with its
 95 % interval, and wall seconds. The committed records' wall times were taken under
@@ -13,6 +16,8 @@ Usage::
 
     python -m benchmarks.tree_aggregate_cap --cap 20000 --out /tmp/cap20k \\
         --md results/bench/tree_aggregate_cap.md
+    python -m benchmarks.tree_aggregate_cap --refresh 0.34 --out /tmp/refresh34 \\
+        --md results/bench/tree_refresh.md
 """
 
 from __future__ import annotations
@@ -34,24 +39,33 @@ from dadbench.results.sweep import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PAR
 TASKS = "pendulum,cartpole,helicopter,dmc-cartpole,gym-inverted-double-pendulum"
 
 
-def _tree_dad(folder: Path, cap: int) -> dict[tuple[str, int], dict]:
+COMMITTED = {"max_aggregate": TREE_LEARNER_PARAMS["max_aggregate"], "refresh": 1.0}
+
+
+def _tree_dad(folder: Path, cap: int, refresh: float) -> dict[tuple[str, int], dict]:
     out = {}
     for p in sorted(Path(folder).glob("*.json")):
         r = json.loads(p.read_text())
         c = r["config"]
+        lp = c.get("learner_params") or {}
         if (c["learner"] == "dad" and c["base"] == TREE_BASE
-                and (c.get("learner_params") or {}).get("max_aggregate") == cap):
+                and lp.get("max_aggregate") == cap
+                and float(lp.get("refresh", 1.0)) == float(refresh)):
             out[(c["task_id"], int(c["seed"]))] = r
     return out
 
 
-def table(new: dict, old: dict, cap: int) -> tuple[str, list[dict]]:
+def _setting(cap: int, refresh: float) -> str:
+    return f"{cap:,} rows" + ("" if refresh == 1.0 else f", refresh {refresh:g}")
+
+
+def table(new: dict, old: dict, cap: int, refresh: float = 1.0) -> tuple[str, list[dict]]:
     rows, by_task = [], defaultdict(list)
     for key, r in sorted(new.items()):
         if key in old:
             by_task[key[0]].append((old[key], r))
-    lines = [f"| task | seeds | test % at {TREE_LEARNER_PARAMS['max_aggregate']:,} rows | "
-             f"at {cap:,} | change [95 % CI] | wall s, committed -> now |",
+    lines = [f"| task | seeds | test % at {_setting(**_committed_args())} | "
+             f"at {_setting(cap, refresh)} | change [95 % CI] | wall s, committed -> now |",
              "|---|---:|---:|---:|---|---|"]
     for task, pairs in by_task.items():
         a = np.array([o["metrics"]["test"]["nrmse_pct"] for o, _ in pairs])
@@ -71,9 +85,21 @@ def table(new: dict, old: dict, cap: int) -> tuple[str, list[dict]]:
     return "\n".join(lines), rows
 
 
+def _commit(folder: Path) -> str:
+    """The commit(s) the records in ``folder`` name."""
+    names = {json.loads(p.read_text()).get("git_commit", "?")[:7]
+             for p in sorted(folder.glob("*.json"))}
+    return ", ".join(sorted(names)) or "?"
+
+
+def _committed_args() -> dict:
+    return {"cap": COMMITTED["max_aggregate"], "refresh": COMMITTED["refresh"]}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cap", type=int, default=20_000)
+    ap.add_argument("--cap", type=int, default=COMMITTED["max_aggregate"])
+    ap.add_argument("--refresh", type=float, default=1.0)
     ap.add_argument("--out", required=True, help="folder of the capped cells' records")
     ap.add_argument("--runs", default="results/runs", help="the committed records")
     ap.add_argument("--seeds", default="5")
@@ -83,17 +109,24 @@ def main(argv=None) -> int:
     cmd = [sys.executable, "-m", "dadbench.cli", "sweep", "--tasks", TASKS,
            "--learners", "dad", "--bases", TREE_BASE, "--seeds", a.seeds,
            *[x for k, v in TREE_BASE_PARAMS.items() for x in ("--base-param", f"{k}={v}")],
-           "--param", f"max_aggregate={a.cap}", "-j", str(a.jobs), "-q", "--out", a.out]
+           "--param", f"max_aggregate={a.cap}",
+           *(["--param", f"refresh={a.refresh:g}"] if a.refresh != 1.0 else []),
+           "-j", str(a.jobs), "-q", "--out", a.out]
+    if (a.cap, a.refresh) == (COMMITTED["max_aggregate"], COMMITTED["refresh"]):
+        ap.error("that is the committed setting: pass another --cap or --refresh")
     subprocess.run(cmd, check=True, env=dict(os.environ, MUJOCO_GL="disable"))
-    md, rows = table(_tree_dad(Path(a.out), a.cap),
-                     _tree_dad(Path(a.runs), TREE_LEARNER_PARAMS["max_aggregate"]), a.cap)
+    md, rows = table(_tree_dad(Path(a.out), a.cap, a.refresh),
+                     _tree_dad(Path(a.runs), **_committed_args()), a.cap, a.refresh)
     print(md)
     if a.md:
-        head = (f"# Tree DaD with a {a.cap:,}-row aggregate cap against the committed "
-                f"{TREE_LEARNER_PARAMS['max_aggregate']:,}\n\nMade by `python -m "
-                f"benchmarks.tree_aggregate_cap --cap {a.cap} --out DIR --md {a.md}` "
-                f"(seeds {a.seeds}; test error in %, lower is better; change = capped "
-                "minus committed, paired by seed).\n\n")
+        flags = (f"--cap {a.cap}" if a.cap != COMMITTED["max_aggregate"] else "") + (
+            f" --refresh {a.refresh:g}" if a.refresh != 1.0 else "")
+        head = (f"# Tree DaD at {_setting(a.cap, a.refresh)} against the committed "
+                f"{_setting(**_committed_args())}\n\nMade by `python -m "
+                f"benchmarks.tree_aggregate_cap {flags.strip()} --out DIR --md {a.md}` "
+                f"(seeds {a.seeds}; test error in %, lower is better; change = "
+                "this setting minus the committed, paired by seed; cells swept at "
+                f"{_commit(Path(a.out))}).\n\n")
         atomic_write_text(a.md, head + md + "\n")
         atomic_write_text(Path(a.md).with_suffix(".json"), json.dumps(rows, indent=1))
     return 0
