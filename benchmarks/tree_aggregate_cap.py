@@ -17,7 +17,12 @@ Usage::
     python -m benchmarks.tree_aggregate_cap --cap 20000 --out /tmp/cap20k \\
         --md results/bench/tree_aggregate_cap.md
     python -m benchmarks.tree_aggregate_cap --refresh 0.34 --out /tmp/refresh34 \\
-        --md results/bench/tree_refresh.md
+        --md results/bench/tree_refresh34.md
+
+The three tables in ``results/bench`` (``tree_aggregate_cap.md``, ``tree_refresh34.md``,
+``tree_refresh20.md``) were measured against the full refit (refresh 1), the committed
+setting until refresh 0.2 was adopted on their evidence; the script now compares with
+whatever the tree grid commits (:data:`COMMITTED`).
 """
 
 from __future__ import annotations
@@ -39,7 +44,10 @@ from dadbench.results.sweep import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PAR
 TASKS = "pendulum,cartpole,helicopter,dmc-cartpole,gym-inverted-double-pendulum"
 
 
-COMMITTED = {"max_aggregate": TREE_LEARNER_PARAMS["max_aggregate"], "refresh": 1.0}
+#: The tree grid's committed setting (the tables in results/bench were measured against the
+#: full refit, refresh 1, before refresh 0.2 was adopted).
+COMMITTED = {"max_aggregate": TREE_LEARNER_PARAMS["max_aggregate"],
+             "refresh": float(TREE_LEARNER_PARAMS.get("refresh", 1.0))}
 
 
 def _tree_dad(folder: Path, cap: int, refresh: float) -> dict[tuple[str, int], dict]:
@@ -99,7 +107,7 @@ def _committed_args() -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cap", type=int, default=COMMITTED["max_aggregate"])
-    ap.add_argument("--refresh", type=float, default=1.0)
+    ap.add_argument("--refresh", type=float, default=COMMITTED["refresh"])
     ap.add_argument("--out", required=True, help="folder of the capped cells' records")
     ap.add_argument("--runs", default="results/runs", help="the committed records")
     ap.add_argument("--seeds", default="5")
@@ -110,7 +118,7 @@ def main(argv=None) -> int:
            "--learners", "dad", "--bases", TREE_BASE, "--seeds", a.seeds,
            *[x for k, v in TREE_BASE_PARAMS.items() for x in ("--base-param", f"{k}={v}")],
            "--param", f"max_aggregate={a.cap}",
-           *(["--param", f"refresh={a.refresh:g}"] if a.refresh != 1.0 else []),
+           "--param", f"refresh={a.refresh:g}",
            "-j", str(a.jobs), "-q", "--out", a.out]
     if (a.cap, a.refresh) == (COMMITTED["max_aggregate"], COMMITTED["refresh"]):
         ap.error("that is the committed setting: pass another --cap or --refresh")
@@ -120,7 +128,7 @@ def main(argv=None) -> int:
     print(md)
     if a.md:
         flags = (f"--cap {a.cap}" if a.cap != COMMITTED["max_aggregate"] else "") + (
-            f" --refresh {a.refresh:g}" if a.refresh != 1.0 else "")
+            f" --refresh {a.refresh:g}" if a.refresh != COMMITTED["refresh"] else "")
         head = (f"# Tree DaD at {_setting(a.cap, a.refresh)} against the committed "
                 f"{_setting(**_committed_args())}\n\nMade by `python -m "
                 f"benchmarks.tree_aggregate_cap {flags.strip()} --out DIR --md {a.md}` "
