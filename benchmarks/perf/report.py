@@ -121,8 +121,8 @@ def markdown(res: dict[str, Any]) -> str:
             f"{f['compared_with_committed']} cells"))
     if "n" in F:  # run on its own (--only n)
         row("n", "Ray, 2 workers vs 1", lambda f: (
-            f"**{f['ray2_cells_speedup_vs_ray1']:.2f}x** over the cells' span, "
-            f"{f['ray2_speedup_vs_ray1']:.2f}x end to end; Ray(2) "
+            f"**{f['ray2_cells_speedup_vs_ray1']:.3f}x** over the cells' span, "
+            f"{f['ray2_speedup_vs_ray1']:.3f}x end to end; Ray(2) "
             f"{f['ray2_cells_vs_local2']:.2f}x the local pool over the span "
             f"({f['ray2_vs_local2']:.2f}x end to end); fixed cost per sweep "
             f"{f['fixed_cost_s']['ray-2']:.1f} s against the pool's "
