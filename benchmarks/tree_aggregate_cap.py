@@ -39,6 +39,7 @@ import numpy as np
 from scipy import stats
 
 from dadbench.fileio import atomic_write_text
+from dadbench.results.records import load_records
 from dadbench.results.sweep import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PARAMS
 
 TASKS = "pendulum,cartpole,helicopter,dmc-cartpole,gym-inverted-double-pendulum"
@@ -52,8 +53,7 @@ COMMITTED = {"max_aggregate": TREE_LEARNER_PARAMS["max_aggregate"],
 
 def _tree_dad(folder: Path, cap: int, refresh: float) -> dict[tuple[str, int], dict]:
     out = {}
-    for p in sorted(Path(folder).glob("*.json")):
-        r = json.loads(p.read_text())
+    for r in load_records(folder):
         c = r["config"]
         lp = c.get("learner_params") or {}
         if (c["learner"] == "dad" and c["base"] == TREE_BASE

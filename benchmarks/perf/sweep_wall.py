@@ -45,13 +45,11 @@ def _metrics_key(rec: dict) -> str:
 
 
 def _by_cell(folder: Path) -> dict[tuple, dict]:
+    from dadbench.results.records import load_records
+
     out = {}
-    for p in sorted(Path(folder).glob("*.json")):
-        try:
-            rec = json.loads(p.read_text())
-            c = rec["config"]
-        except (ValueError, KeyError, TypeError):
-            continue  # not a run record
+    for rec in load_records(folder):  # complete run records only, others skipped
+        c = rec["config"]
         out[(c["task_id"], c["learner"], c["base"], c["seed"], rec["config_hash"])] = rec
     return out
 
