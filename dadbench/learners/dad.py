@@ -29,7 +29,9 @@ prediction and for the Gram update (tested equal to :func:`dad_pairs` + ``partia
 Every other regressor is refit on the aggregate each iteration, capped at
 ``max_aggregate`` rows: the single-step pairs are always kept, and of the DaD pairs a
 uniform random subset over all iterations so far
-(:class:`~dadbench.learners.aggregate.Reservoir`). ``history_`` records ``aggregate_size`` (rows used) and ``pairs_seen``.
+(:class:`~dadbench.learners.aggregate.Reservoir`); with ``refresh < 1`` a forest refits only
+that share of its trees (:func:`~dadbench.learners.aggregate.refit`). ``history_`` records
+``aggregate_size`` (rows used) and ``pairs_seen``.
 
 Defaults
 --------
