@@ -12,17 +12,23 @@ the committed record of the same task and seed: test error, the paired change wi
 95 % interval, and wall seconds. The committed records' wall times were taken under
 another load of the shared machine, so the time column is a rough ratio.
 
-Usage::
+Usage (the three tables in ``results/bench``, against the full refit committed before
+refresh 0.2: its records are those of commit fb13a10)::
 
-    python -m benchmarks.tree_aggregate_cap --cap 20000 --out /tmp/cap20k \\
+    mkdir -p /tmp/fullrefit && git archive fb13a10 results/runs | tar -x -C /tmp/fullrefit
+    python -m benchmarks.tree_aggregate_cap --cap 20000 --refresh 1 --out /tmp/cap20k \\
+        --baseline-refresh 1 --runs /tmp/fullrefit/results/runs \\
         --md results/bench/tree_aggregate_cap.md
     python -m benchmarks.tree_aggregate_cap --refresh 0.34 --out /tmp/refresh34 \\
+        --baseline-refresh 1 --runs /tmp/fullrefit/results/runs \\
         --md results/bench/tree_refresh34.md
+    python -m benchmarks.tree_aggregate_cap --refresh 0.2 --out /tmp/refresh20 \\
+        --baseline-refresh 1 --runs /tmp/fullrefit/results/runs \\
+        --md results/bench/tree_refresh20.md
 
-The three tables in ``results/bench`` (``tree_aggregate_cap.md``, ``tree_refresh34.md``,
-``tree_refresh20.md``) were measured against the full refit (refresh 1), the committed
-setting until refresh 0.2 was adopted on their evidence; the script now compares with
-whatever the tree grid commits (:data:`COMMITTED`).
+The last line of each table sums the paired cells' wall seconds. Without
+``--baseline-refresh`` the script compares with whatever the tree grid commits
+(:data:`COMMITTED`).
 """
 
 from __future__ import annotations
@@ -67,12 +73,15 @@ def _setting(cap: int, refresh: float) -> str:
     return f"{cap:,} rows" + ("" if refresh == 1.0 else f", refresh {refresh:g}")
 
 
-def table(new: dict, old: dict, cap: int, refresh: float = 1.0) -> tuple[str, list[dict]]:
+def table(new: dict, old: dict, cap: int, refresh: float = 1.0,
+          baseline: dict | None = None) -> tuple[str, list[dict]]:
+    """The per-task table and its rows; the last line sums every paired cell's wall time."""
+    baseline = baseline or _committed_args()
     rows, by_task = [], defaultdict(list)
     for key, r in sorted(new.items()):
         if key in old:
             by_task[key[0]].append((old[key], r))
-    lines = [f"| task | seeds | test % at {_setting(**_committed_args())} | "
+    lines = [f"| task | seeds | test % at {_setting(**baseline)} | "
              f"at {_setting(cap, refresh)} | change [95 % CI] | wall s, committed -> now |",
              "|---|---:|---:|---:|---|---|"]
     for task, pairs in by_task.items():
@@ -90,13 +99,17 @@ def table(new: dict, old: dict, cap: int, refresh: float = 1.0) -> tuple[str, li
         lines.append(f"| {task} | {len(d)} | {a.mean():.2f} | {b.mean():.2f} | "
                      f"{d.mean():+.2f} [{d.mean() - half:+.2f}, {d.mean() + half:+.2f}] | "
                      f"{ta.mean():.1f} -> {tb.mean():.1f} ({ta.mean() / tb.mean():.1f}x) |")
+    sa = sum(r["old_wall_s"] * r["seeds"] for r in rows)
+    sb = sum(r["new_wall_s"] * r["seeds"] for r in rows)
+    if rows:
+        lines.append(f"| all ({sum(r['seeds'] for r in rows)} cells, wall s summed) | | | | | "
+                     f"{sa:.0f} -> {sb:.0f} ({sa / sb:.1f}x) |")
     return "\n".join(lines), rows
 
 
 def _commit(folder: Path) -> str:
     """The commit(s) the records in ``folder`` name."""
-    names = {json.loads(p.read_text()).get("git_commit", "?")[:7]
-             for p in sorted(folder.glob("*.json"))}
+    names = {str(r.get("git_commit", "?"))[:7] for r in load_records(folder)}
     return ", ".join(sorted(names)) or "?"
 
 
@@ -110,6 +123,9 @@ def main(argv=None) -> int:
     ap.add_argument("--refresh", type=float, default=COMMITTED["refresh"])
     ap.add_argument("--out", required=True, help="folder of the capped cells' records")
     ap.add_argument("--runs", default="results/runs", help="the committed records")
+    ap.add_argument("--baseline-refresh", type=float, default=COMMITTED["refresh"],
+                    help="the refresh of the records in --runs to compare with (the tables "
+                         "in results/bench: 1, the full refit committed before 0.2)")
     ap.add_argument("--seeds", default="5")
     ap.add_argument("-j", "--jobs", type=int, default=2)
     ap.add_argument("--md", default=None, help="also write the table here (markdown)")
@@ -120,20 +136,23 @@ def main(argv=None) -> int:
            "--param", f"max_aggregate={a.cap}",
            "--param", f"refresh={a.refresh:g}",
            "-j", str(a.jobs), "-q", "--out", a.out]
-    if (a.cap, a.refresh) == (COMMITTED["max_aggregate"], COMMITTED["refresh"]):
-        ap.error("that is the committed setting: pass another --cap or --refresh")
+    base = {"cap": COMMITTED["max_aggregate"], "refresh": a.baseline_refresh}
+    if (a.cap, a.refresh) == (base["cap"], base["refresh"]):
+        ap.error("that is the baseline's setting: pass another --cap or --refresh")
     subprocess.run(cmd, check=True, env=dict(os.environ, MUJOCO_GL="disable"))
     md, rows = table(_tree_dad(Path(a.out), a.cap, a.refresh),
-                     _tree_dad(Path(a.runs), **_committed_args()), a.cap, a.refresh)
+                     _tree_dad(Path(a.runs), **base), a.cap, a.refresh, base)
     print(md)
     if a.md:
         flags = (f"--cap {a.cap}" if a.cap != COMMITTED["max_aggregate"] else "") + (
-            f" --refresh {a.refresh:g}" if a.refresh != COMMITTED["refresh"] else "")
-        head = (f"# Tree DaD at {_setting(a.cap, a.refresh)} against the committed "
-                f"{_setting(**_committed_args())}\n\nMade by `python -m "
+            f" --refresh {a.refresh:g}") + (
+            f" --baseline-refresh {a.baseline_refresh:g} --runs {a.runs}"
+            if a.baseline_refresh != COMMITTED["refresh"] else "")
+        head = (f"# Tree DaD at {_setting(a.cap, a.refresh)} against "
+                f"{_setting(**base)}\n\nMade by `python -m "
                 f"benchmarks.tree_aggregate_cap {flags.strip()} --out DIR --md {a.md}` "
                 f"(seeds {a.seeds}; test error in %, lower is better; change = "
-                "this setting minus the committed, paired by seed; cells swept at "
+                "this setting minus the baseline, paired by seed; cells swept at "
                 f"{_commit(Path(a.out))}).\n\n")
         atomic_write_text(a.md, head + md + "\n")
         atomic_write_text(Path(a.md).with_suffix(".json"), json.dumps(rows, indent=1))
