@@ -18,6 +18,7 @@ PKG = Path(__file__).resolve().parent.parent / "dadbench"
 LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("core", ("dadbench.errors", "dadbench.registry", "dadbench.paths", "dadbench.fileio",
               "dadbench.progress", "dadbench.arrays", "dadbench.threads", "dadbench.budget",
+              "dadbench.seeding",
               "dadbench._version")),
     ("tasks", ("dadbench.tasks",)),
     ("sim", ("dadbench.sim",)),
