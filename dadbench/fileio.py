@@ -7,6 +7,7 @@ the complete new file, or nothing -- never a truncated one.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import io
 import json
 import os
@@ -259,3 +260,129 @@ def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
             with zf.open(info, "w", force_zip64=True) as fh:
                 np.lib.format.write_array(fh, np.asanyarray(val), allow_pickle=False)
     return buf.getvalue()
+
+
+# --------------------------------------------------------------------------------------
+# sealed files: the one checksummed, keyed format for a file dadbench writes and later
+# trusts without recomputing it
+# --------------------------------------------------------------------------------------
+#: The seal's layout version (bump when :func:`_digest` changes).
+SEAL_VERSION = 1
+#: The npz entry holding an npz file's seal.
+_SEAL_ENTRY = "__seal__"
+
+
+class BrokenSeal(DadbenchError):
+    """A sealed file that is absent, unreadable, edited or holds another key's content.
+
+    ``problem`` says which; a reader of a disposable file (a memo) recomputes it.
+    """
+
+    def __init__(self, path: str | os.PathLike, problem: str):
+        self.path = str(path)
+        super().__init__(f"{self.path}: {problem}")
+        self.problem = problem
+
+
+def _digest(key: str, parts: list[tuple[str, bytes]]) -> str:
+    h = hashlib.sha256(f"dadbench-seal/{SEAL_VERSION}|key={key}".encode())
+    for name, data in parts:
+        h.update(f"|{name}:{len(data)}|".encode())
+        h.update(data)
+    return h.hexdigest()
+
+
+def _canonical(body: Any) -> bytes:
+    return json.dumps(to_jsonable(body), sort_keys=True, allow_nan=False,
+                      separators=(",", ":")).encode("utf-8")
+
+
+def write_sealed_json(path: str | os.PathLike, body: Any, *, key: str) -> Path:
+    """Write ``body`` as JSON with a seal: its SHA-256 together with ``key`` (what the
+    file is the result of), so :func:`read_sealed_json` detects an edit, a truncation,
+    or a file copied over another key's."""
+    seal = {"version": SEAL_VERSION, "key": key,
+            "sha256": _digest(key, [("body", _canonical(body))])}
+    return atomic_write_json(path, {"seal": seal, "body": body})
+
+
+def read_sealed_json(path: str | os.PathLike, *, key: str) -> Any:
+    """The body of a file written by :func:`write_sealed_json` under ``key``.
+
+    Raises
+    ------
+    BrokenSeal
+        The file is absent or unreadable, has no seal, or its seal does not match its
+        content or ``key``.
+    """
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (FileNotFoundError, NotADirectoryError):
+        raise BrokenSeal(path, "no such file") from None
+    except (OSError, ValueError, RecursionError) as exc:
+        raise BrokenSeal(path, f"unreadable ({type(exc).__name__})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("seal"), dict) or "body" not in doc:
+        raise BrokenSeal(path, "no seal")
+    seal, body = doc["seal"], doc["body"]
+    _check_seal(path, seal, key, lambda: [("body", _canonical(body))])
+    return body
+
+
+def _check_seal(path, seal: dict, key: str, parts) -> None:
+    if seal.get("version") != SEAL_VERSION:
+        raise BrokenSeal(path, f"seal version {seal.get('version')!r}, not {SEAL_VERSION}")
+    if seal.get("key") != key:
+        raise BrokenSeal(path, f"it holds the result of key {seal.get('key')!r}, not {key!r}")
+    try:
+        digest = _digest(key, parts())
+    except (TypeError, ValueError) as exc:
+        raise BrokenSeal(path, f"unreadable content ({type(exc).__name__})") from None
+    if seal.get("sha256") != digest:
+        raise BrokenSeal(path, "its content does not match its checksum (edited or damaged)")
+
+
+def _npy(a: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, np.asanyarray(a), allow_pickle=False)
+    return buf.getvalue()
+
+
+def write_sealed_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], *,
+                     key: str) -> Path:
+    """Write ``arrays`` as an uncompressed npz (see :func:`atomic_write_npz`) with a seal
+    entry over every array's bytes and ``key``."""
+    if _SEAL_ENTRY in arrays:
+        raise ValueError(f"{_SEAL_ENTRY!r} is the seal's own entry name")
+    parts = [(name, _npy(arrays[name])) for name in sorted(arrays)]
+    seal = {"version": SEAL_VERSION, "key": key, "sha256": _digest(key, parts)}
+    seal_arr = np.frombuffer(json.dumps(seal).encode("utf-8"), dtype=np.uint8)
+    return atomic_write_npz(path, {**arrays, _SEAL_ENTRY: seal_arr})
+
+
+def read_sealed_npz(path: str | os.PathLike, *, key: str) -> dict[str, np.ndarray]:
+    """The arrays of a file written by :func:`write_sealed_npz` under ``key`` (loaded with
+    ``allow_pickle=False``).
+
+    Raises
+    ------
+    BrokenSeal
+        As :func:`read_sealed_json`.
+    """
+    try:
+        with zipfile.ZipFile(path) as zf:
+            arrays = {n[:-4]: np.lib.format.read_array(io.BytesIO(zf.read(n)),
+                                                       allow_pickle=False)
+                      for n in zf.namelist() if n.endswith(".npy")}
+    except (FileNotFoundError, NotADirectoryError):
+        raise BrokenSeal(path, "no such file") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise BrokenSeal(path, f"unreadable ({type(exc).__name__})") from None
+    raw = arrays.pop(_SEAL_ENTRY, None)
+    try:
+        seal = json.loads(raw.tobytes().decode("utf-8")) if raw is not None else None
+    except (ValueError, UnicodeDecodeError):
+        seal = None
+    if not isinstance(seal, dict):
+        raise BrokenSeal(path, "no seal")
+    _check_seal(path, seal, key, lambda: [(n, _npy(arrays[n])) for n in sorted(arrays)])
+    return arrays

@@ -93,8 +93,10 @@ def test_a_corrupt_entry_is_recomputed(tmp_path, data):
         shared_fit(RFFRidge(n_features=16), X, Xn)
         for name in _entries(tmp_path):
             (tmp_path / name).write_bytes(b"not a memo")
-        assert shared_tune(train, **kw)[2] is False
-        reg = shared_fit(RFFRidge(n_features=16), X, Xn)
+        with pytest.warns(UserWarning, match="cannot be trusted.*recomputing") as got:
+            assert shared_tune(train, **kw)[2] is False
+            reg = shared_fit(RFFRidge(n_features=16), X, Xn)
+        assert len(got) == 2  # one warning per entry
         np.testing.assert_array_equal(reg.coef_, RFFRidge(n_features=16).fit(X, Xn).coef_)
         assert shared_tune(train, **kw)[2] is True
 
@@ -205,3 +207,43 @@ def test_an_unwritable_memo_folder_only_turns_sharing_off(tmp_path, data):
         X, Xn = one_step_pairs(train)
         np.testing.assert_array_equal(shared_fit(RFFRidge(n_features=16), X, Xn).coef_,
                                       RFFRidge(n_features=16).fit(X, Xn).coef_)
+
+
+def test_an_edited_tuning_entry_is_detected_and_the_result_unchanged(tmp_path, data):
+    """The silent wrong result of an edited memo: a tuning file whose alpha was changed by
+    hand (still valid JSON) is caught by its seal, recomputed with one warning, and the
+    learner's validation error is the plain fit's, bit for bit."""
+    train, val = data
+    params = {"base_params": {"n_features": 16}}
+    plain, _ = _fit_outcome("single-step", params, train, val, {})
+    with sharing(tmp_path):
+        _fit_outcome("single-step", params, train, val, {})
+        (tune_file,) = tmp_path.glob("tune-*.json")
+        doc = json.loads(tune_file.read_text())
+        doc["body"]["best"]["alpha"] = 10.0  # a plausible but wrong value
+        tune_file.write_text(json.dumps(doc))
+        for fit_file in tmp_path.glob("fit-*.npz"):
+            fit_file.unlink()
+        with pytest.warns(UserWarning, match="does not match its checksum") as got:
+            edited, _ = _fit_outcome("single-step", params, train, val, {})
+        assert len(got) == 1
+    assert edited.tuning_["shared"] is False
+    assert edited.base_params_ == plain.base_params_
+    X, _ = one_step_pairs(val)
+    np.testing.assert_array_equal(edited.predict(X), plain.predict(X))
+
+
+def test_a_fit_entry_copied_over_another_keys_is_detected(tmp_path, data):
+    train, _ = data
+    X, Xn = one_step_pairs(train)
+    with sharing(tmp_path):
+        shared_fit(RFFRidge(n_features=16, random_state=1), X, Xn)
+        shared_fit(RFFRidge(n_features=16, random_state=2), X, Xn)
+        a, b = sorted(tmp_path.glob("fit-*.npz"))
+        b.write_bytes(a.read_bytes())
+        with pytest.warns(UserWarning, match="holds the result of key"):
+            r1 = shared_fit(RFFRidge(n_features=16, random_state=1), X, Xn)
+            r2 = shared_fit(RFFRidge(n_features=16, random_state=2), X, Xn)
+    for r, rs in ((r1, 1), (r2, 2)):
+        np.testing.assert_array_equal(r.coef_,
+                                      RFFRidge(n_features=16, random_state=rs).fit(X, Xn).coef_)

@@ -17,7 +17,11 @@ change of data, parameters or code therefore never reuses an entry.
 
 Safety
 ------
-Entries are written atomically (:mod:`dadbench.fileio`); a folder that cannot be
+Entries are sealed files (:func:`dadbench.fileio.write_sealed_json` /
+:func:`~dadbench.fileio.write_sealed_npz`): written atomically, with a SHA-256 of their
+content and of their key. An entry that is edited, truncated, copied over another key's
+or unreadable is detected when it is read, recomputed and rewritten, with one warning
+naming the file: a memo never changes a result silently. A folder that cannot be
 written only turns the memo off. A per-entry lock file
 (``fcntl.flock``, where available) makes a second process asking for the same entry wait
 for the first instead of computing it again; an unreadable entry is recomputed. The
@@ -31,16 +35,21 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import hashlib
-import io
 import json
 import os
-import zipfile
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from dadbench.errors import DadbenchError
-from dadbench.fileio import atomic_write_json, atomic_write_npz
+from dadbench.fileio import (
+    BrokenSeal,
+    read_sealed_json,
+    read_sealed_npz,
+    write_sealed_json,
+    write_sealed_npz,
+)
 from dadbench.model import dynamics, metrics, regressors, rollout, tuning
 from dadbench.model.regressors import NormalEquationRidge
 
@@ -49,8 +58,8 @@ try:  # POSIX; elsewhere two processes may compute the same entry (still correct
 except ImportError:  # pragma: no cover
     fcntl = None
 
-#: Bump when the stored format changes.
-MEMO_VERSION = 1
+#: Bump when the stored format changes (2: sealed entries).
+MEMO_VERSION = 2
 #: The modules whose code the memoized results depend on (their source is hashed).
 _CODE_MODULES = (tuning, regressors, dynamics, metrics, rollout)
 
@@ -119,11 +128,18 @@ def _locked(folder: Path, key: str):
             fh.close()
 
 
-def _save(write, path: Path, obj) -> None:
+def _save(write, path: Path, obj, key: str) -> None:
     try:
-        write(path, obj)
+        write(path, obj, key=key)
     except (OSError, DadbenchError):
         pass  # a read-only or full cache: the result is still returned, just not shared
+
+
+def _distrust(exc: BrokenSeal) -> None:
+    """Warn about a memo entry that cannot be trusted (an absent one is no news)."""
+    if exc.problem != "no such file":
+        warnings.warn(f"shared-work memo entry {exc.path} cannot be trusted ({exc.problem}); "
+                      "recomputing it", stacklevel=3)
 
 
 def _bounds_arrays(bounds) -> dict:
@@ -151,12 +167,14 @@ def shared_tune(train: np.ndarray, *, val=None, train_inputs=None, val_inputs=No
     path = folder / f"{key}.json"
     with _locked(folder, key):
         try:
-            got = json.loads(path.read_text())
+            got = read_sealed_json(path, key=key)
             return got["best"], got["table"], True
-        except (OSError, ValueError, KeyError, TypeError):
-            pass  # absent or unreadable: compute (and overwrite)
+        except BrokenSeal as exc:
+            _distrust(exc)  # absent, edited or unreadable: compute (and overwrite)
+        except (KeyError, TypeError):
+            _distrust(BrokenSeal(path, "not a tuning entry"))
         best, table = tuning.tune_rff(train, **args)
-        _save(atomic_write_json, path, {"best": best, "table": table})
+        _save(write_sealed_json, path, {"best": best, "table": table}, key)
     return best, table, False
 
 
@@ -177,11 +195,10 @@ def _state(reg) -> dict | None:
     return out
 
 
-def _restore(reg, path: Path) -> None:
-    with zipfile.ZipFile(path) as zf:
-        arrays = {n[:-4]: np.lib.format.read_array(io.BytesIO(zf.read(n)),
-                                                   allow_pickle=False)
-                  for n in zf.namelist()}
+def _restore(reg, path: Path, key: str) -> None:
+    arrays = read_sealed_npz(path, key=key)
+    if "__meta__" not in arrays:
+        raise BrokenSeal(path, "not a fit entry")
     state = json.loads(arrays.pop("__meta__").tobytes().decode())
     for name, a in arrays.items():
         kind, attr = name.split(".", 1)
@@ -203,16 +220,18 @@ def shared_fit(reg, X: np.ndarray, Y: np.ndarray):
     key = memo_key("fit", {"X": X, "Y": Y}, params)
     path = folder / f"{key}.npz"
     with _locked(folder, key):
-        if path.is_file():
-            try:
-                _restore(reg, path)
-                return reg
-            except (OSError, ValueError, KeyError, zipfile.BadZipFile):
-                for k in list(vars(reg)):  # a partly restored state: start again
-                    if k.endswith("_") and not k.startswith("__"):
-                        delattr(reg, k)
+        try:
+            _restore(reg, path, key)
+            return reg
+        except BrokenSeal as exc:
+            _distrust(exc)
+        except (ValueError, KeyError, UnicodeDecodeError):
+            _distrust(BrokenSeal(path, "not a fit entry"))
+        for k in list(vars(reg)):  # a partly restored state: start again
+            if k.endswith("_") and not k.startswith("__"):
+                delattr(reg, k)
         reg.fit(X, Y)
         state = _state(reg)
         if state is not None:
-            _save(atomic_write_npz, path, state)
+            _save(write_sealed_npz, path, state, key)
     return reg
