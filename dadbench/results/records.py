@@ -1,9 +1,11 @@
 """Run records: one JSON file per run, with everything needed to trust and redo it.
 
 This module owns the record's schema (:class:`RunRecord` and its parts), its one writer
-(:func:`build_record`, :func:`write_record`), its readers (:func:`read_record`,
-:func:`load_records`, :func:`is_complete`) and the accessors the rest of the package
-uses instead of string keys (:func:`test_metrics`, :func:`baseline_metrics`, ...).
+(:func:`build_record`, :func:`write_record`) and the accessors the rest of the package
+uses instead of string keys (:func:`test_metrics`, :func:`baseline_metrics`,
+:func:`config_of`, ...). It re-exports the readers of :mod:`dadbench.results.record_read`
+(:func:`read_record`, :func:`load_records`, :func:`checked_record`, :func:`is_complete`),
+which check ``record_version`` first and then every field the accessors read.
 It re-exports where results go by default (:data:`RESULTS_DIR`, :data:`RUNS_DIR`, from
 :mod:`dadbench.paths`).
 
@@ -16,31 +18,40 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import json
-import math
 import os
 import platform
 import subprocess
-import warnings
 from importlib import metadata
 from pathlib import Path
 from typing import Any, NotRequired, TypedDict
 
 from threadpoolctl import threadpool_info
 
+from dadbench.errors import DadbenchError
 from dadbench.fileio import atomic_write_json, to_jsonable
 from dadbench.paths import RESULTS_DIR, RUNS_DIR
+from dadbench.results.record_read import (
+    RECORD_VERSION,
+    checked_record,
+    is_complete,
+    is_complete_file,
+    is_run_record,
+    load_records,
+    read_record,
+    record_defect,
+)
 
 __all__ = ["RECORD_VERSION", "RESULTS_DIR", "RUNS_DIR", "Baseline", "Config", "DatasetInfo",
            "LearnerInfo", "Metrics", "RunRecord", "SplitMetrics", "Timings", "base_label",
-           "baseline_metrics", "baseline_source", "build_record", "config_hash",
-           "control_result", "git_commit",
+           "baseline_metrics", "baseline_source", "build_record", "check_record_name",
+           "checked_record",
+           "config_hash", "config_of", "control_result", "dataset_info", "git_commit",
+           "learner_info", "record_defect", "timings_of",
            "is_complete", "is_complete_file", "is_run_record", "load_records",
            "machine_info", "now_iso", "package_versions", "read_record", "record_filename",
            "relative_change", "scored_against", "shift_metrics", "task_info",
            "test_metrics", "val_metrics",
            "write_record"]
-
-RECORD_VERSION = 1
 
 _PACKAGES = ("dadbench", "mujoco", "numpy", "scipy", "scikit-learn", "control", "dm-control",
              "gymnasium", "rerun-sdk", "threadpoolctl")
@@ -197,6 +208,26 @@ def record_filename(config: dict[str, Any]) -> str:
             f"__{config_hash(config)}.json")
 
 
+#: The longest file name most file systems take (bytes), and what the atomic writer's
+#: temporary name adds to it (``.<name>.<8 random>.tmp``).
+MAX_NAME_BYTES = 255
+TEMP_NAME_EXTRA = 14
+
+
+def check_record_name(config: dict[str, Any]) -> None:
+    """Refuse, before any work, a config whose record file name would be too long to write."""
+    name = record_filename(config)
+    most = MAX_NAME_BYTES - TEMP_NAME_EXTRA
+    if len(name.encode()) > most:
+        tid = str(config.get("task_id"))
+        shown = tid if len(tid) <= 40 else f"{tid[:30]}...{tid[-6:]}"
+        raise DadbenchError(
+            f"task id {shown!r} ({len(tid)} characters) makes the record's file name "
+            f"{len(name.encode())} bytes, more than the {most} a record may have "
+            f"({MAX_NAME_BYTES}, less {TEMP_NAME_EXTRA} for its temporary file): shorten the "
+            "task's id (and the learner or base names)")
+
+
 def now_iso() -> str:
     """The current UTC time, ISO 8601 to the second."""
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
@@ -285,65 +316,6 @@ def write_record(record: RunRecord, out_dir: str | Path) -> Path:
 
 
 # --------------------------------------------------------------------------------------
-# reading
-# --------------------------------------------------------------------------------------
-def read_record(path: str | Path) -> Any:
-    """The parsed JSON of one record file.
-
-    Raises
-    ------
-    OSError, ValueError
-        The file cannot be read or is not JSON (a torn or foreign file).
-    """
-    return json.loads(Path(path).read_text())
-
-
-def is_run_record(obj: Any) -> bool:
-    """Whether parsed JSON looks like a run record (it has a config and metrics)."""
-    return isinstance(obj, dict) and "config" in obj and "metrics" in obj
-
-
-def is_complete(record: Any, config_hash: str) -> bool:
-    """Whether ``record`` is finished (it has metrics) and carries ``config_hash``."""
-    return (isinstance(record, dict) and record.get("config_hash") == config_hash
-            and "metrics" in record)
-
-
-def is_complete_file(path: str | Path, config_hash: str) -> bool:
-    """:func:`is_complete` for the record file at ``path`` (missing or torn: ``False``)."""
-    path = Path(path)
-    if not path.is_file():
-        return False
-    try:
-        return is_complete(read_record(path), config_hash)
-    except (OSError, ValueError):
-        return False
-
-
-def load_records(runs_dir: str | Path) -> list[RunRecord]:
-    """Every complete record in ``runs_dir`` (temporary and unreadable files skipped)."""
-    out = []
-    for p in sorted(Path(runs_dir).glob("*.json")):
-        if p.name.startswith("."):
-            continue
-        try:
-            rec = read_record(p)
-        except (OSError, ValueError) as exc:
-            warnings.warn(f"skipping unreadable record {p} ({exc})", stacklevel=2)
-            continue
-        score = (rec["metrics"].get("test") or {}).get("nrmse_pct") if is_run_record(rec) \
-            and isinstance(rec["metrics"], dict) else "absent"
-        if not isinstance(score, (int, float)) or not math.isfinite(score):
-            why = "not a dadbench run record" if score == "absent" else \
-                f"its test score is {score!r}, not a finite number: delete it and re-run the cell"
-            warnings.warn(f"skipping {p}: {why}", stacklevel=2)
-            continue
-        rec.setdefault("path", str(p))
-        out.append(rec)
-    return out
-
-
-# --------------------------------------------------------------------------------------
 # accessors
 # --------------------------------------------------------------------------------------
 def test_metrics(record: RunRecord) -> SplitMetrics:
@@ -388,6 +360,30 @@ def relative_change(record: RunRecord) -> float:
 def scored_against(record: RunRecord) -> str:
     """What the test rollouts were scored against."""
     return record["metrics"]["scored_against"]
+
+
+def config_of(record: RunRecord) -> Config:
+    """What defines the run (task, learner, base, seed, parameters)."""
+    return record["config"]
+
+
+def learner_info(record: RunRecord) -> dict[str, Any]:
+    """The fitted learner's entry (empty for records that lack it)."""
+    got = record.get("learner")
+    return got if isinstance(got, dict) else {}
+
+
+def dataset_info(record: RunRecord) -> DatasetInfo:
+    """The dataset's hash, shape and split sizes (empty for records that lack it)."""
+    got = record.get("dataset")
+    return got if isinstance(got, dict) else {}
+
+
+def timings_of(record: RunRecord) -> dict[str, float]:
+    """The run's timings, numbers only (seconds)."""
+    got = record.get("timings")
+    return {k: v for k, v in (got or {}).items() if isinstance(v, int | float)
+            and not isinstance(v, bool)} if isinstance(got, dict) else {}
 
 
 def task_info(record: RunRecord) -> dict[str, Any]:

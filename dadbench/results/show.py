@@ -5,39 +5,29 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from dadbench.errors import DadbenchError
 from dadbench.results.records import (
     baseline_source,
-    is_run_record,
-    read_record,
+    checked_record,
+    config_of,
+    dataset_info,
+    learner_info,
     test_metrics,
+    timings_of,
     val_metrics,
 )
 from dadbench.results.report import run_summary
 
 
 def load_shown_record(path: str | Path) -> dict:
-    """The record at ``path``; a missing, torn or foreign file is one clear error."""
-    p = Path(path)
-    if not p.is_file():
-        raise DadbenchError(f"record {str(p)!r} does not exist: pass a run record .json "
-                            "(dadbench run writes one)")
-    try:
-        rec = read_record(p)
-    except (OSError, ValueError) as exc:
-        raise DadbenchError(f"record {str(p)!r} is not readable JSON ({exc}): pass a run "
-                            "record .json") from None
-    if not is_run_record(rec):
-        raise DadbenchError(f"{str(p)!r} is not a dadbench run record (no config and "
-                            "metrics): pass a file from results/runs/")
-    rec.setdefault("path", str(p))
-    return rec
+    """The record at ``path``, checked (its version first, then every field this reads):
+    a missing, torn, foreign, future or defective file is one clear error."""
+    return checked_record(path)
 
 
 def format_record(rec: dict) -> str:
     """The run's table (as ``dadbench run`` prints it), then what defines and scores it."""
-    c, test = rec["config"], test_metrics(rec)
-    lrn, ds, tm = rec.get("learner", {}), rec.get("dataset", {}), rec.get("timings", {})
+    c, test = config_of(rec), test_metrics(rec)
+    lrn, ds, tm = learner_info(rec), dataset_info(rec), timings_of(rec)
     lines = [run_summary(rec), ""]
 
     def kv(key, value):
@@ -53,12 +43,12 @@ def format_record(rec: dict) -> str:
     kv("baseline", f"single-step, {baseline_source(rec)}")
     kv("validation", f"{val_metrics(rec)['nrmse_pct']:.3f} %")
     chans = test.get("channel_nrmse") or {}
-    if chans:
-        kv("channel NRMSE", ", ".join(f"{k} {v:.3f}" for k, v in chans.items()))
+    if isinstance(chans, dict) and chans:
+        kv("channel NRMSE", ", ".join(f"{k} {v:.3f}" if isinstance(v, int | float) else
+                                      f"{k} {v}" for k, v in chans.items()))
     kv("dataset", f"hash {ds.get('hash')}, shape {ds.get('shape')}, split "
                   f"{ds.get('split_sizes')}")
-    kv("timings", ", ".join(f"{k.removesuffix('_seconds')} {v:.1f} s"
-                            for k, v in tm.items() if isinstance(v, int | float)))
+    kv("timings", ", ".join(f"{k.removesuffix('_seconds')} {v:.1f} s" for k, v in tm.items()))
     kv("created", f"{rec.get('created')} at commit {rec.get('git_commit')}")
     if rec.get("command"):
         kv("command", rec["command"])
