@@ -29,6 +29,8 @@ def validate_learner(est, learner: str) -> None:
 
 #: Rows of the synthetic trial fit with which :func:`check_base` tests a base regressor.
 TRIAL_ROWS = 256
+#: Batch sizes whose predictions the trial fits check: one row, a few, all of them.
+PREDICT_ROWS = (1, 4, 7, TRIAL_ROWS)
 
 
 def check_base(base: Any, params: dict | None, *, state_dim: int, n_inputs: int = 0,
@@ -50,7 +52,9 @@ def check_base(base: Any, params: dict | None, *, state_dim: int, n_inputs: int 
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
             reg.fit(X, Y)
-            P = np.asarray(reg.predict(X[:4]), dtype=np.float64)
+            # several batch sizes: a predict that returns a fixed number of rows passes one
+            preds = [(n, np.asarray(reg.predict(X[:n]), dtype=np.float64))
+                     for n in PREDICT_ROWS]
     except DadbenchError as exc:
         raise DadbenchError(f"base regressor {name!r}: {exc}: check the --base-param "
                             "values") from None
@@ -60,12 +64,13 @@ def check_base(base: Any, params: dict | None, *, state_dim: int, n_inputs: int 
             f"base regressor {name!r} with parameters {dict(params or {})} fails a trial fit "
             f"({type(exc).__name__}: {first}): check --base and the --base-param values"
         ) from None
-    if P.size != 4 * state_dim:
-        raise DadbenchError(
-            f"base regressor {name!r}: predict returned shape {P.shape} for 4 inputs of "
-            f"dimension {state_dim + n_inputs}, expected (4, {state_dim}): use a "
-            "multi-output regressor"
-        )
+    for n, P in preds:  # exactly (n, d): a (d, n) of the same size would be reshaped
+        if P.shape != (n, state_dim) and not (state_dim == 1 and P.shape == (n,)):
+            raise DadbenchError(
+                f"base regressor {name!r}: predict returned shape {P.shape} for {n} inputs "
+                f"of dimension {state_dim + n_inputs}, expected ({n}, {state_dim}): use a "
+                "multi-output regressor that predicts one row per input"
+            )
 
 
 def trial_trajectories(K: int, T: int, d: int, *, seed: int = 0) -> np.ndarray:
@@ -117,3 +122,31 @@ def check_learner(est, name: str, *, steps: int, state_dim: int, n_inputs: int =
             f"learner {name!r} fails a trial fit on synthetic trajectories "
             f"({type(exc).__name__}: {first}): check the --param values"
         ) from None
+    check_prediction_shape(trial, name, train, inputs.get("train_inputs"))
+
+
+def check_prediction_shape(model, name: str, trajs: np.ndarray,
+                           inputs: np.ndarray | None = None) -> None:
+    """Straight after a trial fit: ``model.predict`` of n states (n, d) must give (n, d),
+    for several n, so that a model predicting another shape fails here, before the data
+    are made, not in the scoring after the long fit."""
+    d = trajs.shape[-1]
+    X = trajs[:, :-1].reshape(-1, d)
+    U = None if inputs is None else inputs.reshape(-1, inputs.shape[-1])
+    for n in PREDICT_ROWS:
+        n = min(n, len(X))
+        try:
+            with warnings.catch_warnings(), np.errstate(all="ignore"):
+                warnings.simplefilter("ignore")
+                P = model.predict(X[:n]) if U is None else model.predict(X[:n], U[:n])
+            shape = np.shape(P)
+        except DadbenchError as exc:
+            raise DadbenchError(f"learner {name!r}: {exc}: check --base and the --param "
+                                "values") from None
+        except Exception as exc:
+            shape = f"an error ({type(exc).__name__}: {first_line(exc, '')})"
+        if shape != (n, d):
+            raise DadbenchError(
+                f"learner {name!r} passes its trial fit, then predicts {shape} for {n} "
+                f"states of dimension {d}, not ({n}, {d}): use a base regressor whose "
+                "predict returns one row of the state's width per input")
