@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from dadbench.errors import DadbenchError
-from dadbench.tasks.spec import InitialStateSpec
+from dadbench.tasks.spec import InitialStateSpec, model_value_problem
 
 if TYPE_CHECKING:
     from dadbench.tasks.task import Task
@@ -110,4 +110,7 @@ def apply_model_changes(model: mujoco.MjModel, changes: dict[str, Any], *, where
                                 f"{current.size}: give one number or {current.size}")
         if not np.all(np.isfinite(new)):
             raise DadbenchError(f"{here}: values must be finite")
+        problem = model_value_problem(key, new.tolist())  # as ShiftSpec checks on load
+        if problem is not None:
+            raise DadbenchError(f"{here}: {problem}")
         current[...] = new.reshape(current.shape) if new.ndim else new

@@ -11,7 +11,14 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING, Annotated, Any, TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from dadbench.errors import DadbenchError, from_pydantic
 from dadbench.tasks.ids import ID_RE
@@ -107,6 +114,46 @@ class NoiseSpec(Strict):
     )
 
 
+#: What a ``[shift] model`` value must be, by attribute name (the last part of the key).
+#: Every value must be finite; these bound the ones with a physical sign.
+POSITIVE_ATTRIBUTES = {"mass": "a mass", "inertia": "an inertia"}
+NON_NEGATIVE_ATTRIBUTES = {
+    "damping": "a damping", "armature": "an armature", "frictionloss": "a friction loss",
+    "stiffness": "a stiffness", "friction": "a friction coefficient", "size": "a size",
+    "margin": "a margin", "gap": "a gap", "rbound": "a bounding radius",
+    "density": "a density", "viscosity": "a viscosity"}
+#: (lo, hi) attributes: lo <= hi.
+RANGE_ATTRIBUTES = ("range", "ctrlrange", "forcerange", "actrange")
+
+
+def model_value_problem(key: str, value: Any) -> str | None:
+    """What is wrong with ``[shift] model`` entry ``key = value``, or ``None``.
+
+    Every number must be finite; masses and inertias positive; dampings, armatures,
+    friction, stiffness, sizes and margins >= 0; a range's low end at most its high end;
+    a colour's ``rgba`` within [0, 1].
+    """
+    vals = value if isinstance(value, list) else [value]
+    if not vals or not all(isinstance(v, int | float) and not isinstance(v, bool)
+                           for v in vals):
+        return f"{key!r} = {value!r} is not a number or a list of numbers: give numbers"
+    if not all(math.isfinite(v) for v in vals):
+        return f"{key!r} = {value!r} is not finite: give finite numbers"
+    attr = key.rsplit(".", 1)[-1]
+    if attr in POSITIVE_ATTRIBUTES and min(vals) <= 0:
+        return (f"{key!r} = {value!r}: {POSITIVE_ATTRIBUTES[attr]} must be > 0: give a "
+                "positive value")
+    if attr in NON_NEGATIVE_ATTRIBUTES and min(vals) < 0:
+        return (f"{key!r} = {value!r}: {NON_NEGATIVE_ATTRIBUTES[attr]} must be >= 0: give a "
+                "value >= 0")
+    if attr in RANGE_ATTRIBUTES and len(vals) % 2 == 0 and any(
+            lo > hi for lo, hi in zip(vals[::2], vals[1::2], strict=True)):
+        return f"{key!r} = {value!r}: a range's low end is above its high end: give [lo, hi]"
+    if attr == "rgba" and not all(0 <= v <= 1 for v in vals):
+        return f"{key!r} = {value!r}: a colour is within [0, 1]: give values in [0, 1]"
+    return None
+
+
 class ShiftSpec(Strict):
     """``[shift]``: how the shifted test split is drawn differently from train/val/test.
 
@@ -123,6 +170,15 @@ class ShiftSpec(Strict):
     initial_state: InitialStateSpec = InitialStateSpec()
     policy: dict[str, Any] | None = None
     model: dict[str, float | list[float]] = Field(default_factory=dict, strict=False)
+
+    @field_validator("model")
+    @classmethod
+    def _model_values(cls, model):
+        for key, value in model.items():  # where they enter, not as a later blow-up
+            problem = model_value_problem(key, value)
+            if problem is not None:
+                raise ValueError(problem)
+        return model
 
 
 class CostSpec(Strict):
