@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from dadbench.budget import check_dataset_memory
+from dadbench.budget import check_dataset_budget
 from dadbench.data.dataset import Dataset, make_splits
 from dadbench.data.video import generate_video
 from dadbench.errors import DadbenchError, DivergenceError
@@ -48,11 +48,11 @@ def generate(task: Task, *, seed: int, trajectories: int | None = None, threads:
     Dataset with ``states`` and ``obs`` of shape (K, T, d), and ``inputs`` (K, T-1, n_u)
     for a controlled task (``None`` for an autonomous one).
     """
+    check_dataset_budget(task, trajectories)  # memory, steps, frames: before any work
     if task.kind == "video":  # rendered frames -> PCA coefficients (dadbench.data.video)
         return generate_video(task, seed=seed, trajectories=trajectories, progress=progress)
     K = int(trajectories or task.spec.simulation.trajectories)
     T = task.spec.simulation.steps
-    check_dataset_memory(task, K)  # before anything of the dataset's size is allocated
     make_splits(K, task.spec.split, np.random.default_rng(0))  # the split sizes work
     _, _, rng_sensor, rng_split, _ = streams(seed)
     with mjlog.captured():  # MuJoCo's warnings: one line, or none beside an error

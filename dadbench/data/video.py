@@ -41,20 +41,10 @@ VIDEO_GENERATOR_VERSION = 1
 
 
 def plan(task: VideoTask, trajectories: int | None = None) -> tuple[int, int, int]:
-    """``(episodes E, kept frames per episode N, windows K)`` for ``trajectories`` windows.
-
-    The default is the task's ``episodes.count`` runs of ``episodes.seconds``. Fewer
-    (or more) windows take ``E = max(4, ceil(K / w))`` episodes (``w`` windows fit in
-    one), each only as long as its windows need, so that a small test dataset is cheap.
-    """
-    s = task.spec
-    w, T, stride = s.windows_per_episode, s.windows.steps, s.stride
-    if trajectories is None or int(trajectories) == s.episodes.count * w:
-        return s.episodes.count, s.frames_per_episode, s.episodes.count * w
-    K = int(trajectories)
-    E = max(4, math.ceil(K / w))  # make_splits: >= 2 train, 1 val, 1 test
-    per = math.ceil(K / E)
-    return E, (per - 1) * stride + T, K
+    """``(episodes E, kept frames per episode N, windows K)`` for ``trajectories`` windows
+    (:meth:`~dadbench.tasks.video_spec.VideoTask.episode_plan`, which the cost bound of
+    :mod:`dadbench.budget` reads too)."""
+    return task.episode_plan(trajectories)
 
 
 def window_index(E: int, N: int, T: int, stride: int, K: int) -> np.ndarray:

@@ -39,6 +39,7 @@ from typing import Any
 import mujoco
 from pydantic import Field, model_validator
 
+from dadbench.budget import check_work
 from dadbench.errors import DadbenchError
 from dadbench.tasks.ids import ID_RE
 from dadbench.tasks.spec import (
@@ -223,6 +224,22 @@ class VideoTask(Task):
                 "an fps that divides 1/timestep")
         return int(round(n))
 
+    def episode_plan(self, trajectories: int | None = None) -> tuple[int, int, int]:
+        """``(episodes E, kept frames per episode N, windows K)`` for ``trajectories``.
+
+        The default is the task's ``episodes.count`` runs of ``episodes.seconds``. Fewer
+        (or more) windows take ``E = max(4, ceil(K / w))`` episodes (``w`` windows fit in
+        one), each only as long as its windows need, so that a small test dataset is cheap.
+        """
+        s = self.spec
+        w, T, stride = s.windows_per_episode, s.windows.steps, s.stride
+        if trajectories is None or int(trajectories) == s.episodes.count * w:
+            return s.episodes.count, s.frames_per_episode, s.episodes.count * w
+        K = int(trajectories)
+        E = max(4, math.ceil(K / w))  # make_splits: >= 2 train, 1 val, 1 test
+        per = math.ceil(K / E)
+        return E, (per - 1) * stride + T, K
+
     def observe(self, batch):
         raise DadbenchError(f"task {self.id} is a video task: its states are PCA "
                             "coefficients of rendered frames, made by dadbench.data.video")
@@ -265,6 +282,7 @@ class VideoTask(Task):
                 if isinstance(v, list) and len(v) != d.width:
                     raise DadbenchError(f"{where}: key 'drive[{i}].{key}': {len(v)} values "
                                         f"for a signal of width {d.width}: give 1 or {d.width}")
+        check_work(self, smallest=True)  # a runaway warmup fails here, not after hours
         n_train = max(1, int(round(s.split.train * s.episodes.count))) * s.frames_per_episode
         if s.pca.components > min(n_train, math.prod(self.frame_shape)):
             raise DadbenchError(
