@@ -232,6 +232,9 @@ def atomic_write_group(files: dict[str | os.PathLike, bytes]) -> list[Path]:
             try:
                 if backup is not None:
                     os.replace(backup, p)
+                    # a rename between two links of one file does nothing (POSIX): the
+                    # backup of the file whose rename failed is still there
+                    backup.unlink(missing_ok=True)
                 else:
                     p.unlink(missing_ok=True)
             except OSError:

@@ -69,8 +69,30 @@ def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
             info["cache_regenerated"] = True
     ds = generate(task, seed=seed, trajectories=K, progress=progress)
     if use_cache:
+        made, p = [], folder  # the folders this write creates, deepest first
+        while not p.exists() and p != p.parent:
+            made.append(p)
+            p = p.parent
         try:
             save_dataset(ds, path, cache_key=key)
         except DadbenchError as exc:
+            drop_entry(path, made)
             warnings.warn(f"could not write the dataset cache ({exc}); continuing", stacklevel=2)
     return ds, info
+
+
+def drop_entry(path: Path, made: list[Path] = ()) -> None:
+    """After a failed write (a full disk): no entry of ``path`` is left, neither a pair
+    that only looks complete nor the old (corrupt) one it was to replace, and the folders
+    the write created (``made``, deepest first) are removed while empty."""
+    for p in (path, path.with_suffix(".json")):
+        try:
+            if p.is_file() or p.is_symlink():
+                p.unlink()
+        except OSError:
+            pass
+    for d in made:
+        try:
+            d.rmdir()
+        except OSError:
+            break

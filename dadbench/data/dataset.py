@@ -158,6 +158,19 @@ def meta_checksum(meta: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
+def check_dataset_path(path: str | Path) -> Path:
+    """Refuse a dataset path where a folder stands in place of the .npz or its sidecar
+    (a rename over a folder fails with a misleading error); returns the sidecar's path.
+    Cheap: ``dadbench generate`` calls it before the long work too."""
+    path = Path(path)
+    side = path.with_suffix(".json")
+    for p in (path, side):
+        if p.is_dir():
+            raise DadbenchError(f"a folder stands where the file goes ({p}): remove it, or "
+                                "choose another path")
+    return side
+
+
 def save_dataset(ds: Dataset, path: str | Path, *, cache_key: str | None = None
                  ) -> tuple[Path, Path]:
     """Write ``path`` (.npz) and its JSON sidecar (``path`` with ``.json``) as one unit.
@@ -182,7 +195,7 @@ def save_dataset(ds: Dataset, path: str | Path, *, cache_key: str | None = None
     if cache_key is not None:
         meta["cache_key"] = cache_key
     meta["meta_sha256"] = meta_checksum(meta)
-    side = path.with_suffix(".json")
+    side = check_dataset_path(path)
     atomic_write_group({path: data, side: json_text(meta).encode("utf-8")})
     return path, side
 

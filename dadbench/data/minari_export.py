@@ -45,6 +45,11 @@ def _minari():
     except ImportError:
         raise DadbenchError(f"--format minari needs the minari package: {INSTALL_HINT}") \
             from None
+    try:  # minari's HDF5 storage, its [hdf5] extra: a bare `pip install minari` lacks it
+        import h5py  # noqa: F401
+    except ImportError:
+        raise DadbenchError("--format minari needs minari's HDF5 storage (h5py is not "
+                            f"installed): {INSTALL_HINT}") from None
     return minari, EpisodeBuffer
 
 
