@@ -69,7 +69,7 @@ def _fit_options(learner_option, param_help: str):
 @ct.memory_option
 def generate(task, seed, trajectories, out, fmt):
     """Generate a task's dataset (train/val/test, clean states and observations)."""
-    from dadbench.data.dataset import save_dataset
+    from dadbench.data.dataset import check_dataset_path, save_dataset
     from dadbench.data.generate import generate as gen
     from dadbench.fileio import output_dir
     from dadbench.tasks.task import get_task
@@ -82,6 +82,7 @@ def generate(task, seed, trajectories, out, fmt):
         return
     if Path(out).is_dir():
         raise DadbenchError(f"--out {out} is a folder: name the .npz file to write")
+    check_dataset_path(Path(out).with_suffix(".npz"))  # a folder at the sidecar: fail now
     with output_dir(Path(out).parent):  # fails before the long work; no empty folder left
         ds = gen(t, seed=seed, trajectories=trajectories)
         npz, side = save_dataset(ds, out)
@@ -135,14 +136,16 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
 
 @cli.command()
 @click.option("--tasks", default=None, metavar="A,B", type=ct.CommaList(all_value=None),
-              help="Comma-separated task ids/names/paths (default: every default task).")
+              help="Comma-separated task ids/names/paths (default, or 'all': every default "
+                   "task). An empty list ('') is an error, as for every list option.")
 @click.option("--learners", default=None, metavar="A,B", type=ct.CommaList(all_value=None),
-              help="Comma-separated learners (default: every registered learner).")
-@click.option("--bases", default=None, metavar="A,B", type=ct.CommaList(all_value=[]),
-              help="Comma-separated base regressors. Default: rff for every learner, plus "
-                   "single-step and dad over ExtraTreesRegressor.")
+              help="Comma-separated learners (default, or 'all': every registered learner).")
+@click.option("--bases", default=None, metavar="A,B", type=ct.CommaList(all_value=None),
+              help="Comma-separated base regressors. Default (or 'all'): rff for every "
+                   "learner, plus single-step and dad over ExtraTreesRegressor.")
 @click.option("--seeds", default="5", show_default=True, metavar="TEXT", type=ct.Seeds(),
-              help="Number of seeds (5 -> 0..4), a list (0,3,7) or a range (2-5).")
+              help="Number of seeds (5 -> 0..4), a list (0,3,7) or a range (2-5); seeds "
+                   "are 0 to 2**32 - 1; an empty list is an error.")
 @ct.trajectories_option
 @ct.iterations_option("Iterations of the learners that iterate.")
 @ct.kv_option("--base-param", "base_param",
@@ -343,19 +346,24 @@ def main(argv: list[str] | None = None) -> None:
     argv = ct.hoist_debug(list(sys.argv[1:] if argv is None else argv))
     warnings.showwarning = lambda message, *a, **k: print(f"dadbench: warning: {message}",
                                                           file=sys.stderr)
+    old_term = ct.treat_sigterm_as_sigint()
     try:
         cli.main(args=argv, prog_name="dadbench", standalone_mode=False)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
-    except (click.exceptions.Abort, KeyboardInterrupt):
-        print("dadbench: interrupted; finished records are kept", file=sys.stderr)
-        sys.exit(130)
+    except (click.exceptions.Abort, KeyboardInterrupt) as exc:
+        code = ct.interrupt_exit_code(exc)
+        how = "terminated (SIGTERM)" if code == ct.SIGTERM_EXIT else "interrupted"
+        print(f"dadbench: {how}; finished records are kept", file=sys.stderr)
+        sys.exit(code)
     except Exception as exc:
         if "--debug" in argv:
             raise
         line, code = _error_line(exc)
         print(line, file=sys.stderr)
         sys.exit(code)
+    finally:
+        ct.restore_sigterm(old_term)
 
 
 if __name__ == "__main__":

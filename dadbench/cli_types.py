@@ -9,12 +9,22 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
+import threading
 from pathlib import Path
 from typing import Any
 
 import click
 
-from dadbench.budget import MEMORY_ENV, parse_gigabytes
+from dadbench.budget import (
+    FRAMES_ENV,
+    MAX_SEED,
+    MEMORY_ENV,
+    STEPS_ENV,
+    check_seed,
+    parse_count,
+    parse_gigabytes,
+)
 from dadbench.errors import DadbenchError
 from dadbench.paths import RUNS_DIR
 
@@ -32,6 +42,42 @@ def parse_value(text: str) -> Any:
         if low in ("none", "null"):
             return None
         return text
+
+
+#: Exit codes after Ctrl-C (SIGINT) and SIGTERM: 128 + the signal's number, as a shell does.
+SIGINT_EXIT, SIGTERM_EXIT = 130, 143
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where SIGINT's KeyboardInterrupt would be: the same cleanup (the
+    ``--out`` / cache folders a failed run made are removed, temporaries deleted)."""
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+def treat_sigterm_as_sigint():
+    """Make SIGTERM raise :class:`Terminated` in the main thread; returns the old handler
+    (``None`` off the main thread, where no handler can be set)."""
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, _raise_terminated)
+
+
+def restore_sigterm(old) -> None:
+    if old is not None:
+        signal.signal(signal.SIGTERM, old)
+
+
+def interrupt_exit_code(exc: BaseException) -> int:
+    """143 for SIGTERM, 130 for Ctrl-C (click's Abort wraps the KeyboardInterrupt)."""
+    seen = exc
+    while seen is not None:
+        if isinstance(seen, Terminated):
+            return SIGTERM_EXIT
+        seen = seen.__context__
+    return SIGINT_EXIT
 
 
 def hoist_debug(argv: list[str]) -> list[str]:
@@ -79,12 +125,12 @@ def _has_nonfinite(v: Any) -> bool:
 
 
 class CommaList(click.ParamType):
-    """``a,b`` -> ``["a", "b"]``.
+    """``a,b`` -> ``["a", "b"]``; a list that names nothing (``""``, ``","``) is an error.
 
     Parameters
     ----------
-    all_value : optional; when given, ``""`` and ``"all"`` convert to it (``None``: every
-        default member)
+    all_value : optional; when given, ``"all"`` converts to it (``None``: every default
+        member). An empty list never means "everything": leave the option out for that.
     """
 
     name = "list"
@@ -96,13 +142,14 @@ class CommaList(click.ParamType):
         if isinstance(value, list):
             return value
         text = str(value)
-        if self.all_value is not _NOTHING and text.strip().lower() in ("", "all"):
+        if self.all_value is not _NOTHING and text.strip().lower() == "all":
             return self.all_value
         out = [p.strip() for p in text.split(",") if p.strip()]
         if not out:
             flag = f"--{param.name}" if param is not None and param.name else "the list"
-            raise DadbenchError(f"{flag} {text!r} names nothing: give comma-separated names, "
-                                "or leave the option out for the default")
+            raise DadbenchError(f"{flag} {text!r} names nothing (an empty list is an error, "
+                                "not 'everything'): give comma-separated names, or leave "
+                                "the option out (or give 'all') for the default")
         return out
 
 
@@ -153,6 +200,11 @@ def parse_seeds(text: str | int) -> list[int]:
     """
     s = str(text).strip()
     usage = "give a count (5), a list (0,3,7) or a range (2-5)"
+    if not s:
+        raise DadbenchError(f"--seeds {text!r} names no seed (an empty list is an error): "
+                            f"{usage}")
+    if s.startswith("-") and s[1:].strip().isdigit():
+        raise DadbenchError(f"--seeds {text!r}: seeds are non-negative integers: {usage}")
     try:
         if "," in s:
             parts = [int(p) for p in s.split(",") if p.strip()]
@@ -174,7 +226,10 @@ def parse_seeds(text: str | int) -> list[int]:
     except ValueError:
         raise DadbenchError(f"--seeds {text!r}: {usage}") from None
     if lo < 0:
-        raise DadbenchError(f"--seeds {text!r}: seeds must be >= 0: {usage}")
+        raise DadbenchError(f"--seeds {text!r}: seeds are non-negative integers: {usage}")
+    if hi > MAX_SEED:
+        raise DadbenchError(f"--seeds {text!r}: seed {hi} is above {MAX_SEED} (2**32 - 1, "
+                            f"the largest seed every base regressor takes): {usage}")
     if n > MAX_SEEDS:
         raise DadbenchError(f"--seeds {text!r} is {n} seeds, more than {MAX_SEEDS}: run fewer "
                             "seeds, or several sweeps over seed ranges (e.g. 0-999)")
@@ -198,8 +253,14 @@ class Seeds(click.ParamType):
 task_option = click.option(
     "--task", "-t", required=True,
     help="Task id (pendulum-v0), name (pendulum) or path to a TOML file.")
+def _check_seed(ctx, param, value):
+    check_seed(value)  # above 2**32 - 1: one line naming --seed, before any other check
+    return value
+
+
 seed_option = click.option("--seed", "-s", type=click.IntRange(min=0), default=0,
-                           show_default=True, help="Seeds the dataset and the learner.")
+                           callback=_check_seed, show_default=True,
+                           help="Seeds the dataset and the learner (0 to 2**32 - 1).")
 trajectories_option = click.option(
     "--trajectories", "-k", type=click.IntRange(min=4), default=None,
     help="Override the task's trajectory count (quick runs).")
@@ -222,11 +283,32 @@ def _set_memory_limit(ctx, param, value):
         os.environ[MEMORY_ENV] = str(value)  # read by the budget check, here and in workers
 
 
-#: ``--max-memory GB``: the memory a run may take (default 80 % of this machine's); sets
-#: ``DADBENCH_MAX_MEMORY``. It takes no part in a command's arguments.
-memory_option = click.option(
+def _set_count_limit(env: str, flag: str):
+    def callback(ctx, param, value):
+        if value is not None:
+            parse_count(value, where=flag)
+            os.environ[env] = str(value)  # read by the budget check, here and in workers
+    return callback
+
+
+_memory = click.option(
     "--max-memory", metavar="GB", default=None, expose_value=False, callback=_set_memory_limit,
     help="Memory a run may use, in GB (default: 80% of this machine's; or $DADBENCH_MAX_MEMORY).")
+_steps = click.option(
+    "--max-steps", metavar="N", default=None, expose_value=False,
+    callback=_set_count_limit(STEPS_ENV, "--max-steps"),
+    help="MuJoCo steps a dataset may simulate (default 1e9; or $DADBENCH_MAX_STEPS).")
+_frames = click.option(
+    "--max-frames", metavar="N", default=None, expose_value=False,
+    callback=_set_count_limit(FRAMES_ENV, "--max-frames"),
+    help="Frames a video dataset may render (default 1e6; or $DADBENCH_MAX_FRAMES).")
+
+
+def memory_option(f):
+    """``--max-memory GB``, ``--max-steps N``, ``--max-frames N``: the cost bounds
+    (:mod:`dadbench.budget`); each sets its environment variable (``DADBENCH_MAX_MEMORY``,
+    ...), so sweep workers see it too. They take no part in a command's arguments."""
+    return _memory(_steps(_frames(f)))
 
 
 def iterations_option(help: str = "DaD iterations (learners that iterate)."):

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from dadbench._version import __version__
-from dadbench.budget import check_dataset_memory
+from dadbench.budget import check_dataset_budget, check_seed
 from dadbench.control import control_config, evaluate_control
 from dadbench.data.cache import load_or_generate
 from dadbench.data.dataset import load_dataset, make_splits, validate_dataset
@@ -32,7 +32,13 @@ from dadbench.learners.trial import check_base, check_learner, validate_learner
 from dadbench.model.metrics import evaluate
 from dadbench.model.regressors import base_name
 from dadbench.paths import CACHE_FLAG, explicit_cache_dir
-from dadbench.results.records import RUNS_DIR, RunRecord, build_record, write_record
+from dadbench.results.records import (
+    RUNS_DIR,
+    RunRecord,
+    build_record,
+    check_record_name,
+    write_record,
+)
 from dadbench.tasks.task import get_task
 
 
@@ -82,6 +88,7 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or int(seed) < 0:
         raise DadbenchError(f"seed must be a non-negative integer, got {seed!r}: pass e.g. "
                             "--seed 0")
+    check_seed(seed)  # above 2**32 - 1 a tree base would blame its random_state
     if trajectories is not None and (isinstance(trajectories, bool) or not isinstance(
             trajectories, int | np.integer) or int(trajectories) < 3):
         raise DadbenchError(f"trajectories must be an integer >= 3, got {trajectories!r}: "
@@ -93,7 +100,8 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
     config = run_config(task, learner, seed=seed, trajectories=trajectories,
                         iterations=iterations, base=base, base_params=base_params,
                         learner_params=learner_params)
-    check_dataset_memory(task, config["trajectories"])  # before anything of its size
+    check_record_name(config)  # a record too long to name fails now, not after the run
+    check_dataset_budget(task, config["trajectories"])  # memory and work, before any
     make_splits(config["trajectories"], task.spec.split, np.random.default_rng(0))
     _check_integral(get_learner_class(learner), learner, config["learner_params"])
     params = dict(config["learner_params"], base=base, base_params=config["base_params"],

@@ -303,7 +303,10 @@ def load_task(path: str | Path) -> Task:
     """Load and validate a task TOML file."""
     path = Path(path)
     if not path.is_file():
-        raise DadbenchError(f"task file {str(path)!r} does not exist: check the path")
+        what = ("is a folder" if path.is_dir() else "is not a regular file" if path.exists()
+                else "does not exist")
+        raise DadbenchError(f"task file {str(path)!r} {what}: pass a task TOML file (check "
+                            "the path)")
     try:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
