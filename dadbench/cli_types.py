@@ -268,7 +268,7 @@ base_option = click.option("--base", "-b", default="rff", show_default=True,
                            help="Base regressor: rff, linear, or module:Class.")
 quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
 #: One BLAS thread by default, as every sweep worker: measured faster on a small shared
-#: machine (benchmarks/blas_speed.py; the numbers are in the README's Performance section).
+#: machine (benchmarks/blas_speed.py; the numbers are in docs/performance.md).
 blas_option = click.option("--blas-threads", type=click.IntRange(min=1), default=1,
                            show_default=True,
                            help="BLAS threads for each fit (1 is fastest on 2 cores, measured).")

@@ -286,7 +286,8 @@ class BPTT(IterativeLearner):
         entries also carry train/val multi-step errors and the per-step gradient norms
         (``grad_norm_per_step``, ``adjoint_last_per_step``), so run records show them
     optimizer_ : dict (scipy's message, nit, nfev)
-    best_iteration_ : int;  fit_seconds_ : float
+    best_iteration_ : int
+    fit_seconds_ : float
     """
 
     name = "bptt"

@@ -14,7 +14,7 @@ penalty of the single-step fit (the same scaling as :mod:`dadbench.model.regress
 ``H = 1`` is exactly ridge regression).
 
 What is implemented (``target="delta"``, the default: the residual form)
------------------------------------------------------------------------
+-------------------------------------------------------------------------
 The model is ``x_{t+1} = x_t + W^T phi(x_t)``, so ``h`` steps from ``x_s``::
 
     x_hat_{s+h|s} = x_s + W^T sum_{tau<h} phi(x_hat_{s+tau|s}),     x_hat_{s|s} = x_s.
@@ -154,7 +154,8 @@ class LaggedError(IterativeLearner):
 
     Attributes
     ----------
-    model_ : best-on-validation iterate;  final_model_ : last accepted iterate
+    model_ : best-on-validation iterate
+    final_model_ : last accepted iterate
     single_step_model_ : iterate 0
     objective_ : (n_iter + 1,) J at each accepted iterate (strictly decreasing)
     history_ : per-iteration dicts (J, lagged MSE, step size, halvings, train/val error)

@@ -51,7 +51,7 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
     n_samples_ : int     rows accumulated
     n_features_in_ : int  input columns
     n_features_out_ : int  features p (the intercept column included)
-    mean_, scale_ : (n_features_in_,)  the standardization
+    mean_, scale_ : (``n_features_in_``,)  the standardization
     """
 
     incremental = True
