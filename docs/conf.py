@@ -39,7 +39,8 @@ exclude_patterns = ["_build"]
 OPTIONAL_PAGES = ("multistep_nn", "measured")
 OPTIONAL_MARKER = "<!-- optional pages -->"
 
-myst_heading_anchors = 3  # [text](page.md#a-heading) links, checked by the build
+myst_heading_anchors = 4  # [text](page.md#a-heading) links, checked by the build (4: the
+#                           leaderboard's ### headings sit one level down in its page)
 myst_enable_extensions = ["colon_fence"]
 
 autodoc_member_order = "bysource"
