@@ -3,8 +3,9 @@
     dadbench sweep && dadbench leaderboard && python benchmarks/update_readme.py
 
 The README's numbers are therefore never typed by hand: they are the leaderboard's own
-"Beside the paper's Table 1", "Beside the paper's Table 2" and "Controlled tasks" sections,
-and the generated objective-mismatch paragraph of its "Control and distribution shift"
+"Beside the paper's Table 1", "Beside the paper's Table 2", "Controlled tasks" and "Best
+per task" (the overview's best entry per task and the entries tied with it) sections, and
+the generated objective-mismatch paragraph of its "Control and distribution shift"
 section, regenerated from the run records.
 """
 
@@ -18,7 +19,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"
 #: Leaderboard sections copied, in order; the first is the headline itself.
 SECTIONS = ("## Beside the paper's Table 1", "## Beside the paper's Table 2",
-            "## Controlled tasks")
+            "## Controlled tasks", "## Best per task")
 #: The section whose generated paragraph (its lines starting "On ") is copied too.
 CONTROL = "## Control and distribution shift"
 

@@ -1,13 +1,13 @@
 """The headline beside Table 1: a match only when the paper's change is in the interval."""
 
 import math
+from types import SimpleNamespace
 
 from dadbench.results.headline import match, table1_section
 
 
-def _row(mean, lo, hi):
-    return {"rel_change_pct": mean, "rel_ci_lo": lo, "rel_ci_hi": hi,
-            "test_nrmse_pct": 3.0, "test_ci_half": 0.5}
+def _row(mean, lo, hi):  # the attributes of a Row the headline reads
+    return SimpleNamespace(change_mean=mean, change_lo=lo, change_hi=hi, mean=3.0, half=0.5)
 
 
 def test_match_needs_the_paper_number_inside_the_interval():

@@ -1,8 +1,10 @@
-"""``leaderboard.html``: its structure, checked with a parser (no browser)."""
+"""``leaderboard.html``: its structure, checked with a parser (no browser; the check in
+Chromium is ``benchmarks/leaderboard_screenshot.py --check``, docs/leaderboard-page.md)."""
 
 from __future__ import annotations
 
 import base64
+import json
 import re
 from html.parser import HTMLParser
 from pathlib import Path
@@ -10,9 +12,13 @@ from pathlib import Path
 import pytest
 
 from dadbench.results.html import render_html
-from dadbench.results.leaderboard import aggregate
+from dadbench.results.leaderboard import leaderboard_rows
 from dadbench.results.records import load_records
-from dadbench.results.report import write_leaderboard
+from dadbench.results.report import board_blocks, write_leaderboard
+
+PROV = {"command": "x", "generated": "now", "git_commit": "c", "records": 4, "runs_dir": "r",
+        "record_commits": [], "record_machines": [], "machine": "m", "versions": {}}
+MAX_BYTES = 500_000
 
 # the smallest valid PNG: 1 x 1 pixel
 PNG = base64.b64decode("iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mNk"
@@ -25,7 +31,7 @@ class Page(HTMLParser):
     def __init__(self, text: str):
         super().__init__()
         self.tags: list[tuple[str, dict]] = []
-        self.tables: list[dict] = []  # {"head": [...], "rows": [[cell text]]}
+        self.tables: list[dict] = []  # {"head": [...], "rows": [[cell text]], "attrs": {}}
         self.headings: list[str] = []
         self._cell: list[str] | None = None
         self._heading: list[str] | None = None
@@ -36,7 +42,7 @@ class Page(HTMLParser):
         a = dict(attrs)
         self.tags.append((tag, a))
         if tag == "table":
-            self.tables.append({"head": [], "rows": []})
+            self.tables.append({"head": [], "rows": [], "attrs": a})
         elif tag == "tr":
             self._row = []
         elif tag in ("td", "th"):
@@ -67,9 +73,9 @@ class Page(HTMLParser):
         return [a[name] for t, a in self.tags if t == tag and name in a]
 
 
-def _fake(learner, seed, test, *, task="pendulum-v0"):
+def _fake(learner, seed, test, *, task="pendulum-v0", base="rff"):
     return {
-        "config": {"task_id": task, "spec_hash": "x", "learner": learner, "base": "rff",
+        "config": {"task_id": task, "spec_hash": "x", "learner": learner, "base": base,
                    "base_params": {}, "learner_params": {}, "seed": seed, "trajectories": 50},
         "config_hash": f"{learner}{seed}", "created": "2026-01-01T00:00:00+00:00",
         "dataset": {"hash": f"d{seed}"},
@@ -81,38 +87,71 @@ def _fake(learner, seed, test, *, task="pendulum-v0"):
     }
 
 
-def test_page_from_markdown_sorts_links_records_and_inlines_figures(tmp_path):
+def _board(tmp_path):
+    """Fake records written as files under runs/, two tasks, figures as files."""
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    recs = []
+    for task in ("pendulum-v0", "cartpole-v0"):
+        for s in (0, 1, 2):
+            for lrn, err in (("single-step", 9.0 + s), ("dad", 5.0 + 0.5 * s),
+                             ("lagged-error", 5.2 + 0.4 * s)):
+                r = _fake(lrn, s, err, task=task)
+                r["path"] = str(runs / f"{task}__{lrn}__{s}.json")
+                Path(r["path"]).write_text(json.dumps(r))
+                recs.append(r)
     (tmp_path / "figures").mkdir()
-    (tmp_path / "figures" / "a.png").write_bytes(PNG)
-    (tmp_path / "figures" / "b.png").write_bytes(PNG)
-    recs = [_fake("single-step", s, 9.0 + s) for s in (0, 1)] + \
-        [_fake("dad", s, 5.0 + s) for s in (0, 1)]
-    rows = aggregate(recs)
-    md = ("# board\n\n## Results\n\n| task | learner | base | test % |\n|---|---|---|---:|\n"
-          "| pendulum-v0 | single-step | rff | 9.5 |\n| pendulum-v0 | dad | rff | 5.5 |\n\n"
-          "## A section added later\n\n| x | y |\n|---|---|\n| 1 | 2 |\n\n"
-          "## Figures\n\n- [fig a](figures/a.png)\n- [fig b](figures/b.png)\n\n"
-          "![fig a](figures/a.png)\n")
-    text = render_html(md, rows, recs, out_dir=tmp_path)
+    figs = []
+    for task in ("pendulum-v0", "cartpole-v0"):
+        for kind in ("dad_iterations", "horizon"):
+            (tmp_path / "figures" / f"{task}_{kind}.png").write_bytes(PNG)
+            figs.append({"kind": kind, "task": task, "caption": f"{task} {kind}",
+                         "href": f"figures/{task}_{kind}.png"})
+    rows = leaderboard_rows(recs)
+    return rows, board_blocks(rows, PROV, figures=figs, records=recs)
+
+
+def test_page_is_built_from_the_rows_with_links_filters_and_no_embedded_images(tmp_path):
+    rows, blocks = _board(tmp_path)
+    text = render_html(blocks, rows, out_dir=tmp_path)
     page = Page(text)
-    assert "A section added later" in page.headings  # sections come from the Markdown
-    results, later = page.tables[0], page.tables[1]
-    assert results["head"] == ["task", "learner", "base", "test %", "records"]
-    assert later["head"] == ["x", "y"]  # names no leaderboard row: no records column
-    # each row's records: a link to an anchor that exists, holding one <details> per seed
-    ids = set(page.attrs("div", "id")) | {a for t, x in page.tags for k, a in x.items()
-                                           if k == "id"}
-    links = [h for h in page.attrs("a", "href") if h.startswith("#rec-")]
-    assert len(links) == 2 and all(h[1:] in ids for h in links)
-    assert sum(t == "details" for t, _ in page.tags) == 4
-    # figures: base64 inline, each file once; the links jump to them; nothing external
+    assert len(text.encode()) < MAX_BYTES and "data:image" not in text
+    assert max(len(ln) for ln in text.splitlines()) < 2000
+    # the overview comes first: one matrix, tasks as columns, learner x base as rows
+    assert page.headings[:3] == ["dadbench leaderboard", "Overview",
+                                 "Paper dynamics (autonomous)"]
+    matrix = next(t for t in page.tables if t["attrs"].get("class") == "matrix")
+    assert matrix["head"] == ["entry", "cartpole-v0", "pendulum-v0"]
+    assert [r[0] for r in matrix["rows"]] == ["single-step (rff)", "dad (rff)",
+                                              "lagged-error (rff)"]
+    assert matrix["rows"][1][2].startswith("5.50 ± ") and "#1" in matrix["rows"][1][2]
+    # the best and its ties are marked; every matrix cell links to an entry that exists
+    ids = {a["id"] for _, a in page.tags if "id" in a}
+    marks = [a.get("class", "") for t, a in page.tags if t == "td"]
+    assert any("best" in m for m in marks) and any("tie" in m for m in marks)
+    cell_links = [h for h in page.attrs("a", "href") if h.startswith("#row-")]
+    assert len(cell_links) >= len(rows) and all(h[1:] in ids for h in cell_links)
+    # every per-seed value links its record, relative to the page, and the file exists
+    files = [h for h in page.attrs("a", "href") if h.endswith(".json")]
+    assert len(files) == 18
+    assert all(not Path(f).is_absolute() and (tmp_path / f).is_file() for f in files)
+    # figures: relative links to the files, which exist; nothing external
     srcs = page.attrs("img", "src")
-    assert len(srcs) == 2 and all(s.startswith("data:image/png;base64,") for s in srcs)
-    figs = {h[1:] for h in page.attrs("a", "href") if h.startswith("#fig-")}
-    assert len(figs) == 2 and figs <= ids
+    assert srcs and all(s.startswith("figures/") and (tmp_path / s).is_file() for s in srcs)
+    pngs = [h for h in page.attrs("a", "href") if h.endswith(".png")]
+    assert len(set(pngs)) == 4 and all((tmp_path / h).is_file() for h in pngs)
     assert not [u for u in page.attrs("a", "href") + srcs + page.attrs("script", "src")
-                if re.match(r"https?:", u)]
-    assert "addEventListener('click'" in text  # the headings sort their table
+                if re.match(r"https?:|//", u)]
+    # filters: a menu for task, learner and base, holding the rows' values
+    selects = page.attrs("select", "name")
+    assert selects == ["task", "learner", "base"]
+    values = set(page.attrs("option", "value"))
+    assert {"pendulum-v0", "cartpole-v0", "dad", "lagged-error", "rff"} <= values
+    rows_tagged = [a for t, a in page.tags if t == "tr" and "data-learner" in a]
+    assert {a["data-learner"] for a in rows_tagged} == {"single-step", "dad", "lagged-error"}
+    assert {a.get("data-task") for t, a in page.tags if t == "th" and "data-task" in a} == {
+        "pendulum-v0", "cartpole-v0"}
+    assert "addEventListener('click'" in text and "applyFilters" in text
 
 
 @pytest.fixture(scope="module")
@@ -127,49 +166,20 @@ def runs(tmp_path_factory):
 
 
 def test_leaderboard_writes_the_page_beside_the_markdown(runs, tmp_path):
-    res = write_leaderboard(runs, tmp_path, command="dadbench leaderboard", figures=False)
+    res = write_leaderboard(runs, tmp_path / "lb", command="dadbench leaderboard",
+                            figures=False)
     html_path = res["html"]
-    assert html_path == tmp_path / "leaderboard.html"
-    page = Page(html_path.read_text())
+    assert html_path == tmp_path / "lb" / "leaderboard.html"
+    text = html_path.read_text()
+    page = Page(text)
     md = res["markdown"].read_text()
     for h in re.findall(r"^## (.+)$", md, flags=re.M):  # every Markdown section is there
         assert h.replace("`", "") in page.headings, h
-    assert "Run records" in page.headings
-    # the records: one <details> per record, each linking its file, relative to the page
-    assert sum(t == "details" for t, _ in page.tags) == 4
+    assert len(text.encode()) < MAX_BYTES and "data:image" not in text
+    # the records: every seed's value links its file, relative to the page
     files = [h for h in page.attrs("a", "href") if h.endswith(".json")]
-    assert len(files) == 4
     assert {Path(f).name for f in files} == {Path(r["path"]).name for r in load_records(runs)}
-    assert all((tmp_path / f).resolve().is_file() for f in files)
+    assert all((html_path.parent / f).resolve().is_file() for f in files)
     # sortable tables: every table has a heading row, and the page carries the sorter
     assert page.tables and all(t["head"] for t in page.tables)
-    assert "<script>" in html_path.read_text()  # (figure inlining: the test above)
-
-
-def test_inlined_figures_are_compact_palette_pngs_of_the_same_picture(tmp_path):
-    """The page inlines each figure as a palette PNG: same size in pixels, fewer bytes,
-    and close to the original colours (plots are a few flat colours)."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-    from PIL import Image
-
-    from dadbench.results.html import _compact_png
-
-    fig, ax = plt.subplots(figsize=(6, 3))
-    ax.plot(np.sin(np.linspace(0, 6, 200)), label="a")
-    ax.fill_between(range(200), -0.5, 0.5, alpha=0.2)
-    ax.legend()
-    src = tmp_path / "f.png"
-    fig.savefig(src)
-    plt.close(fig)
-    small = _compact_png(src)
-    assert len(small) < src.stat().st_size
-    a = np.asarray(Image.open(src).convert("RGB"), dtype=float)
-    b = np.asarray(Image.open(io.BytesIO(small)).convert("RGB"), dtype=float)
-    assert a.shape == b.shape
-    assert np.abs(a - b).mean() < 2.0  # mean error in 0..255 levels
+    assert "<script>" in text

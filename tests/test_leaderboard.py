@@ -10,9 +10,12 @@ import math
 
 import pytest
 
-from dadbench.results.leaderboard import PAPER_TABLE1, aggregate, t_interval
+from dadbench.results.leaderboard import PAPER_TABLE1, aggregate, leaderboard_rows, t_interval
 from dadbench.results.records import load_records
-from dadbench.results.report import render_csv, write_leaderboard
+from dadbench.results.report import render_csv, render_markdown, write_leaderboard
+
+PROV = {"command": "x", "generated": "now", "git_commit": "c", "records": 2, "runs_dir": "r",
+        "record_commits": [], "record_machines": [], "machine": "m", "versions": {}}
 
 
 # ---------------------------------------------------------------- the interval, known values
@@ -95,8 +98,11 @@ def test_records_differing_in_settings_are_separate_rows():
     b["config"]["learner_params"] = {"iterations": 3}
     rows = aggregate([a, b])
     assert len(rows) == 2 and all(r["several_settings"] for r in rows)
-    csv_rows = list(csv.DictReader(io.StringIO(render_csv(rows))))
+    csv_rows = list(csv.DictReader(io.StringIO(render_csv(leaderboard_rows([a, b])))))
     assert {r["learner_params"] for r in csv_rows} == {"{}", '{"iterations": 3}'}
+    # named by what differs from the default grid, never by a hash
+    assert {r["name"] for r in csv_rows} == {"dad (rff)", "dad (rff, iterations=3)"}
+    assert {r["settings"] for r in csv_rows}.isdisjoint(r["name"] for r in csv_rows)
 
 
 # ----------------------------------------------------------------- the record's readers
@@ -146,9 +152,14 @@ def test_leaderboard_regenerates_from_records(runs, tmp_path):
     res = write_leaderboard(runs, tmp_path, command="dadbench leaderboard")
     md = res["markdown"].read_text()
     assert res["records"] == 4 and len(res["rows"]) == 2
-    for needle in ("git commit", "mujoco", "machine:", "Student-t", "| pendulum-v0 | dad |",
-                   "Beside the paper's Table 1", "6.00", "3.32", "figures/"):
+    for needle in ("git commit", "mujoco", "machine:", "Student-t", "## Overview",
+                   "| entry | pendulum-v0 |", "### pendulum-v0", "| dad (rff) | 2 |",
+                   "Beside the paper's Table 1", "paper 6.00", "paper 3.32", "figures/",
+                   "## Best per task", "## DaD against the field"):
         assert needle in md, needle
+    # the overview comes first, the details and the provenance after it
+    assert md.index("## Overview") < md.index("## Results per task") < md.index("## Figures")
+    assert md.index("## Overview") < md.index("git commit")
     kinds = {f["kind"] for f in res["figures"]}
     assert kinds == {"dad_iterations", "horizon", "rollout"}
     for f in res["figures"]:
@@ -157,6 +168,8 @@ def test_leaderboard_regenerates_from_records(runs, tmp_path):
     # the CSV holds the records' numbers
     recs = {(r["config"]["learner"], r["config"]["seed"]): r for r in load_records(runs)}
     rows = {r["learner"]: r for r in csv.DictReader(io.StringIO(res["csv"].read_text()))}
+    assert json.loads(rows["dad"]["test_values"]) == {
+        str(s): recs[("dad", s)]["metrics"]["test"]["nrmse_pct"] for s in (0, 1)}
     dad_vals = [recs[("dad", s)]["metrics"]["test"]["nrmse_pct"] for s in (0, 1)]
     assert float(rows["dad"]["test_nrmse_pct"]) == pytest.approx(sum(dad_vals) / 2, rel=1e-5)
     assert float(rows["dad"]["test_ci_half"]) == pytest.approx(t_interval(dad_vals)["half"],
@@ -222,7 +235,6 @@ def test_leaderboard_cli(runs, tmp_path):
 def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_path):
     """A controlled task goes through run -> record -> leaderboard; the leaderboard says
     which tasks replay inputs, and autonomous records (without the new keys) still load."""
-    from dadbench.results.report import render_markdown
     from dadbench.results.runner import run_experiment
 
     rec = run_experiment("dmc-cartpole-v0", "single-step", seed=0, trajectories=20,
@@ -234,12 +246,129 @@ def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_pat
     rows = aggregate([rec, old])
     assert {r["task"]: r["n_inputs"] for r in rows} == {"dmc-cartpole-v0": 1,
                                                         "pendulum-v0": 0}
-    md = render_markdown(rows, {"command": "x", "generated": "now", "git_commit": "c",
-                                "records": 2, "runs_dir": "r", "record_commits": [],
-                                "record_machines": [], "machine": "m", "versions": {}})
+    md = render_markdown(leaderboard_rows([rec, old]), PROV)
     note = next(ln for ln in md.splitlines() if ln.startswith("Controlled tasks"))
     assert "dmc-cartpole-v0: n_u = 1 (slide)" in note and "pendulum" not in note
     from dadbench.results import figures
 
     png = figures.rollout("dmc-cartpole-v0", [rec], tmp_path / "rollout.png")
     assert png is not None and png.stat().st_size > 1000  # with its replayed-input panel
+
+
+# ------------------------------------------------ ranks, ties, names, shifted repeats
+def _many(learner, values, *, base="rff", task="pendulum-v0", **kw):
+    return [_fake(learner, s, v, v, base=base, task=task, **kw) for s, v in enumerate(values)]
+
+
+def test_paired_test_against_scipy_and_its_degenerate_cases():
+    from scipy import stats
+
+    from dadbench.results.stats import paired_test
+
+    a, b = {0: 1.0, 1: 2.5, 2: 2.0, 3: 4.0}, {0: 2.0, 1: 2.0, 2: 3.5, 3: 5.5, 9: 1.0}
+    t = paired_test(a, b)
+    assert t.n == 4 and t.diff == pytest.approx(-0.875)
+    assert t.p == pytest.approx(stats.ttest_rel([1, 2.5, 2, 4], [2, 2, 3.5, 5.5]).pvalue)
+    assert paired_test(a, a).p == 1.0 and not paired_test(a, a).separable()  # equal numbers
+    shifted = {s: v + 1.0 for s, v in a.items()}  # a constant difference: told apart
+    assert paired_test(a, shifted).p == 0.0 and paired_test(a, shifted).separable()
+    one = paired_test({0: 1.0}, {0: 3.0})
+    assert one.n == 1 and not one.tested and not one.separable()
+    # only seeds on the same dataset are paired
+    assert paired_test(a, b, same={0: True, 1: False, 2: False, 3: False}).n == 1
+
+
+def test_ranks_are_tie_aware_and_the_best_is_marked():
+    from scipy import stats
+
+    best = _many("lagged-error", [3.0, 3.2, 2.9, 3.1, 3.0])
+    tied = _many("dad", [3.1, 2.8, 3.6, 2.7, 3.4])  # not separable from the best
+    worse = _many("single-step", [6.0, 6.5, 6.2, 6.1, 6.6])
+    single = [_fake("bptt", 0, 1.0, 1.0)]  # one seed: lower mean, but no interval
+    rows = {r.learner: r for r in leaderboard_rows(best + tied + worse + single)}
+    assert rows["lagged-error"].best and rows["lagged-error"].rank == 1
+    assert rows["dad"].tie_with_best and rows["dad"].rank == 1 and not rows["dad"].best
+    want = stats.ttest_rel([3.1, 2.8, 3.6, 2.7, 3.4], [3.0, 3.2, 2.9, 3.1, 3.0]).pvalue
+    assert want >= 0.05 and rows["dad"].p_vs_best == pytest.approx(want)
+    # worse than both: rank 1 + the number of entries significantly better
+    assert not rows["single-step"].tie_with_best and rows["single-step"].rank == 3
+    assert rows["bptt"].rank is None and not rows["bptt"].best
+    md = render_markdown(list(rows.values()), PROV)
+    line = next(ln for ln in md.splitlines() if ln.startswith("| lagged-error (rff) |"))
+    assert "**3.04 ± " in line and "#1**" in line
+    assert "*3.12 ± " in next(ln for ln in md.splitlines() if ln.startswith("| dad (rff) |"))
+    assert "paired t-test" in md  # the legend names the test
+
+
+def test_another_dataset_is_not_paired_so_not_ranked():
+    best = _many("dad", [3.0, 3.2, 2.9])
+    other = _many("bptt", [9.0, 9.5, 9.2])
+    for r in other:
+        r["dataset"]["hash"] = "elsewhere"
+    rows = {r.learner: r for r in leaderboard_rows(best + other)}
+    assert rows["dad"].rank == 1 and rows["bptt"].rank is None
+
+
+def test_configurations_are_named_by_what_differs_from_the_default_grid():
+    from dadbench.results.rows import config_label
+    from dadbench.results.sweep import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PARAMS
+
+    cfg = {"task_id": "pendulum-v0", "learner": "dad", "base": TREE_BASE,
+           "base_params": dict(TREE_BASE_PARAMS), "learner_params": dict(TREE_LEARNER_PARAMS),
+           "trajectories": 1000}
+    assert config_label(cfg) == ""  # the tree grid's own settings
+    assert config_label({**cfg, "base_params": {**TREE_BASE_PARAMS, "n_estimators": 90}}) \
+        == "n_estimators=90"
+    mlp = {**cfg, "base": "mlp", "base_params": {"update": "refit"},
+           "learner_params": {"max_aggregate": 50000}}
+    assert config_label(mlp) == "max_aggregate=50000, update=refit"
+    assert config_label({**mlp, "trajectories": 20}).startswith("k=20, ")
+    assert config_label({**mlp, "trajectories": 20}, with_k=False).startswith("max_agg")
+    # on a board: the variants of one learner x base get those names, never a hash
+    a = _many("dad", [5.0, 6.0], base="mlp")
+    b = _many("dad", [4.0, 5.0], base="mlp")
+    for r in b:
+        r["config"]["base_params"] = {"update": "refit"}
+    names = {r.name for r in leaderboard_rows(a + b)}
+    assert names == {"dad (mlp)", "dad (mlp, update=refit)"}
+
+
+def test_a_shifted_task_shows_only_its_shifted_split():
+    plain = _many("dad", [3.0, 3.5, 2.5]) + _many("single-step", [6.0, 6.5, 6.2])
+    shifted = []
+    for r in plain:
+        s = copy.deepcopy(r)
+        s["config"]["task_id"] = "pendulum-shift-v0"
+        s["metrics"]["shift"] = {"nrmse_pct": 2 * s["metrics"]["test"]["nrmse_pct"]}
+        shifted.append(s)
+    rows = leaderboard_rows(plain + shifted)
+    sh = {r.learner: r for r in rows if r.task == "pendulum-shift-v0"}
+    assert {r.domain for r in sh.values()} == {"shifted"}
+    assert {r.repeats for r in sh.values()} == {"pendulum-v0"}
+    assert sh["dad"].score_mean == pytest.approx(6.0) and sh["dad"].best
+    md = render_markdown(rows, PROV)
+    assert "### Distribution shift" in md
+    part = md.split("### pendulum-shift-v0")[1].split("###")[0]
+    assert "| rank | entry | seeds | shifted % | per seed |" in part
+    assert "| dad (rff) | 3 | **6.00 ± " in part
+    assert "test error %" not in part and "3.00 ±" not in part  # not repeated
+
+
+def test_dad_against_the_field_uses_the_paired_test():
+    from dadbench.results.ranking import field_results
+
+    recs = _many("dad", [3.0, 3.1, 2.9, 3.0], base="rff") + \
+        _many("dad", [9.0, 9.1, 8.9, 9.0], base="mlp") + \
+        _many("dad-paper", [1.0, 1.1, 0.9, 1.0]) + \
+        _many("bptt", [5.0, 5.3, 4.8, 5.2]) + _many("single-step", [6.0, 6.4, 6.1, 5.9])
+    (f,) = field_results(leaderboard_rows(recs))
+    assert (f.dad.learner, f.dad.base) == ("dad", "rff")  # the best base
+    assert f.field.learner == "bptt"  # the best learner that is not DaD (dad-paper is)
+    assert f.best.learner == "dad-paper"
+    assert f.test.n == 4 and f.test.diff == pytest.approx(-2.075) and f.test.separable()
+    assert f.verdict.startswith("DaD better")
+    tie = _many("dad", [3.0, 3.5, 2.5, 3.0]) + _many("bptt", [3.1, 2.9, 3.2, 2.9])
+    (g,) = field_results(leaderboard_rows(tie))
+    assert g.verdict.startswith("tie")
+    (h,) = field_results(leaderboard_rows(_many("dad", [3.0, 3.5])))
+    assert h.field is None and h.verdict == "—"

@@ -17,6 +17,12 @@ LB = """# Leaderboard
 
 not copied
 
+## Best per task
+
+| domain | task | best | error % | tied with it |
+|---|---|---|---:|---|
+| Paper dynamics | pendulum-v0 | lagged-error (rff) | **3.04 ± 0.77** | dad (rff) |
+
 ## Control and distribution shift
 
 | task | learner |
@@ -30,6 +36,7 @@ On dmc-cartpole-v0, over 20 fitted models, Spearman's rho is -0.14.
 def test_headline_copies_the_sections_and_the_control_paragraph():
     out = headline(LB)
     assert "| pendulum-v0 | 1.0 |" in out and "not copied" not in out
+    assert "**Best per task**" in out and "| lagged-error (rff) | **3.04 ± 0.77** |" in out
     assert "On dmc-cartpole-v0, over 20 fitted models, Spearman's rho is -0.14." in out
     assert "| a | b |" not in out  # the control table stays on the leaderboard
     assert "2026-01-01 at git commit `abc`" in out

@@ -8,7 +8,7 @@ import pytest
 
 from dadbench.data.dataset import Dataset
 from dadbench.data.video import mean_distance, video_scores
-from dadbench.results.leaderboard import aggregate
+from dadbench.results.leaderboard import aggregate, leaderboard_rows
 from dadbench.results.table2 import table2_section
 from dadbench.results.video_figures import fig6_curves, fig6_mean_distance
 
@@ -116,11 +116,11 @@ def test_table2_pixel_rmse_columns():
     recs = [_fake("single-step", s, 80.0, 80.0, (0.10 + s / 100, 0.10 + s / 100))
             for s in (0, 1)]
     recs += [_fake("dad", s, 60.0, 80.0, (0.05 + s / 100, 0.2)) for s in (0, 1)]
-    rows = aggregate(recs)
-    by = {(r["task"], r["learner"]): r for r in rows}
-    assert by[("flag-v0", "single-step")]["pixel_rmse"] == pytest.approx(0.105)
-    assert by[("flag-v0", "dad")]["pixel_rmse"] == pytest.approx(0.055)
-    assert by[("flag-v0", "dad")]["baseline_pixel_rmse"] == pytest.approx(0.2)
+    rows = leaderboard_rows(recs)
+    by = {(r.task, r.learner): r for r in rows}
+    assert by[("flag-v0", "single-step")].pixel_rmse == pytest.approx(0.105)
+    assert by[("flag-v0", "dad")].pixel_rmse == pytest.approx(0.055)
+    assert by[("flag-v0", "dad")].baseline_pixel_rmse == pytest.approx(0.2)
     md = table2_section(by, ["flag-v0"])
     assert "| single-step px | DaD px |" in md
     row = next(ln for ln in md.splitlines() if ln.startswith("| flag-v0 |"))
@@ -129,6 +129,6 @@ def test_table2_pixel_rmse_columns():
     md = table2_section({("flag-v0", "dad"): by[("flag-v0", "dad")]}, ["flag-v0"])
     assert "0.2000 (DaD's iterate 0) | 0.0550 |" in md
     # a seed without a video entry (an older record): no mean, a dash
-    rows = aggregate(recs[:1] + [_fake("single-step", 1, 80.0, 80.0)])
-    assert rows[0]["pixel_rmse"] is None
+    rows = leaderboard_rows(recs[:1] + [_fake("single-step", 1, 80.0, 80.0)])
+    assert rows[0].pixel_rmse is None and aggregate(recs[:1])[0]["pixel_rmse"] is not None
     assert "| — | — |" in table2_section({("flag-v0", "single-step"): rows[0]}, ["flag-v0"])

@@ -18,17 +18,20 @@ import numpy as np
 from scipy import stats
 
 from dadbench.fileio import writable_dir
-from dadbench.results.figures import _plt, _save
-from dadbench.results.leaderboard import t_interval
+from dadbench.results.doc import Block, Heading, Para, Table, TRow, cell, markdown
+from dadbench.results.plotting import pyplot, save_png
 from dadbench.results.records import (
     RunRecord,
     control_result,
     shift_metrics,
     test_metrics,
 )
+from dadbench.results.stats import t_interval
 
-__all__ = ["control_points", "control_section", "mismatch_figure", "mismatch_paragraph",
-           "summary_lines"]
+__all__ = ["HEADING", "control_blocks", "control_points", "control_section", "mismatch_figure",
+           "mismatch_paragraph", "summary_lines"]
+
+HEADING = "Control and distribution shift"
 
 #: Rank correlations with a two-sided p-value below this are called a relation.
 ALPHA = 0.05
@@ -114,45 +117,56 @@ def mismatch_paragraph(points: dict[str, list[dict]]) -> str:
     return " ".join(parts)
 
 
-def control_section(records: list[RunRecord]) -> str:
-    """The Markdown section (empty when no record has a shifted split or a control score)."""
+def control_blocks(records: list[RunRecord], *, shift: bool = True) -> list[Block]:
+    """The section (empty when no record has a shifted split or a control score).
+
+    ``shift=False`` leaves out the records that have a shifted split but no control
+    score (the leaderboard shows those in its overview and per-task tables)."""
     groups: dict[tuple, list[RunRecord]] = defaultdict(list)
     for r in records:
-        if shift_metrics(r) is not None or control_result(r) is not None:
+        if (shift and shift_metrics(r) is not None) or control_result(r) is not None:
             groups[(r["config"]["task_id"], r["config"]["learner"], r["config"]["base"])
                    ].append(r)
     if not groups:
-        return ""
-    out = ["\n## Control and distribution shift\n\n",
-           "*test %*: the ordinary test error; *shifted %*: the same models on the task's "
-           "shifted test split (`[shift]`: starts, policy or physical parameters outside "
-           "the training distribution); *control*: (J_model − J_floor) / (J_oracle − "
-           "J_floor) on summed episode costs in the true simulator (1: as good as the "
-           "oracle, 0: as the floor); MPC tasks plan with the cross-entropy method on the "
-           "learned model, the oracle plans the same way on the true simulator, the floor "
-           "applies no input; on LQR tasks the gain is designed on the learned model's "
-           "hover linearization, the oracle is the task's own LQR, the floor holds the trim "
-           "(*J_oracle/J_model* shows how far the learned LQR is from the oracle). Mean ± "
-           "95 % t-interval over seeds.\n\n",
-           "*J_model*, *J_oracle*, *J_floor*: the mean summed episode costs the score is "
-           "made of (the oracle and the floor depend only on the task and the seed).\n\n",
-           "| task | learner | base | seeds | test % | shifted % | control | "
-           "J_oracle/J_model | J_model | J_oracle | J_floor |\n",
-           "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|\n"]
+        return []
+    out: list[Block] = [
+        Heading(HEADING),
+        Para("*test %*: the ordinary test error; *shifted %*: the same models on the task's "
+             "shifted test split (`[shift]`: starts, policy or physical parameters outside "
+             "the training distribution); *control*: (J_model − J_floor) / (J_oracle − "
+             "J_floor) on summed episode costs in the true simulator (1: as good as the "
+             "oracle, 0: as the floor); MPC tasks plan with the cross-entropy method on the "
+             "learned model, the oracle plans the same way on the true simulator, the floor "
+             "applies no input; on LQR tasks the gain is designed on the learned model's "
+             "hover linearization, the oracle is the task's own LQR, the floor holds the "
+             "trim (*J_oracle/J_model* shows how far the learned LQR is from the oracle). "
+             "Mean ± 95 % t-interval over seeds."),
+        Para("*J_model*, *J_oracle*, *J_floor*: the mean summed episode costs the score is "
+             "made of (the oracle and the floor depend only on the task and the seed).")]
+    body = []
     for (tid, learner, base), recs in sorted(groups.items()):
         shifted = [shift_metrics(r)["nrmse_pct"] for r in recs if shift_metrics(r)]
         ctl = [control_result(r) for r in recs if control_result(r)]
         ratio = [c["cost_ratio"] for c in ctl if c.get("cost_ratio") is not None]
-        costs = " | ".join(_num(float(np.mean([c[k] for c in ctl])), ".4g") if ctl else "—"
-                           for k in ("cost_model", "cost_oracle", "cost_floor"))
-        out.append(f"| {tid} | {learner} | {base} | {len(recs)} "
-                   f"| {_pm([test_metrics(r)['nrmse_pct'] for r in recs])} "
-                   f"| {_pm(shifted)} | {_pm([c['score'] for c in ctl], '.3f')} "
-                   f"| {_pm(ratio, '.3f')} | {costs} |\n")
+        costs = [_num(float(np.mean([c[k] for c in ctl])), ".4g") if ctl else "—"
+                 for k in ("cost_model", "cost_oracle", "cost_floor")]
+        body.append(TRow(tuple(cell(c) for c in (
+            tid, learner, base, str(len(recs)),
+            _pm([test_metrics(r)["nrmse_pct"] for r in recs]), _pm(shifted),
+            _pm([c["score"] for c in ctl], ".3f"), _pm(ratio, ".3f"), *costs)),
+            task=tid, learner=learner, base=base))
+    out.append(Table(("task", "learner", "base", "seeds", "test %", "shifted %", "control",
+                      "J_oracle/J_model", "J_model", "J_oracle", "J_floor"),
+                     "lllrrrrrrrr", tuple(body)))
     points = control_points(records)
     if points:
-        out.append("\n" + mismatch_paragraph(points) + "\n")
-    return "".join(out)
+        out.append(Para(mismatch_paragraph(points)))
+    return out
+
+
+def control_section(records: list[RunRecord]) -> str:
+    """:func:`control_blocks` as Markdown ("" without shifted splits or control scores)."""
+    return markdown(control_blocks(records))
 
 
 def mismatch_figure(records: list[RunRecord], out_dir: str | Path) -> list[dict]:
@@ -161,7 +175,7 @@ def mismatch_figure(records: list[RunRecord], out_dir: str | Path) -> list[dict]
     points = control_points(records)
     if not points:
         return []
-    plt = _plt()  # matplotlib is imported only here
+    plt = pyplot()  # matplotlib is imported only here
     n = len(points)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
     for ax, (tid, pts) in zip(axes[0], sorted(points.items()), strict=True):
@@ -177,6 +191,6 @@ def mismatch_figure(records: list[RunRecord], out_dir: str | Path) -> list[dict]
     fig.tight_layout()
     writable_dir(Path(out_dir))
     path = Path(out_dir) / "objective_mismatch.png"
-    return [{"path": str(_save(fig, path)), "kind": "objective_mismatch", "task": None,
+    return [{"path": str(save_png(fig, path)), "kind": "objective_mismatch", "task": None,
              "caption": "objective mismatch: multi-step test error against control score, "
                         "one point per learner x seed"}]

@@ -19,40 +19,23 @@ Per task:
 
 from __future__ import annotations
 
-import io
 import warnings
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from dadbench.fileio import atomic_write_bytes, writable_dir
+from dadbench.fileio import writable_dir
+from dadbench.results.plotting import pyplot, save_png
 from dadbench.results.records import base_label, task_info, test_metrics
 from dadbench.results.video_figures import fig3_frames, fig6_mean_distance
 
 MAX_CHANNELS = 4
 
 
-def _plt():
-    import matplotlib  # heavy import: only the leaderboard figures need it
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _label(rec: dict) -> str:
     c = rec["config"]
     return f"{c['learner']} ({base_label(c['base'])})"
-
-
-def _save(fig, path: Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight",
-                metadata={"Software": None})
-    atomic_write_bytes(path, buf.getvalue())
-    return path
 
 
 def _by_task(records):
@@ -82,7 +65,7 @@ def _stack(seqs):
 
 def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
     """The DaD-iteration figure for one task (``None`` when no record iterates)."""
-    from matplotlib.lines import Line2D  # heavy import, as in _plt
+    from matplotlib.lines import Line2D  # heavy import, as in pyplot
     from matplotlib.ticker import MaxNLocator
 
     groups = _groups(recs)
@@ -91,7 +74,7 @@ def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
                         "val_nrmse_pct" in r["history"][0] for r in v)}
     if not it_groups:
         return None
-    plt = _plt()
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(12, 4.4))
     colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     handles = []
@@ -143,14 +126,14 @@ def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
              "sees (noisy where the task adds sensor noise); test: against the clean states.",
              fontsize=7)
     fig.tight_layout()
-    out = _save(fig, path)
+    out = save_png(fig, path)
     plt.close(fig)
     return out
 
 
 def horizon(task_id: str, recs: list[dict], path: Path) -> Path | None:
     """Error against horizon for every learner x base of one task."""
-    plt = _plt()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     drawn = 0
     for (_, _), rs in _groups(recs).items():
@@ -170,7 +153,7 @@ def horizon(task_id: str, recs: list[dict], path: Path) -> Path | None:
     ax.set_yscale("symlog", linthresh=1e-3)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    out = _save(fig, path)
+    out = save_png(fig, path)
     plt.close(fig)
     return out
 
@@ -194,7 +177,7 @@ def rollout(task_id: str, recs: list[dict], path: Path) -> Path | None:
     U = first["example_rollout"].get("inputs")  # a controlled task's replayed inputs
     U = None if not U else np.array(U, dtype=float)
     rows = nch + (U is not None)
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(rows, 1, figsize=(8, 1.9 * rows + 0.6), sharex=True,
                              squeeze=False)
     t = np.arange(truth.shape[0])
@@ -220,7 +203,7 @@ def rollout(task_id: str, recs: list[dict], path: Path) -> Path | None:
     axes[-1, 0].set_xlabel("step")
     axes[0, 0].legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    out = _save(fig, path)
+    out = save_png(fig, path)
     plt.close(fig)
     return out
 

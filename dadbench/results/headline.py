@@ -1,7 +1,7 @@
 """The leaderboard's headline beside the paper's Table 1: single-step, ``dad-paper`` (the
 authors' released loop) and ``dad`` (the variant chosen on validation), each DaD
 learner's change against single-step with its 95 % interval over seeds (the paired,
-per-seed change of :func:`dadbench.results.leaderboard.aggregate`).
+per-seed change of :class:`dadbench.results.rows.Row`).
 
 A "match" is claimed only when the paper's change lies inside that interval; "gain >=
 paper" when the mean change is at least as large a reduction as the paper's.
@@ -11,65 +11,67 @@ from __future__ import annotations
 
 import math
 
-from dadbench.results.leaderboard import CONFIDENCE, PAPER_TABLE1
+from dadbench.results.doc import Block, Heading, Para, Table, TRow, cell, interval, markdown, pm
+from dadbench.results.paper import PAPER_TABLE1
+from dadbench.results.stats import CONFIDENCE
 from dadbench.tasks.ids import task_name
+
+__all__ = ["HEADLINE_LEARNERS", "HEADING", "change_text", "match", "table1_blocks",
+           "table1_section"]
 
 #: The DaD learners of the headline, in column order.
 HEADLINE_LEARNERS = ("dad-paper", "dad")
+HEADING = "Beside the paper's Table 1 (base: RFF ridge)"
 
 
-def _num(v, fmt):
-    return "—" if v is None or not math.isfinite(v) else format(v, fmt)
+def change_text(r) -> str:
+    """A row's change against single-step with its interval: ``-45.8 [-69.3, -22.3]``."""
+    return "—" if r is None else interval(r.change_mean, r.change_lo, r.change_hi)
 
 
-def _change(r: dict | None) -> str:
-    if r is None:
-        return "—"
-    lo, hi = r.get("rel_ci_lo"), r.get("rel_ci_hi")
-    ci = (f" [{_num(lo, '+.1f')}, {_num(hi, '+.1f')}]" if lo is not None and
-          math.isfinite(lo) else " (n=1)")
-    return f"{_num(r['rel_change_pct'], '+.1f')}{ci}"
-
-
-def match(r: dict | None, paper_change: float) -> str:
+def match(r, paper_change: float) -> str:
     """``"yes"`` when ``paper_change`` is inside the row's interval, ``"no"``, or ``"—"``
     (no row, or one seed: no interval)."""
     if r is None:
         return "—"
-    lo, hi = r.get("rel_ci_lo"), r.get("rel_ci_hi")
+    lo, hi = r.change_lo, r.change_hi
     if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
         return "—"
     return "yes" if lo <= paper_change <= hi else "no"
 
 
-def table1_section(by: dict, tasks: list[str]) -> str:
-    """The Markdown section; ``by`` maps (task id, learner) to an RFF leaderboard row."""
+def table1_blocks(by: dict, tasks: list[str]) -> list[Block]:
+    """The section; ``by`` maps (task id, learner) to the RFF row at its default
+    configuration (a :class:`~dadbench.results.rows.Row`)."""
     pct = int(round(100 * CONFIDENCE))
-    out = ["\n## Beside the paper's Table 1 (base: RFF ridge)\n\n",
-           f"Change against single-step in %, mean over seeds [{pct} % interval]. "
-           "`dad-paper`: the authors' released loop (off-by-one fixed); `dad`: the best "
-           "variant on validation. *match*: the paper's change lies inside the interval; "
-           "*gain >= paper*: the mean reduction is at least the paper's.\n\n",
-           "| task | paper single-step % | ours single-step % | paper DaD % | paper change % "
-           + "".join(f"| {n} change % | {n} match | {n} gain >= paper " for n in
-                     HEADLINE_LEARNERS) + "|\n",
-           "|---|---:|---:|---:|---:" + "|---:|:---:|:---:" * len(HEADLINE_LEARNERS) + "|\n"]
+    head = ("task", "paper single-step %", "ours single-step %", "paper DaD %",
+            "paper change %", *(f"{n} {c}" for n in HEADLINE_LEARNERS
+                                for c in ("change %", "match", "gain >= paper")))
+    body = []
     for t in tasks:
         p = PAPER_TABLE1[task_name(t)]
         pch = 100.0 * (p["dad"] - p["single-step"]) / p["single-step"]
         ss = by.get((t, "single-step"))
-        ss_txt = "—" if ss is None else (
-            f"{_num(ss['test_nrmse_pct'], '.2f')}"
-            + (f" ± {_num(ss['test_ci_half'], '.2f')}" if ss.get("test_ci_half") is not None
-               and math.isfinite(ss["test_ci_half"]) else ""))
-        cells = []
+        ss_txt = "—" if ss is None else pm(ss.mean, ss.half).replace(" (n=1)", "")
+        cells = [t, f"{p['single-step']:.2f}", ss_txt, f"{p['dad']:.2f}", f"{pch:+.1f}"]
         for n in HEADLINE_LEARNERS:
             r = by.get((t, n))
-            gain = "—" if r is None else ("yes" if r["rel_change_pct"] <= pch else "no")
-            cells.append(f"| {_change(r)} | {match(r, pch)} | {gain} ")
-        out.append(f"| {t} | {p['single-step']:.2f} | {ss_txt} | {p['dad']:.2f} | {pch:+.1f} "
-                   + "".join(cells) + "|\n")
+            gain = "—" if r is None else ("yes" if r.change_mean <= pch else "no")
+            cells += [change_text(r), match(r, pch), gain]
+        body.append(TRow(tuple(cell(c) for c in cells), task=t))
+    out: list[Block] = [
+        Heading(HEADING),
+        Para(f"Change against single-step in %, mean over seeds [{pct} % interval]. "
+             "`dad-paper`: the authors' released loop (off-by-one fixed); `dad`: the best "
+             "variant on validation. *match*: the paper's change lies inside the interval; "
+             "*gain >= paper*: the mean reduction is at least the paper's."),
+        Table(head, "lrrrr" + "rcc" * len(HEADLINE_LEARNERS), tuple(body))]
     missing = sorted(set(PAPER_TABLE1) - {task_name(t) for t in tasks})
     if missing:
-        out.append(f"\nNo records yet for the paper's {', '.join(missing)}.\n")
-    return "".join(out)
+        out.append(Para(f"No records yet for the paper's {', '.join(missing)}."))
+    return out
+
+
+def table1_section(by: dict, tasks: list[str]) -> str:
+    """:func:`table1_blocks` as Markdown."""
+    return markdown(table1_blocks(by, tasks))

@@ -18,7 +18,6 @@ DaD frames of the lowest seed's example window across the horizon, as in Fig. 6(
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +25,7 @@ import numpy as np
 from dadbench.data.cache import load_or_generate
 from dadbench.data.video import frames_of, mean_distance
 from dadbench.errors import DadbenchError
-from dadbench.fileio import atomic_write_bytes
+from dadbench.results.plotting import pyplot, save_png
 from dadbench.tasks.ids import task_name
 from dadbench.tasks.task import get_task
 
@@ -59,20 +58,9 @@ def _dataset(task_id: str, rec: dict):
     return ds
 
 
-def _plt():
-    import matplotlib  # heavy import: only the leaderboard figures need it
-
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def _save(fig, plt, path: Path) -> Path:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    save_png(fig, path, tight=False)
     plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
     return path
 
 
@@ -102,7 +90,7 @@ def fig3_frames(task_id: str, recs: list[dict], path: Path) -> Path | None:
     ex = rec["example_rollout"]
     rows = [("truth", ex["truth"]), ("single-step", ex["baseline_pred"]), ("DaD", ex["pred"])]
     steps = [s for s in FIG3_STEPS if s < len(ex["truth"])]
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(3, len(steps), figsize=(1.6 * len(steps) + 0.8, 5.2),
                              squeeze=False)
     for i, (label, coeffs) in enumerate(rows):
@@ -146,7 +134,7 @@ def fig6_mean_distance(task_id: str, recs: list[dict], path: Path) -> Path | Non
     T = len(ex["truth"])
     steps = sorted({max(1, T // 4), T // 2, (3 * T) // 4, T - 1})
     ds = _dataset(task_id, rec) if task_name(task_id) in FIG6_FRAMES else None
-    plt = _plt()
+    plt = pyplot()
     shown = (("truth", "truth"), ("single-step", "baseline_pred"), ("DaD", "pred"))
     nrow = 1 if ds is None else 1 + len(shown)
     fig = plt.figure(figsize=(max(6.4, 1.5 * len(steps) + 1.0), 3.2 + 1.5 * (nrow - 1)))
