@@ -1,11 +1,17 @@
-"""Screenshot ``leaderboard.html`` in a real headless browser (Debian's ``chromium``).
+"""Screenshot the overview of ``leaderboard.html`` in headless Chromium (Debian's
+``chromium``): ``docs/leaderboard.png``, the picture the README shows.
 
-The suite checks the page's structure with a parser (``tests/test_html.py``); this script
-is the check in a browser, and makes ``docs/leaderboard.png``. From the committed records,
-without touching ``results/``::
+The page opens on its overview (title, one-line summary, the filters, then one matrix per
+domain), so the first ``--height`` CSS pixels of the page are the overview. From the
+committed records, without touching ``results/``::
 
-    dadbench leaderboard --out /tmp/lb
+    dadbench leaderboard --runs results/runs --out /tmp/lb
     python benchmarks/leaderboard_screenshot.py /tmp/lb/leaderboard.html -o docs/leaderboard.png
+
+The suite checks the page's structure with a parser (``tests/test_html.py``); the page's
+behaviour in the browser (filter, sort, links) is checked by
+``benchmarks/leaderboard_browser_check.cjs`` (docs/leaderboard-page.md), which can also
+write the overview cropped to its last matrix.
 
 Needs ``apt-get install -y chromium``. The browser gets a new, empty profile folder and
 no network features, and is stopped after ``--timeout`` seconds.
@@ -25,7 +31,7 @@ FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-
          "--hide-scrollbars")
 
 
-def screenshot(page: Path, out: Path, *, width: int = 1400, height: int = 1800,
+def screenshot(page: Path, out: Path, *, width: int = 1400, height: int = 1500,
                browser: str = "chromium", timeout: float = 120.0) -> Path:
     """Render ``page`` at ``width`` x ``height`` CSS pixels into the PNG ``out``."""
     exe = shutil.which(browser) or browser
@@ -44,7 +50,7 @@ def main(argv=None) -> None:
     ap.add_argument("page", type=Path, help="leaderboard.html")
     ap.add_argument("-o", "--out", type=Path, default=Path("docs/leaderboard.png"))
     ap.add_argument("--width", type=int, default=1400)
-    ap.add_argument("--height", type=int, default=1800)
+    ap.add_argument("--height", type=int, default=1500)
     ap.add_argument("--browser", default="chromium")
     ap.add_argument("--timeout", type=float, default=120.0)
     args = ap.parse_args(argv)

@@ -148,12 +148,20 @@ def _body(md: str) -> str:
                                                                           "- command:")))
 
 
+def _tables(md: str) -> tuple[str, str]:
+    """The board without its figures: the sections before them, and the provenance."""
+    body = _body(md)
+    return (body.split("## Figures")[0].split("## About the numbers")[0].strip(),
+            body.split("## About the numbers")[1].strip())
+
+
 def test_leaderboard_regenerates_from_records(runs, tmp_path):
     res = write_leaderboard(runs, tmp_path, command="dadbench leaderboard")
     md = res["markdown"].read_text()
     assert res["records"] == 4 and len(res["rows"]) == 2
     for needle in ("git commit", "mujoco", "machine:", "Student-t", "## Overview",
-                   "| entry | pendulum-v0 |", "### pendulum-v0", "| dad (rff) | 2 |",
+                   "| entry | pendulum-v0 |", "### pendulum-v0",
+                   "| dad (rff, iterations=2) | 2 |",  # named by what differs from the default
                    "Beside the paper's Table 1", "paper 6.00", "paper 3.32", "figures/",
                    "## Best per task", "## DaD against the field"):
         assert needle in md, needle
@@ -181,7 +189,7 @@ def test_leaderboard_regenerates_from_records(runs, tmp_path):
     again = write_leaderboard(runs, tmp_path, command="dadbench leaderboard", figures=False)
     assert again["csv"].read_text() == res["csv"].read_text()
     md2 = again["markdown"].read_text()
-    assert _body(md2).split("## Figures")[0].strip() == _body(md).split("## Figures")[0].strip()
+    assert _tables(md2) == _tables(md)
 
 
 def test_leaderboard_ignores_temporary_and_foreign_files(runs, tmp_path):

@@ -148,10 +148,10 @@ class _Page:
         if isinstance(b, Table):
             return self.table(b)
         if isinstance(b, Links):
-            return "<ul>" + "".join(f'<li><a href="{html.escape(h)}">'
-                                    f"{_inline(t)}</a></li>" for t, h in b.items) + "</ul>"
+            return "<ul>\n" + "\n".join(f'<li><a href="{html.escape(h)}">{_inline(t)}</a></li>'
+                                        for t, h in b.items) + "\n</ul>"
         if isinstance(b, Bullets):
-            return "<ul>" + "".join(f"<li>{_inline(t)}</li>" for t in b.items) + "</ul>"
+            return "<ul>\n" + "\n".join(f"<li>{_inline(t)}</li>" for t in b.items) + "\n</ul>"
         if isinstance(b, Figure):
             src = html.escape(b.href)
             return (f'<figure><a href="{src}"><img src="{src}" loading="lazy" '

@@ -154,7 +154,10 @@ def board_blocks(rows: list[Row], prov: dict, *, figures: list[dict] | None = No
     if not rows:
         return out + [Para("_No records yet: run `dadbench sweep`._")] + _about(
             prov, dropped, confidence)
-    by = {(r.task, r.learner): r for r in rows if r.base_full == "rff" and not r.config}
+    # the paper's tables: the RFF row of each learner, at the default configuration where
+    # the learner has several
+    by = {(r.task, r.learner): r for r in rows
+          if r.base_full == "rff" and (not r.config or not r.several_settings)}
     out += overview_blocks(rows) + best_blocks(rows) + field_blocks(rows)
     tasks = sorted({r.task for r in rows if task_name(r.task) in PAPER_TABLE1})
     if tasks:
