@@ -374,6 +374,9 @@ def test_dad_against_the_field_uses_the_paired_test():
     assert f.field.learner == "bptt"  # the best learner that is not DaD (dad-paper is)
     assert f.best.learner == "dad-paper"
     assert f.test.n == 4 and f.test.diff == pytest.approx(-2.075) and f.test.separable()
+    # a learner the package does not know yet (a plugin's records) joins the field
+    (f,) = field_results(leaderboard_rows(recs + _many("narx", [4.0, 4.2, 3.9, 4.1])))
+    assert f.field.learner == "narx" and f.test.diff == pytest.approx(-1.05)
     assert f.verdict.startswith("DaD better")
     tie = _many("dad", [3.0, 3.5, 2.5, 3.0]) + _many("bptt", [3.1, 2.9, 3.2, 2.9])
     (g,) = field_results(leaderboard_rows(tie))

@@ -98,7 +98,9 @@ def overview_blocks(rows: list[Row]) -> list[Block]:
 def best_blocks(rows: list[Row]) -> list[Block]:
     """The best entry per task (the README's compact table)."""
     body = []
-    for t, rs in best_rows(rows).items():
+    order = list(DOMAINS)
+    for t, rs in sorted(best_rows(rows).items(), key=lambda kv: (order.index(kv[1][0].domain),
+                                                                  kv[0])):
         b, ties = rs[0], rs[1:]
         body.append(TRow((Cell(DOMAINS[b.domain].split(" (")[0]), Cell(t), Cell(b.name),
                           Cell(pm(b.score_mean, b.score_half), href="#" + anchor(b),
