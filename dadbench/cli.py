@@ -36,13 +36,18 @@ def cli(debug):
 @cli.command("list")
 @click.option("--json", "as_json", is_flag=True, help="Print as JSON.")
 @click.option("--task", "-t", "task_files", multiple=True, metavar="FILE.toml",
-              help="Also list this task file (repeatable), with its split sizes and the hash of "
-                   "its seed-0 dataset (generated into the cache if needed).")
-def list_cmd(as_json, task_files):
+              help="Also list this task file (repeatable), with its sampling and spec hash.")
+@click.option("--hash", "dataset_hash", is_flag=True,
+              help="With --task: also generate each file's seed-0 dataset (or read it from "
+                   "the cache) and print its split sizes and content hash (can take minutes).")
+def list_cmd(as_json, task_files, dataset_hash):
     """List tasks, learners and base regressors."""
     from dadbench.results.catalogue import catalogue, format_catalogue
 
-    cat = catalogue(task_files)
+    if dataset_hash and not task_files:
+        raise click.UsageError("--hash needs --task FILE.toml: name the task file whose "
+                               "seed-0 dataset to hash")
+    cat = catalogue(task_files, dataset_hash=dataset_hash)
     click.echo(json.dumps(cat, indent=2) if as_json else format_catalogue(cat))
 
 

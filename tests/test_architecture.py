@@ -36,6 +36,8 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
 LAZY_INTERNAL = {
     "dadbench": "``import dadbench`` stays light: LearnedDynamicsEnv loads gymnasium",
     "dadbench.cli": "each command imports only its own stage, so --help and list start fast",
+    "dadbench.results.catalogue": "a cached listing is read without importing mujoco or "
+                                  "scikit-learn; the tasks and learners load on a miss only",
 }
 MAX_LINES = 400
 

@@ -495,9 +495,10 @@ def test_no_initial_state_variety_warns(ws, text, capsys):
 
 def test_list_shows_a_task_file(ws, capsys):
     p = _write(ws, "probe.toml", GOOD_TOML)
-    code, out, err = _cli(["list", "--task", p], capsys)
+    code, out, err = _cli(["list", "--task", p, "--hash"], capsys)
     assert code == 0 and "probe-v0" in out
-    # a file given by path also shows its splits and its seed-0 dataset hash (issue 20)
+    # a file given by path with --hash also shows its splits and its seed-0 dataset hash
+    # (issue 20; only behind --hash since issue 31: it generates the dataset)
     from dadbench.data import load_or_generate
     from dadbench.tasks import load_task
     ds, _ = load_or_generate(load_task(p).validate(), seed=0)
