@@ -17,7 +17,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from benchmarks import perf  # noqa: E402
-from benchmarks.perf import end_to_end, incremental, memory, rates, report, scaling  # noqa: E402
+from benchmarks.perf import (  # noqa: E402
+    end_to_end,
+    incremental,
+    machine_rates,
+    memory,
+    rates,
+    report,
+    scaling,
+)
 from benchmarks.perf.harness import run_bench  # noqa: E402
 
 
@@ -56,9 +64,20 @@ def test_bench_tiny_writes_json_and_markdown(tmp_path):
     f = data["figures"]["f"]
     assert [r["K"] for r in f["runs"]] == list(perf.SIZES["tiny"]["f_K"])
     assert len(f["marginal_s_per_traj"]) == len(f["runs"]) - 1
+    # every figure carries the machine's rates, probed in this process before and after it
+    for key, fig in data["figures"].items():
+        mr = fig["machine_rates"]
+        for k in ("gram", "trig32", "mj_step"):
+            assert mr["before"][f"{k}_per_s"] > 0 and mr["after"][f"{k}_per_cpu_s"] > 0
+            assert mr["mean"][f"{k}_per_s"] == (mr["before"][f"{k}_per_s"]
+                                                + mr["after"][f"{k}_per_s"]) / 2
+        assert fig["normalised"]["kind"].startswith("a ratio"), key  # a, c, d, f: ratios
     # the markdown table has one row per figure, and names the BLAS thread count
     for key in "abcdef":
         assert f"| {key} |" in md
+    assert "| c | incremental vs refit-everything |" in md and "retired: see (k)" in md
+    assert "gram 38.9 GFLOP/s, trig32 437 M values/s, mj_step 56.8 k steps/s" in md
+    assert machine_rates.short(data["figures"]["d"]["machine_rates"]["mean"]) in md
     assert "pinned to **1 thread(s)**" in md
     assert res["figures"]["a"]["ratio"] == a["ratio"]
     # --merge reruns one figure and keeps the others, each with its own time stamp; through
@@ -279,3 +298,39 @@ def test_ray_figure_times_both_executors_and_checks_the_records(tmp_path):
                           "mode": "tiny", "command": "x", "created": "now",
                           "git_commit": "g", "figures": {"n": fig}, "notes": []})
     assert "| n | Ray, 2 workers vs 1 |" in md
+
+
+def test_a_time_target_is_judged_at_the_reference_rates_too():
+    """A run at half the reference rates that takes 90 s (10 s generating) is 45 s at the
+    reference rates: missed on the wall, met there; a smoke run is met nowhere."""
+    ref = machine_rates.REFERENCE
+    half = {f"{k}_per_s": v / 2 for k, v in ref.items()}
+    e = {"wall_s": 90.0, "record_timings": {"dataset_seconds": 10.0}, "met": False,
+         "trajectories": None}
+    got = machine_rates.normalised("end_to_end", e, half)
+    assert got["seconds"] == 45.0 and got["met"] is True and got["wall_s"] == 90.0
+    assert "mj_step" in got["how"] and "gram" in got["how"]
+    smoke = {**e, "wall_s": 30.0, "met": False, "trajectories": 8}  # missed: a smoke run
+    assert machine_rates.normalised("end_to_end", smoke, half)["met"] is False
+    fast = {f"{k}_per_s": 2 * v for k, v in ref.items()}  # a faster machine: 40 s is 80 s
+    sweep = {"wall_s": 1000.0, "met": True}
+    assert machine_rates.normalised("sweep_wall", sweep, fast) == {
+        "kind": "time", "seconds": 2000.0, "wall_s": 1000.0, "limit_s": 1200.0,
+        "how": "wall x gram rate / reference", "met": False}
+    assert machine_rates.normalised("scaling", {"met": True}, fast)["kind"].startswith(
+        "a ratio")
+    assert machine_rates.normalised("memory", {"met": True}, fast)["kind"] == (
+        "memory, not a time")
+    md = report.markdown({"machine": {"blas_pinned_threads": 1}, "mode": "tiny",
+                          "command": "x", "created": "now", "git_commit": "g", "notes": [],
+                          "figures": {"l": {**_SWEEP_FIG, "normalised": machine_rates.normalised(
+                              "sweep_wall", _SWEEP_FIG, fast)}}})
+    assert ("| **2000.0 s** (wall x gram rate / reference) |" in md
+            and "yes (wall); **no** at the reference rates" in md)
+
+
+_SWEEP_FIG = {"wall_s": 1000.0, "met": True, "cells": 2, "cells_seconds": 900.0,
+              "datasets_seconds": 1.0, "cell_seconds": 1800.0, "issue_cell_seconds": 9047.0,
+              "speedup_vs_issue": 5.0, "compared_with_committed": 0, "metrics_differing": [],
+              "tasks": ["pendulum"], "source": "run", "parallel_efficiency": 0.9,
+              "per_learner": {}}

@@ -8,8 +8,10 @@ and ``bench.md``, one module per question:
     ``sin``, Cholesky of the Gram matrix), all measured in the same run;
 (b) :mod:`.memory`: peak RSS of DaD (RFF ridge) at N = 5 and N = 50 iterations, each in a
     fresh process;
-(c) :mod:`.incremental`: incremental normal equations against refitting features and Gram
-    on the whole aggregate every iteration (the reference code's approach), against N;
+(c) :mod:`.incremental`: incremental normal equations against a home-made refit of features
+    and Gram on the whole aggregate every iteration, against N. Retired (issue 31): at
+    K = 100 its cost is fixed overheads, not the refit, so its 10x target said little;
+    (k), against the authors' own loop, is the anchor now. It runs only with ``--only c``;
 (d) :mod:`.generation`: dataset generation throughput against a raw ``mj_step`` loop, raw
     ``mujoco.rollout`` and (closed-loop tasks) raw ``mujoco.batch`` stepping of the same
     model, 1 and 2 threads;
@@ -29,7 +31,14 @@ and ``bench.md``, one module per question:
     DaD, DaD, BPTT, lagged-error): each cell's functions with the largest own time.
 (n) :mod:`.ray`: Ray with 2 workers against 1 and against the local pool
     (:mod:`benchmarks.ray_scaling`'s measurement).
-(h) to (n) run when asked for by letter (``--only hijklmn``).
+A plain run measures a, b, d, e, f and k; (c) and (g) to (n) run when asked for by
+letter (``--only hijklmn``).
+
+Every figure carries the machine's rates, measured in the same process just before and
+just after it (:mod:`.machine_rates`: the Gram update's syrk, float32 trig, raw
+``mj_step``), and every time target is judged on its wall time (the headline) and on that
+time scaled to a stated reference machine's rates, so that a slower machine shows as
+slower, not as a regression.
 
 :mod:`.harness` runs them and writes the results, :mod:`.report` renders the markdown.
 
@@ -53,7 +62,7 @@ from typing import Any
 FIGURES: dict[str, str] = {
     "a": "roofline",
     "b": "memory",
-    "c": "incremental",
+    "c": "incremental",  # retired (issue 31) in favour of (k); run with --only c
     "d": "generation",
     "e": "end_to_end",
     "f": "scaling",
@@ -61,7 +70,7 @@ FIGURES: dict[str, str] = {
     "h": "sweep",  # run with --only h (not in the default set)
     "i": "bptt_kernel",  # run with --only i (not in the default set)
     "j": "control",  # run with --only j (not in the default set)
-    "k": "anchor",  # run with --only k (not in the default set)
+    "k": "anchor",  # in the default set since (c) retired
     "l": "sweep_wall",  # run with --only l (not in the default set; about an hour)
     "m": "profile",  # run with --only m (not in the default set)
     "n": "ray",  # run with --only n (not in the default set; needs Ray)
@@ -71,7 +80,8 @@ FIGURES: dict[str, str] = {
 TARGETS: dict[str, str] = {
     "roofline": "<= 1.3x the roofline bound",
     "memory": "flat: RSS(N=50) within 10 % of RSS(N=5)",
-    "incremental": ">= 10x at N = 20, ratio growing with N",
+    "incremental": "retired (issue 31) in favour of (k), the authors' own loop (was: >= 10x "
+                   "at N = 20)",
     "generation": "generation >= 70 % of raw multithreaded stepping",
     "end_to_end": "<= 60 s on 2 cores",
     "scaling": "linear in K",

@@ -8,7 +8,7 @@ import json
 import sys
 
 from .. import perf
-from .harness import render, run_bench
+from .harness import DEFAULT_FIGURES, render, run_bench
 from .memory import child_rss
 from .report import markdown
 
@@ -22,7 +22,9 @@ def main(argv: list[str] | None = None) -> int:
     g.add_argument("--tiny", action="store_true", help="the test suite's sizes (seconds)")
     ap.add_argument("--out", default="results/bench", help="output folder")
     ap.add_argument("--threads", type=int, default=1, help="BLAS threads (pinned)")
-    ap.add_argument("--only", default="abcdef", help="figures to run, e.g. 'acf'")
+    ap.add_argument("--only", default=DEFAULT_FIGURES,
+                    help=f"figures to run, e.g. 'adf' (default {DEFAULT_FIGURES}; (c) is "
+                         "retired in favour of (k) and runs only when named)")
     ap.add_argument("--task", default=None, help="task for (a), (b), (c), (e), (f)")
     ap.add_argument("--cache", default=None, help="dataset cache folder")
     ap.add_argument("--e-threads", type=int, default=None,

@@ -17,6 +17,7 @@ from .control import control_figure
 from .end_to_end import end_to_end_figure
 from .generation import generation_figure
 from .incremental import incremental_figure
+from .machine_rates import MachineProbe, beside, normalised
 from .memory import memory_figure
 from .profile_cells import cell_profile_figure
 from .ray import ray_figure
@@ -28,10 +29,13 @@ from .sweep_cost import bptt_kernel_figure, sweep_cost_figure
 from .sweep_wall import PAPER_TASKS, sweep_wall_figure
 
 COMMAND = "python -m benchmarks.perf"
+#: The figures a plain run measures. (c), incremental against a home-made refit, is
+#: retired (issue 31) in favour of (k), against the authors' own loop; ``--only c`` runs it.
+DEFAULT_FIGURES = "abdefk"
 
 
 def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads: int = 1,
-              only: str = "abcdef", task_ref: str | None = None, cache=None,
+              only: str = DEFAULT_FIGURES, task_ref: str | None = None, cache=None,
               e_threads: int | None = None, merge: bool = False,
               sweep_runs: str | Path | None = None, sweep_summary: str | Path | None = None,
               progress: Callable[[str], None] | None = None) -> dict[str, Any]:
@@ -99,19 +103,25 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
             "ray": lambda: ray_figure(repeats=S.get("n_repeats", 2), seeds=S.get("n_seeds", 6),
                                       trajectories=S.get("n_K", 200)),
         }
+        probe = MachineProbe(S["rate_repeats"])  # the machine's rates, beside each figure
         for key, name in FIGURES.items():
             if key not in only or (name == "end_to_end" and not S["e"]):
                 continue
             say(f"figure ({key}) {name} ...")
+            before = probe.sample()
             t0 = time.perf_counter()
             stamp = {"measured_at": now_iso(), "git_commit": res["git_commit"],
                      "loadavg_before": loadavg()}
             try:
-                res["figures"][key] = jobs[name]()
+                fig = jobs[name]()
             except Exception as exc:  # a failing figure is reported, the others still run
-                res["figures"][key] = {"error": f"{type(exc).__name__}: {exc}", "met": False}
-            res["figures"][key]["bench_seconds"] = time.perf_counter() - t0
-            res["figures"][key].update(stamp)
+                fig = {"error": f"{type(exc).__name__}: {exc}", "met": False}
+            fig["bench_seconds"] = time.perf_counter() - t0
+            fig.update(stamp)
+            fig["machine_rates"] = beside(before, probe.sample())
+            if "error" not in fig:
+                fig["normalised"] = normalised(name, fig, fig["machine_rates"]["mean"])
+            res["figures"][key] = fig
             say(f"figure ({key}) done in {time.perf_counter() - t0:.1f} s")
             write(res, out)  # partial results survive an interrupted run
     res["loadavg_end"] = loadavg()

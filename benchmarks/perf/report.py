@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from . import target
+from .machine_rates import REFERENCE, REFERENCE_SOURCE, short
 
 
 def pct(x) -> str:
@@ -39,21 +40,46 @@ def markdown(res: dict[str, Any]) -> str:
         *([f"Figures {', '.join(res['merged_from']['figures'])} are kept from the run of "
            f"{res['merged_from']['created']} (git {res['merged_from']['git_commit']}); each "
            "figure records when it was measured.", ""] if res.get("merged_from") else []),
-        "Every figure is a ratio of two timings from one run. Single-threaded compute "
-        "is timed in process CPU time; generation and the end-to-end run in wall time.", "",
-        "| # | measurement | result | target | met |", "|---|---|---|---|---|",
+        "Every figure is a ratio of two timings from one run, or a time. Single-threaded "
+        "compute is timed in process CPU time; generation and the end-to-end run in wall "
+        "time.", "",
+        "Beside each figure, the machine's rates measured in the same process just before "
+        "and after it (mean of the two; `benchmarks/perf/machine_rates.py`): the Gram "
+        "update's syrk at 1001 features, float32 cos and sin, raw `mj_step` of cartpole on "
+        "one thread. A time target is judged on the wall time (the headline) and on that "
+        "time at the reference rates (wall x rate measured / reference rate): "
+        + short({f"{k}_per_s": v for k, v in REFERENCE.items()})
+        + f", from {REFERENCE_SOURCE}. A slower machine then shows as slower, not as a "
+        "regression. Figure (c), incremental against a home-made refit at K = 100, is "
+        "retired in favour of (k), against the authors' own loop (issue 31): at that K its "
+        "cost was fixed overheads, not the refit.", "",
+        "| # | measurement | result | rates beside it | at the reference rates | target | "
+        "met |", "|---|---|---|---|---|---|---|",
     ]
     F = res["figures"]
 
     def row(k, what, result):
         f = F.get(k)
         if f is None:
-            lines.append(f"| {k} | {what} | not run | {target(k)} | - |")
-        elif "error" in f:
-            lines.append(f"| {k} | {what} | error: {f['error']} | {target(k)} | no |")
+            if k != "c":  # retired: no row unless an earlier run measured it
+                lines.append(f"| {k} | {what} | not run | - | - | {target(k)} | - |")
+            return
+        rates = (short(f["machine_rates"]["mean"]) if f.get("machine_rates")
+                 else "not probed (measured before issue 31)")
+        if "error" in f:
+            lines.append(f"| {k} | {what} | error: {f['error']} | {rates} | - | {target(k)} "
+                         "| no |")
+            return
+        met, norm = ("yes" if f["met"] else "**no**"), f.get("normalised") or {}
+        if k == "c":
+            met = "retired: see (k)"
+        if norm.get("kind") == "time" and norm.get("seconds") is not None:
+            at_ref = f"**{norm['seconds']:.1f} s** ({norm['how']})"
+            met += f" (wall); {'yes' if norm['met'] else '**no**'} at the reference rates"
         else:
-            lines.append(f"| {k} | {what} | {result(f)} | {target(k)} | "
-                         f"{'yes' if f['met'] else '**no**'} |")
+            at_ref = norm.get("kind", "-")
+        lines.append(f"| {k} | {what} | {result(f)} | {rates} | {at_ref} | {target(k)} | "
+                     f"{met} |")
 
     row("a", "DaD iteration vs roofline", lambda f: (
         f"**{f['ratio']:.2f}x** the bound from rates probed beside each iteration "
@@ -217,7 +243,7 @@ def markdown(res: dict[str, Any]) -> str:
         lines.append("")
     if "c" in F and "error" not in F["c"]:
         f = F["c"]
-        lines += ["## (c) Cumulative DaD time against N", "",
+        lines += ["## (c) Cumulative DaD time against N (retired in favour of (k))", "",
                   "| N | incremental CPU s | refit CPU s | ratio |", "|---|---|---|---|"]
         for i, (a, b) in enumerate(zip(f["incremental_cum_cpu_s"], f["refit_cum_cpu_s"],
                                        strict=False)):
@@ -320,7 +346,8 @@ def explain(F: dict[str, Any]) -> list[str]:
             row_ratio = (c["refit_rows_processed_total"]
                          / max(1, c["incremental_rows_processed_total"]))
             notes.append(
-                f"(c) The ratio grows linearly with N, by {slope:.2f} per iteration: refitting "
+                "(c) Retired in favour of (k), the authors' own loop (issue 31); kept from "
+                f"an earlier run. The ratio grows linearly with N, by {slope:.2f} per iteration: refitting "
                 "processes the whole aggregate (iterate 0 plus every iteration's pairs) each "
                 f"time, {c['refit_rows_processed_total']} rows over N={c['iterations']} "
                 f"against {c['incremental_rows_processed_total']} incrementally. Both pay the "
