@@ -191,7 +191,8 @@ def test_scaling_linearity_rule_allows_a_constant_but_not_curvature(monkeypatch,
 
 
 def test_e_runs_fresh_then_cached_and_a_smoke_run_never_meets_the_target():
-    e = end_to_end.end_to_end_figure("pendulum", threads=1, K=8)
+    e = end_to_end.end_to_end_figure("pendulum", threads=1, K=8, N=2)
+    assert e["command"] == "dadbench run --task pendulum --learner dad -k 8 -n 2"
     warm = e["cached_dataset_run"]
     assert e["wall_s"] > 0 and warm["wall_s"] > 0
     # the same dataset (from the cache the first run filled) gives the same result
@@ -263,8 +264,10 @@ def test_profile_figure_names_each_cells_costliest_functions(tmp_path):
     from benchmarks.perf import profile_cells
 
     S = perf.SIZES["tiny"]
-    fig = profile_cells.cell_profile_figure(S["m_task"], trajectories=S["m_K"], top=3,
+    fig = profile_cells.cell_profile_figure(S["m_task"], trajectories=S["m_K"],
+                                            iterations=S["m_N"], top=3,
                                             cells=(("dad", "tree"), ("lagged-error", "rff")))
+    assert fig["iterations"] == S["m_N"]
     assert [c["cell"].split("/")[1:3] for c in fig["cells"]] == [
         ["dad", "tree"], ["lagged-error", "rff"]]
     for c in fig["cells"]:

@@ -118,7 +118,7 @@ SIZES: dict[str, dict[str, Any]] = {
              "d_tasks": ("cartpole",), "h_task": "pendulum", "h_learners": ("single-step",),
              "i_tasks": ("pendulum",), "i_pairs": 1, "i_K": 12, "k_K": 12, "k_N": 2,
              "l_tasks": ("pendulum",), "l_seeds": 2, "l_K": 12,
-             "l_learners": ("single-step",), "m_task": "pendulum", "m_K": 12,
+             "l_learners": ("single-step",), "m_task": "pendulum", "m_K": 12, "m_N": 2,
              "n_seeds": 1, "n_K": 12, "n_repeats": 1},
 }
 

@@ -15,10 +15,12 @@ from . import TARGETS
 from .common import child_env, loadavg
 
 
-def end_to_end_figure(task_ref: str, *, threads: int, K: int | None = None) -> dict[str, Any]:
-    """Wall time of the CLI run, default configuration (``K``: fewer trajectories, for the
-    smoke run): first with a fresh dataset cache (a user's first run, which generates the
-    dataset; this one is held to the target), then again with that cache warm."""
+def end_to_end_figure(task_ref: str, *, threads: int, K: int | None = None,
+                      N: int | None = None) -> dict[str, Any]:
+    """Wall time of the CLI run, default configuration (``K``, ``N``: fewer trajectories
+    and iterations, for the smoke run): first with a fresh dataset cache (a user's first
+    run, which generates the dataset; this one is held to the target), then again with
+    that cache warm."""
     from dadbench.results.records import baseline_metrics, read_record, test_metrics
 
     runs = []
@@ -29,6 +31,8 @@ def end_to_end_figure(task_ref: str, *, threads: int, K: int | None = None) -> d
                    "--learner", "dad", "--json", "-o", str(Path(tmp) / f"runs{i}")]
             if K is not None:
                 cmd += ["-k", str(int(K))]
+            if N is not None:
+                cmd += ["-n", str(int(N))]
             before = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
             res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
@@ -44,9 +48,9 @@ def end_to_end_figure(task_ref: str, *, threads: int, K: int | None = None) -> d
                          "single_step_nrmse_pct": baseline_metrics(rec)["nrmse_pct"]})
     first, warm = runs
     shown = ["dadbench", *cmd[3:8], *cmd[11:]]
-    return {"task": task_ref, "command": " ".join(shown), "trajectories": K,
+    return {"task": task_ref, "command": " ".join(shown), "trajectories": K, "iterations": N,
             "blas_threads": int(threads), **first, "cached_dataset_run": warm,
             "loadavg_after": loadavg(), "target": TARGETS["end_to_end"],
             # the target is about the default configuration; a smoke run (K given) never
             # counts as meeting it
-            "met": bool(K is None and first["wall_s"] <= 60.0)}
+            "met": bool(K is None and N is None and first["wall_s"] <= 60.0)}

@@ -99,7 +99,8 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
                 trajectories=S.get("l_K"), learners=S.get("l_learners"), runs=sweep_runs,
                 summary=sweep_summary),
             "profile": lambda: cell_profile_figure(S.get("m_task", "helicopter"),
-                                                   trajectories=S.get("m_K"), cache=cache),
+                                                   trajectories=S.get("m_K"),
+                                                   iterations=S.get("m_N"), cache=cache),
             "ray": lambda: ray_figure(repeats=S.get("n_repeats", 2), seeds=S.get("n_seeds", 6),
                                       trajectories=S.get("n_K", 200)),
         }

@@ -156,5 +156,8 @@ def short(rates: dict[str, float] | None) -> str:
     steps/s``."""
     if not rates:
         return "-"
-    return ", ".join(f"{k} {rates[f'{k}_per_s'] / div:.3g} {unit}"
+    def num(x: float) -> str:
+        return f"{x:.1f}" if x < 100 else f"{x:.0f}"
+
+    return ", ".join(f"{k} {num(rates[f'{k}_per_s'] / div)} {unit}"
                      for k, (unit, div) in UNITS.items() if f"{k}_per_s" in rates)

@@ -40,8 +40,10 @@ def top_functions(stats: pstats.Stats, total: float, n: int) -> list[dict[str, A
 
 
 def cell_profile_figure(task_ref: str = "helicopter", *, seed: int = 0, cells=CELLS,
-                        trajectories: int | None = None, top: int = 5,
-                        cache=None) -> dict[str, Any]:
+                        trajectories: int | None = None, iterations: int | None = None,
+                        top: int = 5, cache=None) -> dict[str, Any]:
+    """Profile ``cells`` ((learner, base) pairs) on one dataset; ``trajectories`` and
+    ``iterations``: smaller than the sweep's (the smoke sizes), default the sweep's."""
     from threadpoolctl import threadpool_limits
 
     from dadbench.model.tuning_cache import sharing
@@ -59,7 +61,7 @@ def cell_profile_figure(task_ref: str = "helicopter", *, seed: int = 0, cells=CE
             c0 = time.process_time()
             prof.enable()
             rec = run_experiment(task_ref, learner, seed=seed, trajectories=trajectories,
-                                 out_dir=None, cache=cache, **kw)
+                                 iterations=iterations, out_dir=None, cache=cache, **kw)
             prof.disable()
             cpu = time.process_time() - c0
             st = pstats.Stats(prof)
@@ -67,6 +69,7 @@ def cell_profile_figure(task_ref: str = "helicopter", *, seed: int = 0, cells=CE
                         "cpu_s": cpu, "profiled_s": float(st.total_tt),
                         "test_nrmse_pct": rec["metrics"]["test"]["nrmse_pct"],
                         "top": top_functions(st, float(st.total_tt), top)})
-    return {"task": task_ref, "seed": seed, "cells": out, "loadavg_start": load0,
+    return {"task": task_ref, "seed": seed, "iterations": iterations, "cells": out,
+            "loadavg_start": load0,
             "loadavg_end": loadavg(), "target": "where the time goes (no target)",
             "met": True}
