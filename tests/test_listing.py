@@ -146,3 +146,13 @@ def test_list_task_file_generates_only_with_hash(tmp_path, monkeypatch, capsys):
 def test_hash_without_a_task_file_is_a_usage_error(capsys):
     code, out, err = run_cli(["list", "--hash"], capsys)
     assert code == 2 and "--hash needs --task" in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_unwritable_cache_folder_still_lists(tmp_path, monkeypatch):
+    """The kept listing is an optimisation: a cache folder that cannot be written (here a
+    plain file in its place) costs the build, never the command."""
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("x")
+    monkeypatch.setenv("DADBENCH_CACHE", str(blocker / "cache"))
+    cat, _ = _listed()
+    assert "pendulum-v0" in cat["tasks"] and blocker.read_text() == "x"
