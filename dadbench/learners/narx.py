@@ -80,6 +80,8 @@ class NARX(Learner):
     tune : str
         The criterion of the runner's single-step RFF baseline; narx's own lags and degree
         are always chosen on the validation multi-step error.
+    base, base_params
+        The regressor of the runner's single-step baseline (narx has no base regressor).
     random_state : int
         Unused (FROLS is deterministic); kept for the learner contract.
 
@@ -107,7 +109,7 @@ class NARX(Learner):
 
     def __init__(self, *, lags=(1, 2), degrees=(1, 2, 3), n_info_values=15,
                  info_criteria="aic", max_candidates=600, target="next",
-                 tune="one-step-cv", random_state=0):
+                 tune="one-step-cv", base="rff", base_params=None, random_state=0):
         self.lags = lags
         self.degrees = degrees
         self.n_info_values = n_info_values
@@ -115,11 +117,13 @@ class NARX(Learner):
         self.max_candidates = max_candidates
         self.target = target
         self.tune = tune
+        self.base = base
+        self.base_params = base_params
         self.random_state = random_state
 
     @classmethod
     def trial_params(cls, params: dict) -> dict:
-        return {"tune": "none", "lags": [1], "degrees": [1], "n_info_values": 3}
+        return {**super().trial_params(params), "lags": [1], "degrees": [1], "n_info_values": 3}
 
     def _fit_point(self, train, U, lag: int, degree: int) -> NARXModel:
         models = []

@@ -47,8 +47,8 @@ def import_sysidentpy():
     try:
         from sysidentpy.basis_function import Polynomial
         from sysidentpy.model_structure_selection import FROLS
-        from sysidentpy.parameter_estimation import LeastSquares
         from sysidentpy.model_structure_selection.ofr_base import get_min_info_value
+        from sysidentpy.parameter_estimation import LeastSquares
         from sysidentpy.utils.information_matrix import build_lagged_matrix
     except ImportError as exc:
         raise DadbenchError(f"the narx learner needs sysidentpy ({exc}): install it with "
@@ -142,7 +142,8 @@ class NARXModel:
 
     Parameters
     ----------
-    models : list of d fitted FROLS, model j with exogenous columns ``order[j]``
+    models : list of d fitted FROLS, model j with exogenous columns ``order[j]`` (kept as
+        ``models``)
     lag : int, every model's ``max_lag``
     bounds : (lo, hi), the divergence bound box of the states
     n_inputs : int
@@ -153,6 +154,7 @@ class NARXModel:
         self.bounds = bounds
         self.n_inputs = int(n_inputs)
         self.d = len(models)
+        self.models = list(models)
         self.terms = [(exponents(m), np.asarray(m.theta, dtype=np.float64).reshape(-1))
                       for m in models]
         self.final_models = [np.asarray(m.final_model).tolist() for m in models]
