@@ -15,8 +15,10 @@ shared rollout on the validation trajectories, the benchmark's metric; the best 
 returned, and training stops after ``patience`` epochs without improvement. Prediction
 and scoring are then exactly those of every other learner.
 
-The defaults (horizon, width, learning rate) come from the grid of
-``benchmarks/multistep_nn_grid.py`` (``docs/multistep_nn.md``). PyTorch is an optional
+The defaults (horizon k = 5, width 128, Adam step 3e-3) come from the grid of
+``benchmarks/multistep_nn_grid.py`` (``docs/multistep_nn.md``): k in {5, 10} x width in
+{64, 128} x step in {1e-3, 3e-3}, the lowest mean validation multi-step error over
+pendulum, cartpole and helicopter (seed 0). PyTorch is an optional
 extra: ``pip install torch==2.13.0`` (``dadbench[nn]``).
 """
 
@@ -99,8 +101,8 @@ class MultiStepNN(Learner):
         "stride": [POSITIVE_INT],
     }
 
-    def __init__(self, *, horizon=10, width=64, depth=2, learning_rate=1e-3,
-                 batch_size=256, epochs=40, patience=6, starts="every", stride=1,
+    def __init__(self, *, horizon=5, width=128, depth=2, learning_rate=3e-3,
+                 batch_size=256, epochs=30, patience=5, starts="every", stride=1,
                  target="delta", tune="one-step-cv", base="rff", base_params=None,
                  random_state=0):
         self.horizon = horizon

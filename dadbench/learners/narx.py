@@ -16,6 +16,18 @@ free-run error (the benchmark's metric, rollouts from ``x_0`` only) is returned.
 point with more than ``max_candidates`` candidate terms per output is skipped (its
 regressor matrix is n_rows x candidates; the helicopter's 21 channels at degree 3 give
 2,024), and the history says so.
+
+Why the information criterion, not a fixed ``n_terms``: it is what sysidentpy does when
+called directly (``order_selection=True``, AIC over 15 values), it sizes each output on
+its own (3 to 30 terms on cartpole), and a term count on validation would be a third grid
+axis of d fits each. Its cost is one ERR run per output, not one per candidate count:
+FROLS selects greedily, so :func:`~dadbench.model.narx_model.fit_frols` scores the
+prefixes of one run (sysidentpy's ``information_criterion`` reruns the selection for
+every count, 9.0 of 11.2 s of one cartpole-sized fit in a profile); tests check the
+values equal sysidentpy's.
+
+The first steps of a rollout: lags before t = 0 are ``x_0`` (and ``u_0``) repeated, so a
+scored rollout starts from ``x_0`` alone, as every other learner's; lag 1 needs no past.
 """
 
 from __future__ import annotations
