@@ -35,7 +35,8 @@ for _mod in pkgutil.iter_modules(__path__):  # each module registers its own lea
 ENTRY_POINT_GROUP = "dadbench.learners"
 
 #: The order ``dadbench list`` and the default sweep show the built-ins in (others follow).
-_LISTING = ("single-step", "dad", "lagged-error", "bptt", "dad-paper", "single-step-ms")
+_LISTING = ("single-step", "dad", "lagged-error", "bptt", "dad-paper", "single-step-ms",
+            "scheduled-sampling", "trajectory")
 
 
 def _registry() -> Registry:
