@@ -158,3 +158,21 @@ def test_runs_end_to_end_from_the_cli(tmp_path, capsys):
     ex = rec["example_rollout"]
     assert len(ex["pred"]) == len(ex["truth"]) == len(ex["baseline_pred"])
     assert np.isfinite(rec["metrics"]["test"]["nrmse_pct"])
+
+
+def test_tuning_sees_a_subsample_the_fit_all_pairs(monkeypatch):
+    from dadbench.learners import trajectory
+
+    train, _, _, _ = _linear_system(T=6)
+    monkeypatch.setattr(trajectory, "TUNE_ROWS", 60)
+    seen, real = [], trajectory.tune_pairs
+
+    def spy(X, Y, groups, **kw):
+        seen.append(len(X))
+        return real(X, Y, groups, **kw)
+
+    monkeypatch.setattr(trajectory, "tune_pairs", spy)
+    est = make_learner("trajectory", base_params={"n_features": 10}, starts="every").fit(
+        train, train)
+    assert seen == [60] and est.history_[0]["pairs"] == 40 * (5 + 4 + 3 + 2 + 1)
+    assert est.tuning_["best"] == {k: est.base_params_[k] for k in ("sigma", "alpha")}

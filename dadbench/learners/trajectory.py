@@ -22,7 +22,8 @@ regressor's input width): ``tune="one-step-cv"`` by 3-fold cross-validation of t
 model's regression loss with folds split by trajectory (its "one step" is the whole jump
 from ``x_0`` to ``x_t``, so this is the criterion the single-step learner uses, applied to
 this model's own loss); ``"multi-step-val"`` by the validation trajectories' multi-step
-error; ``"none"`` uses ``base_params`` as given. Other bases are used as given.
+error; ``"none"`` uses ``base_params`` as given. Other bases are used as given. The
+search sees at most :data:`TUNE_ROWS` pairs (a uniform subsample), the fit all of them.
 """
 
 from __future__ import annotations
@@ -40,6 +41,11 @@ from dadbench.model.rollout import data_bounds
 from dadbench.model.trajectory_model import TrajectoryModel, trajectory_pairs, trajectory_targets
 from dadbench.model.tuning import ALPHA_GRID, SIGMA_GRID, trajectory_folds
 from dadbench.seeding import rng as named_rng
+
+#: The sigma / lambda search uses a uniform subsample of at most this many pairs (the
+#: pairs from x_0 of the tasks' default 800 training trajectories of 30 states: 23,200);
+#: the model is then fit on all of them.
+TUNE_ROWS = 25_000
 
 
 def tune_pairs(X, Y, groups, *, criterion: str, fixed: dict, random_state: int,
@@ -154,8 +160,13 @@ class Trajectory(Learner):
             def score_val(reg):
                 return normalized_error_pct(self._model(reg).simulate(val, U_va).states, val)
 
-            best, table = tune_pairs(X, Y, groups, criterion=self.tune, fixed=params,
-                                     random_state=self.random_state, score_val=score_val)
+            r = np.arange(len(X))
+            if len(X) > TUNE_ROWS:
+                r = np.sort(named_rng(int(self.random_state or 0), "trajectory", "tune")
+                            .choice(len(X), TUNE_ROWS, replace=False))
+            best, table = tune_pairs(X[r], Y[r], groups[r], criterion=self.tune,
+                                     fixed=params, random_state=self.random_state,
+                                     score_val=score_val)
             self.tuning_ = {"criterion": self.tune, "best": best, "table": table,
                             "seconds": time.perf_counter() - t1, "shared": False}
             params.update(best)
