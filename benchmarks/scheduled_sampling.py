@@ -73,7 +73,12 @@ def fit_one(ds, task_id: str, seed: int, params: dict) -> dict:
 def load_rows(path: Path) -> list[dict]:
     if not path.exists():
         return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    rows = {}
+    for line in path.read_text().splitlines():  # one row per (task, seed, setting): the last
+        if line.strip():
+            r = json.loads(line)
+            rows[(r["task"], r["seed"], r["label"])] = r
+    return list(rows.values())
 
 
 def _ms(v):

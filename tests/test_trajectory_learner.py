@@ -129,7 +129,7 @@ def test_scored_by_the_shared_evaluate_and_tuned_on_its_own_pairs():
     val, Uv, _, _ = _linear_system(K=10, n_u=1, T=8, seed=4)
     est = make_learner("trajectory", base_params={"n_features": 20}).fit(
         train, val, train_inputs=U, val_inputs=Uv)
-    assert est.tuning_["criterion"] == "one-step-cv" and len(est.tuning_["table"]) == 20
+    assert est.tuning_["criterion"] == "one-step-cv" and len(est.tuning_["table"]) == 24
     assert est.base_params_["sigma"] == est.tuning_["best"]["sigma"]
     m = evaluate(est, val, inputs=Uv)
     assert m["nrmse_pct"] == pytest.approx(est.history_[0]["val_nrmse_pct"])

@@ -46,6 +46,10 @@ from dadbench.seeding import rng as named_rng
 #: pairs from x_0 of the tasks' default 800 training trajectories of 30 states: 23,200);
 #: the model is then fit on all of them.
 TUNE_ROWS = 25_000
+#: Bandwidths searched (times the square root of the input width): the single-step grid
+#: of :mod:`dadbench.model.tuning` and one below it, since on pendulum-v0 (seed 0) the
+#: search chose the grid's smallest bandwidth.
+SIGMAS = (0.125, *SIGMA_GRID)
 
 
 def tune_pairs(X, Y, groups, *, criterion: str, fixed: dict, random_state: int,
@@ -54,7 +58,7 @@ def tune_pairs(X, Y, groups, *, criterion: str, fixed: dict, random_state: int,
     ``groups``. ``score_val(regressor)``: the validation multi-step error (%) of a fitted
     regressor, for ``criterion="multi-step-val"``. Returns (best, table)."""
     w = X.shape[1]
-    sig_grid = [fixed["sigma"]] if "sigma" in fixed else [s * np.sqrt(w) for s in SIGMA_GRID]
+    sig_grid = [fixed["sigma"]] if "sigma" in fixed else [s * np.sqrt(w) for s in SIGMAS]
     alp_grid = [fixed["alpha"]] if "alpha" in fixed else list(ALPHA_GRID)
     ctor = {k: v for k, v in fixed.items() if k not in ("sigma", "alpha")}
     ctor.setdefault("random_state", random_state)
