@@ -62,13 +62,14 @@ def test_rate_zero_is_teacher_forcing_the_single_step_pairs(data):
     np.testing.assert_array_equal(Y, Y0)
 
 
-def test_rate_zero_fits_exactly_the_single_step_model(data):
+@pytest.mark.parametrize("aggregate", [False, True])
+def test_rate_zero_fits_exactly_the_single_step_model(data, aggregate):
     train, U = data
     val = trial_trajectories(4, 12, 4, seed=5)
     Uv = trial_inputs(4, 12, 0 if U is None else U.shape[-1], seed=6)
     kw = {} if U is None else {"train_inputs": U, "val_inputs": Uv}
-    ss = make_learner("scheduled-sampling", final_rate=0.0, iterations=2, **FAST).fit(
-        train, val, **kw)
+    ss = make_learner("scheduled-sampling", final_rate=0.0, iterations=2,
+                      aggregate=aggregate, **FAST).fit(train, val, **kw)
     ref = SingleStep(**FAST).fit(train, val, **kw)
     for h in ss.history_:
         assert h["val_nrmse_pct"] == pytest.approx(ref.history_[0]["val_nrmse_pct"], rel=1e-9)
@@ -130,7 +131,7 @@ def test_iterations_record_the_schedule_and_select_on_validation():
     train = trial_trajectories(12, 15, 4, seed=1)
     val = trial_trajectories(5, 15, 4, seed=2)
     est = make_learner("scheduled-sampling", iterations=4, schedule="linear",
-                       final_rate=1.0, **FAST).fit(train, val)
+                       final_rate=1.0, aggregate=False, **FAST).fit(train, val)
     assert [h["sampling_rate"] for h in est.history_] == pytest.approx([0, .25, .5, .75, 1])
     vals = [h["val_nrmse_pct"] for h in est.history_]
     assert est.history_[est.best_iteration_]["val_nrmse_pct"] == min(vals)

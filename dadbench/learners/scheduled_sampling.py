@@ -34,8 +34,8 @@ k))``. Here the step is the iteration ``i`` and each shape is rescaled to run fr
 Training set
 ------------
 As published, scheduled sampling trains on the current mixture: ``aggregate=False``
-(the default) refits the base on the iteration's mixed pairs only. ``aggregate=True``
-keeps every iteration's pairs, as DaD does (an incremental base adds the new rows to its
+refits the base on the iteration's mixed pairs only. ``aggregate=True`` (the default,
+measured below) keeps every iteration's pairs, as DaD does (an incremental base adds the new rows to its
 normal equations; any other base is refit on a capped aggregate, the single-step pairs
 always kept: :class:`~dadbench.learners.aggregate.Reservoir`).
 
@@ -44,9 +44,12 @@ Selection and defaults
 Iterate 0 is the single-step model (tuned by ``tune``; later iterates keep its base
 parameters); the returned model is the iterate with the lowest **validation** multi-step
 error (:class:`~dadbench.learners.base.IterativeLearner`), exactly as DaD's. The
-defaults (``schedule``, ``final_rate``, ``iterations``, ``aggregate``) are the row of
-``results/scheduled_sampling.md`` (``benchmarks/scheduled_sampling.py``) with the lowest
-mean validation error over its tasks and seeds, never the test error.
+defaults, ``schedule="exponential"``, ``final_rate=1``, ``iterations=5``,
+``aggregate=True``, are the row of ``results/scheduled_sampling.md``
+(``benchmarks/scheduled_sampling.py``: pendulum and cartpole, seeds 0 and 1, default K)
+with the lowest mean validation change against iterate 0 (-14.5 %), never the test
+error. The top rows are close (within about 3 points of each other, less than the
+spread over seeds): the schedule matters less than mixing predictions in at all.
 
 A prediction that leaves the model's bound box holds (the rollout's rule); from that
 step on, pairs whose input would be a prediction of that trajectory are dropped (those
@@ -157,15 +160,15 @@ class ScheduledSampling(IterativeLearner):
         As for :class:`~dadbench.learners.single_step.SingleStep` (iterate 0 is exactly
         that model).
     iterations : int
-        Iterations N; iteration ``i`` samples the model's predictions with probability
+        Iterations N (default 5); iteration ``i`` samples the model's predictions with probability
         ``p_i`` (:func:`sampling_rate`).
-    schedule : {"linear", "exponential", "inverse-sigmoid"}
+    schedule : {"exponential", "linear", "inverse-sigmoid"}
         Bengio et al.'s decay shapes of the teacher-forcing probability ``1 - p_i``.
     final_rate : float in [0, 1]
         ``p_N``, the probability of the model's own prediction at the last iteration.
     aggregate : bool
-        False: refit on the iteration's mixed pairs only (as published); True: on all
-        iterations' pairs (as DaD).
+        True (default): refit on all iterations' pairs (as DaD); False: on the
+        iteration's mixed pairs only (as published).
     max_aggregate : int
         Row cap of the aggregate for a non-incremental base.
 
@@ -191,7 +194,7 @@ class ScheduledSampling(IterativeLearner):
     }
 
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
-                 iterations=10, schedule="linear", final_rate=1.0, aggregate=False,
+                 iterations=5, schedule="exponential", final_rate=1.0, aggregate=True,
                  max_aggregate=200_000, random_state=0):
         self.base = base
         self.base_params = base_params
