@@ -9,10 +9,14 @@ The base maps ``(x_s, t, u_s .. u_{s+t-1})`` directly to ``x_{s+t}``
 restarts). A prediction for a test trajectory is ``x_hat_t = f(x_0, t, u_<t)`` for all
 ``t`` at once: no feedback loop, so no compounding of one-step errors.
 
-``starts`` was measured on validation (``results/scheduled_sampling.md``'s sibling note in
-the report of issue 26; pendulum and cartpole seed 0, default K): see the class docstring.
-More than ``max_pairs`` pairs are subsampled uniformly (``dadbench.seeding.rng(random_state,
-"trajectory", "pairs")``).
+``starts="every"`` was measured on validation, seed 0, default K (``dadbench run --task T
+--learner trajectory --seed 0 --param starts=first|every``): pendulum-v0 16.33 -> 16.18 %,
+cartpole-v0 49.55 -> 49.62 % (200,000 pairs instead of 23,200, up to 1.9x the fit time on
+a loaded machine), so restarts do not help and ``"first"`` is the default. On cartpole the
+model underfits (its training error, 49.6 %, equals its validation error): one map from
+``(x_0, t)`` to 6 s ahead is a harder regression for 500 random features than one step.
+More than ``max_pairs`` pairs are subsampled uniformly
+(``dadbench.seeding.rng(random_state, "trajectory", "pairs")``).
 
 Tuning
 ------
