@@ -11,7 +11,7 @@ restarts). A prediction for a test trajectory is ``x_hat_t = f(x_0, t, u_<t)`` f
 
 ``starts="every"`` was measured on validation, seed 0, default K (``dadbench run --task T
 --learner trajectory --seed 0 --param starts=first|every``): pendulum-v0 16.33 -> 16.18 %,
-cartpole-v0 49.55 -> 49.62 % (200,000 pairs instead of 23,200, up to 1.9x the fit time on
+cartpole-v0 49.55 -> 49.62 %, helicopter-v0 44.53 -> 46.72 % (200,000 pairs instead of 23,200, up to 1.9x the fit time on
 a loaded machine), so restarts do not help and ``"first"`` is the default. On cartpole the
 model underfits (its training error, 49.6 %, equals its validation error): one map from
 ``(x_0, t)`` to 6 s ahead is a harder regression for 500 random features than one step.
