@@ -36,7 +36,7 @@ ENTRY_POINT_GROUP = "dadbench.learners"
 
 #: The order ``dadbench list`` and the default sweep show the built-ins in (others follow).
 _LISTING = ("single-step", "dad", "lagged-error", "bptt", "dad-paper", "single-step-ms",
-            "narx", "multistep-nn")
+            "scheduled-sampling", "trajectory", "narx", "multistep-nn")
 
 
 def _registry() -> Registry:
