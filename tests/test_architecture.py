@@ -169,3 +169,116 @@ def test_internal_imports_are_at_module_level(mod):
 def test_modules_stay_small(mod):
     n = len(MODS[mod].read_text(encoding="utf-8").splitlines())
     assert n <= MAX_LINES, f"{MODS[mod].relative_to(PKG.parent)} has {n} lines (> {MAX_LINES})"
+
+
+#: Private names another module still imports, each with its owner's reason; new code
+#: gets none (make the name public where it is used across modules).
+KNOWN_PRIVATE = {
+    ("dadbench.results.table2", "dadbench.results.headline._change"): "leaderboard round",
+    ("dadbench.results.table2", "dadbench.results.headline._num"): "leaderboard round",
+    ("dadbench.results.control_board", "dadbench.results.figures._plt"): "leaderboard round",
+    ("dadbench.results.control_board", "dadbench.results.figures._save"): "leaderboard round",
+}
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def private_imports(mod: str, src: str) -> list[str]:
+    """The private names (``_x``, not ``__x__``) that ``mod`` takes from another dadbench
+    module: ``from dadbench.m import _x``, and ``m._x`` on an imported dadbench module."""
+    tree = ast.parse(src)
+    out, modules = [], set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("dadbench"):
+            for a in node.names:
+                target = f"{node.module}.{a.name}"
+                if target in MODS:
+                    modules.add(a.asname or a.name)
+                if _private(a.name) and node.module != mod:
+                    out.append(target)
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("dadbench") and a.asname:
+                    modules.add(a.asname)
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id in modules and _private(node.attr)):
+            out.append(f"{node.value.id}.{node.attr}")
+    return out
+
+
+@pytest.mark.parametrize("mod", sorted(MODS))
+def test_no_private_name_crosses_modules(mod):
+    found = [t for t in private_imports(mod, MODS[mod].read_text(encoding="utf-8"))
+             if (mod, t) not in KNOWN_PRIVATE]
+    assert not found, (f"{mod} uses private names of other modules: {', '.join(found)}: "
+                       "make them public where they are used across modules")
+
+
+def test_the_private_check_sees_one():
+    src = ("from dadbench.viz.recording import _Log, __version__\n"
+           "from dadbench.model import neural as _neural\n"
+           "from dadbench.learners import dad\ndad._x\n")
+    assert private_imports("dadbench.fake", src) == ["dadbench.viz.recording._Log",
+                                                     "dad._x"]
+
+
+_RNG_CALLS = {"default_rng", "SeedSequence", "RandomState", "PCG64", "Generator", "seed",
+              "manual_seed"}
+_SEED_KEYWORDS = {"seed", "random_state", "entropy"}
+
+
+def _salted(arg) -> bool:
+    """A seed built from a number at its point of use: ``seed + 7919``, ``[seed, 0xC0]``,
+    ``[seed, e]`` (a list or tuple of entropy words), ``seed ^ SALT``."""
+    if isinstance(arg, ast.List | ast.Tuple):
+        return len(arg.elts) > 1
+    if isinstance(arg, ast.BinOp):  # seed % 2**32 reduces a seed, and 2**31 - 1 is a bound
+        return (isinstance(arg.op, ast.Add | ast.Sub | ast.Mult | ast.BitXor | ast.BitOr)
+                and any(isinstance(n, ast.Name | ast.Attribute) for n in ast.walk(arg)))
+    if isinstance(arg, ast.Call):  # int(seed + 1), SeedSequence([seed, 16])
+        name = getattr(arg.func, "attr", getattr(arg.func, "id", ""))
+        return name in {"int", "SeedSequence"} and any(_salted(a) for a in arg.args)
+    return False
+
+
+def seed_salts(src: str) -> list[str]:
+    """The numeric seed salts in ``src`` (see :func:`_salted`), as source text."""
+    out = []
+    for node in ast.walk(ast.parse(src)):
+        if not isinstance(node, ast.Call):
+            continue
+        f = node.func
+        name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+        args = list(node.args[:1]) if name in _RNG_CALLS else []
+        args += [k.value for k in node.keywords if k.arg in _SEED_KEYWORDS]
+        out += [ast.unparse(node) for a in args if _salted(a)]
+    return out
+
+
+@pytest.mark.parametrize("mod", sorted(m for m in MODS if m != "dadbench.seeding"))
+def test_no_numeric_seed_salt_outside_seeding(mod):
+    found = seed_salts(MODS[mod].read_text(encoding="utf-8"))
+    assert not found, (f"{mod} salts a seed with a number: {'; '.join(found)}: name the "
+                       "stream instead, dadbench.seeding.rng(seed, 'name', ...)")
+
+
+@pytest.mark.parametrize("src", [
+    "rng = np.random.default_rng(self.random_state + 104729)",
+    "rng = np.random.default_rng([int(seed), 0xC0])",
+    "rng = default_rng([seed, e])",
+    "s = np.random.SeedSequence([int(seed), _SALT]).generate_state(1)",
+    "est = Ridge(random_state=seed + 1)",
+    "rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(ep), 16]))",
+])
+def test_the_salt_check_sees_one(src):
+    assert seed_salts(src)
+
+
+def test_the_salt_check_leaves_a_plain_seed():
+    assert seed_salts("a = np.random.default_rng(seed)\nb = default_rng(0)\n"
+                      "c = RFF(random_state=self.random_state)\nd = rng(seed, 'x', 3)\n"
+                      "e = m.set_params(random_state=seed % 2**32)\n"
+                      "f = env.reset(seed=int(g.integers(2**31 - 1)))") == []

@@ -11,8 +11,9 @@ import scipy.linalg
 
 from dadbench.data import generate
 from dadbench.errors import DadbenchError
+from dadbench.seeding import DatasetStreams
 from dadbench.sim.closed_loop import closed_loop, closed_loop_plain, draw_converged
-from dadbench.sim.simulate import process_forces, sample_initial_state, streams
+from dadbench.sim.simulate import process_forces, sample_initial_state
 from dadbench.tasks import get_task, resolve_task_id
 from dadbench.tasks.controllers import Controller
 from dadbench.tasks.lqr import quat_error
@@ -228,7 +229,8 @@ def test_noisy_closed_loop_dataset_is_accepted_starts_then_one_force_draw():
     c = task.controller
     K, T = 5, task.spec.simulation.steps
     ds = generate(task, seed=2, trajectories=K)
-    rng_init, rng_proc, _, _, _ = streams(2)
+    st = DatasetStreams.of(2)
+    rng_init, rng_proc = st.init, st.process
     first = sample_initial_state(task, rng_init, K)
     starts, _, drawn, rejected = draw_converged(
         c, first, lambda n: sample_initial_state(task, rng_init, n), where="t")

@@ -12,7 +12,8 @@ from dadbench.data import (
     validate_dataset,
 )
 from dadbench.errors import DadbenchError
-from dadbench.sim.simulate import sample_initial_state, simulate_plain, streams
+from dadbench.seeding import DatasetStreams
+from dadbench.sim.simulate import sample_initial_state, simulate_plain
 from dadbench.tasks import get_task
 from dadbench.tasks.mjstate import split_state
 
@@ -105,8 +106,8 @@ def test_zero_policy_states_equal_the_autonomous_task(tmp_path):
 
 def test_earlier_streams_are_unchanged_by_the_policy_stream():
     old = [np.random.default_rng(s) for s in np.random.SeedSequence(7).spawn(4)]
-    new = streams(7)
-    assert len(new) == 5
+    st = DatasetStreams.of(7)
+    new = [st.init, st.process, st.sensor, st.split, st.policy]
     for a, b in zip(old, new[:4], strict=True):
         np.testing.assert_array_equal(a.random(5), b.random(5))
 
@@ -143,7 +144,7 @@ def test_lqr_policy_records_the_commands_that_drive_the_closed_loop(tmp_path):
     assert ds.meta["policy_starts"]["rejected"] == 0  # so the starts are the first draws
     lo, hi = task.policy.bounds()
     assert np.all(ds.inputs >= lo) and np.all(ds.inputs <= hi)
-    init = sample_initial_state(task, streams(0)[0], 4)
+    init = sample_initial_state(task, DatasetStreams.of(0).init, 4)
     full = simulate_plain(task, init, None, inputs=ds.inputs)
     states = task.observe(split_state(task.model, full)).reshape(ds.states.shape)
     np.testing.assert_array_equal(states, ds.states)

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
+from dadbench.seeding import DatasetStreams
 from dadbench.sim.simulate import (
     process_forces,
     sample_initial_state,
     simulate_open_loop,
     simulate_plain,
-    streams,
 )
 from dadbench.tasks import discover_tasks, get_task
 
@@ -22,7 +22,8 @@ OPEN_LOOP = [t for t in sorted(discover_tasks())
 def test_rollout_fast_path_equals_plain_loop(tid, threads):
     """Every open-loop task, with its policy's inputs where it has a policy."""
     task = get_task(tid)
-    rng_init, rng_proc, _, _, rng_pol = streams(5)
+    st = DatasetStreams.of(5)
+    rng_init, rng_proc, rng_pol = st.init, st.process, st.policy
     init = sample_initial_state(task, rng_init, 6)
     forces = process_forces(task, rng_proc, 6, task.spec.simulation.steps - 1)
     U = (task.policy.sample(rng_pol, 6, task.spec.simulation.steps - 1)

@@ -112,11 +112,12 @@ def throughput_row(task, init, *, threads: int, repeats: int, raw_traj: int):
 
 def generation_figure(tasks, *, K: int, repeats: int, raw_traj: int) -> dict[str, Any]:
     """Generation throughput (physics steps/s) against raw stepping of the same model."""
-    from dadbench.sim.simulate import sample_initial_state, streams
+    from dadbench.seeding import DatasetStreams
+    from dadbench.sim.simulate import sample_initial_state
 
     out = {}
     for task in tasks:
-        init = sample_initial_state(task, streams(0)[0], int(K))
+        init = sample_initial_state(task, DatasetStreams.of(0).init, int(K))
         res: dict[str, Any] = {"trajectories": int(K),
                                "closed_loop": bool(task.controller.closed_loop)}
         for threads in (1, 2):

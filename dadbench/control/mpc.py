@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from dadbench import seeding
 from dadbench.control.cost import QuadraticCost
 from dadbench.control.truth import TrueSystem
 
@@ -104,7 +105,7 @@ def run_episodes(system: TrueSystem, starts: np.ndarray, planner: str | Callable
         plans = np.full((E, L, H, xs.shape[-1]), np.nan)
         plan_u = np.full((E, L, H, n_u), np.nan)
     for e in range(E):
-        rng = np.random.default_rng([int(seed), e])
+        rng = seeding.rng(seed, "control", "mpc", "episode", e)
         state = starts[e]
         mean = np.zeros((H, n_u))
         xs[e, 0] = system.observe(state[None])[0]

@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
+from dadbench import seeding
 from dadbench.errors import DadbenchError
 from dadbench.model.rollout import RolloutResult
 from dadbench.sim.simulate import sample_initial_state
@@ -37,7 +38,7 @@ def start_states(task: Task, n: int, seed: int) -> np.ndarray:
     A ``gymnasium:`` source starts from its env's seeded ``reset``; any other from the
     task's ``[initial_state]`` ranges. ``seed`` is the control evaluation's own.
     """
-    rng = np.random.default_rng([int(seed), 0xC0])
+    rng = seeding.rng(seed, "control", "starts")
     if task.source.kind != "gymnasium":
         return sample_initial_state(task, rng, n)
     env, m = task.gym_env, task.model

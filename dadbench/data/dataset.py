@@ -117,8 +117,11 @@ class Dataset:
         return out
 
 
-def make_splits(K: int, split, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """Split ``K`` trajectory indices at random into train / val / test."""
+def split_sizes(K: int, split) -> dict[str, int]:
+    """The sizes of the train / val / test splits of ``K`` trajectories under ``split``
+    (a task's ``[split]``), without drawing anything; a ``K`` too small to split is a
+    :class:`~dadbench.errors.DadbenchError`. They follow from ``K`` alone, so they are
+    known before any data is generated."""
     if K < 3:
         raise DadbenchError(f"{K} trajectories leave too few to split train/val/test: "
                             "use more trajectories (tuning needs 2 for training)")
@@ -129,6 +132,14 @@ def make_splits(K: int, split, rng: np.random.Generator) -> dict[str, np.ndarray
         raise DadbenchError(f"{K} trajectories leave {max(n_train, 0)} for training (the "
                             f"split gives {n_val} to val, {n_test} to test), and tuning "
                             "needs 2: use more trajectories")
+    return {"train": n_train, "val": n_val, "test": n_test}
+
+
+def make_splits(K: int, split, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Split ``K`` trajectory indices at random into train / val / test (sizes:
+    :func:`split_sizes`)."""
+    sizes = split_sizes(K, split)
+    n_train, n_val = sizes["train"], sizes["val"]
     perm = rng.permutation(K)  # after the size checks: a bad K allocates nothing
     return {
         "train": np.sort(perm[:n_train]),

@@ -15,11 +15,11 @@ import mujoco
 import numpy as np
 
 from dadbench.budget import check_dataset_budget
-from dadbench.data.dataset import Dataset, make_splits
+from dadbench.data.dataset import Dataset, make_splits, split_sizes
 from dadbench.data.video import generate_video
 from dadbench.errors import DadbenchError, DivergenceError
+from dadbench.seeding import DatasetStreams
 from dadbench.sim import mjlog
-from dadbench.sim.simulate import streams
 from dadbench.sim.trajectories import simulate_task
 from dadbench.tasks.mjstate import SimBatch
 from dadbench.tasks.shift import shift_seed, shifted_task
@@ -53,17 +53,18 @@ def generate(task: Task, *, seed: int, trajectories: int | None = None, threads:
         return generate_video(task, seed=seed, trajectories=trajectories, progress=progress)
     K = int(trajectories or task.spec.simulation.trajectories)
     T = task.spec.simulation.steps
-    make_splits(K, task.spec.split, np.random.default_rng(0))  # the split sizes work
-    _, _, rng_sensor, rng_split, _ = streams(seed)
+    split_sizes(K, task.spec.split)  # the split sizes work
+    streams = DatasetStreams.of(seed)
     with mjlog.captured():  # MuJoCo's warnings: one line, or none beside an error
-        batch, U, extra = simulate_task(task, K, seed, threads=threads, progress=progress)
+        batch, U, extra = simulate_task(task, K, streams, threads=threads,
+                                        progress=progress)
         clean = observe_checked(task, batch, K, T)
     obs = clean.copy()
     sensor = task.spec.noise.sensor
     if sensor > 0:
         scale = clean.reshape(-1, clean.shape[-1]).std(axis=0)
-        obs = clean + rng_sensor.normal(size=clean.shape) * (sensor * scale)
-    splits = make_splits(K, task.spec.split, rng_split)
+        obs = clean + streams.sensor.normal(size=clean.shape) * (sensor * scale)
+    splits = make_splits(K, task.spec.split, streams.split)
     if task.spec.shift is not None:  # the shifted test split, appended after the K
         clean, obs, U, splits["shift"] = append_shift(task, seed, clean, obs, U,
                                                       threads=threads)
@@ -105,13 +106,13 @@ def append_shift(task: Task, seed: int, clean: np.ndarray, obs: np.ndarray,
     sh = task.spec.shift
     frac = sh.fraction if sh.fraction is not None else task.spec.split.test
     Ks, T = max(1, int(round(frac * clean.shape[0]))), clean.shape[1]
-    s_seed = shift_seed(seed)
-    batch, U2, _ = simulate_task(twin, Ks, s_seed, threads=threads)
+    shifted = DatasetStreams.of(shift_seed(seed))
+    batch, U2, _ = simulate_task(twin, Ks, shifted, threads=threads)
     clean2 = observe_checked(twin, batch, Ks, T)
     obs2 = clean2.copy()
     if task.spec.noise.sensor > 0:
         scale = clean.reshape(-1, clean.shape[-1]).std(axis=0)
-        obs2 = clean2 + streams(s_seed)[2].normal(size=clean2.shape) * (
+        obs2 = clean2 + shifted.sensor.normal(size=clean2.shape) * (
             task.spec.noise.sensor * scale)
     idx = np.arange(clean.shape[0], clean.shape[0] + Ks)
     U_all = None if U is None else np.concatenate([U, U2], axis=0)
@@ -156,11 +157,12 @@ def replay(task: Task, dataset: Dataset) -> np.ndarray:
     Ks = 0 if shift is None else len(shift)  # the shifted split: its twin, its own seed
     U = dataset.inputs
     with mjlog.captured():
-        batch, _, _ = simulate_task(task, K - Ks, int(seed),
+        batch, _, _ = simulate_task(task, K - Ks, DatasetStreams.of(int(seed)),
                                     inputs=None if U is None else U[: K - Ks])
         out = observe_checked(task, batch, K - Ks, T)
         if Ks:
-            batch, _, _ = simulate_task(shifted_task(task), Ks, shift_seed(int(seed)),
+            batch, _, _ = simulate_task(shifted_task(task), Ks,
+                                        DatasetStreams.of(shift_seed(int(seed))),
                                         inputs=None if U is None else U[K - Ks:])
             out = np.concatenate([out, observe_checked(task, batch, Ks, T)])
         return out

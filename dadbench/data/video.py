@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from dadbench import seeding
 from dadbench.data.dataset import Dataset, make_splits
 from dadbench.errors import DadbenchError
 from dadbench.sim.render import simulate_episodes
@@ -112,7 +113,7 @@ def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = Non
     E, N, K = plan(task, trajectories)
     T, k = s.windows.steps, s.pca.components
     frames, qpos = simulate_episodes(task, E, N, seed=seed, progress=progress)
-    split_rng = np.random.default_rng(np.random.SeedSequence([int(seed), 16, 1]))
+    split_rng = seeding.rng(seed, "video", "split")
     ep_split = make_splits(E, s.split, split_rng)
     X = frames.reshape(E, N, -1).astype(np.float64) / 255.0
     mean, basis = fit_pca(X[ep_split["train"]].reshape(-1, X.shape[-1]), k,

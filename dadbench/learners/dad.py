@@ -55,6 +55,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from dadbench import seeding
 from dadbench.learners.aggregate import Reservoir, check_refresh, refit
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,
@@ -335,7 +336,7 @@ class DaD(IterativeLearner):
         (and below ``floor``, another variant's best, when given). ``start_scores``:
         iterate 0's train / val errors, when another variant already scored it."""
         train, val, U_tr, U_va = data
-        rng = np.random.default_rng(self.random_state + 104729)
+        rng = seeding.rng(self.random_state, "dad", "aggregate")
         incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
         agg_X, agg_Y = [X0], [Y0]
         pool = Reservoir(max(0, int(self.max_aggregate) - len(X0)), X0.shape[1],

@@ -59,6 +59,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from dadbench import seeding
 from dadbench.learners.aggregate import check_refresh, refit
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,
@@ -204,7 +205,7 @@ class DaDPaper(IterativeLearner):
         far (and below ``floor``, another variant's best, when given)."""
         train, val, U_tr, U_va = data
         off = int(self._released_offset)
-        rng = np.random.default_rng(self.random_state + 7919)
+        rng = seeding.rng(self.random_state, "dad-paper", "aggregate")
         cap = None if self.max_train_size is None else int(self.max_train_size)
         incremental = (cap is None and bool(getattr(reg, "incremental", False))
                        and hasattr(reg, "partial_fit"))

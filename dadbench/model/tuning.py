@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from dadbench import seeding
 from dadbench.model.dynamics import DynamicsModel, make_targets, one_step_pairs
 from dadbench.model.metrics import normalized_error_pct
 from dadbench.model.regressors import RFFRidge
@@ -66,7 +67,7 @@ def tune_rff(train: np.ndarray, *, target: str = "next", criterion: str = "one-s
     Y = make_targets(X, Xn, target)
     table = []
     if criterion == "one-step-cv":
-        rng = np.random.default_rng(random_state + 7919)
+        rng = seeding.rng(random_state, "tuning", "folds")
         folds = trajectory_folds(K, n_folds, rng)
         rows_of = [(f[:, None] * (T - 1) + np.arange(T - 1)).ravel() for f in folds]
     for sigma in sig_grid:

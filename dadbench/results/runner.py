@@ -23,7 +23,7 @@ from dadbench._version import __version__
 from dadbench.budget import check_dataset_budget, check_seed
 from dadbench.control import control_config, evaluate_control
 from dadbench.data.cache import load_or_generate
-from dadbench.data.dataset import load_dataset, make_splits, validate_dataset
+from dadbench.data.dataset import load_dataset, split_sizes, validate_dataset
 from dadbench.data.video import video_scores
 from dadbench.errors import DadbenchError
 from dadbench.fileio import output_dir, writable_dir
@@ -102,7 +102,7 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
                         learner_params=learner_params)
     check_record_name(config)  # a record too long to name fails now, not after the run
     check_dataset_budget(task, config["trajectories"])  # memory and work, before any
-    make_splits(config["trajectories"], task.spec.split, np.random.default_rng(0))
+    split_sizes(config["trajectories"], task.spec.split)
     _check_integral(get_learner_class(learner), learner, config["learner_params"])
     params = dict(config["learner_params"], base=base, base_params=config["base_params"],
                   random_state=int(seed))
@@ -339,7 +339,7 @@ def n_test_trajectories(task, trajectories: int | None = None) -> int:
     is known before any data is generated.
     """
     K = int(trajectories or task.spec.simulation.trajectories)
-    return len(make_splits(K, task.spec.split, np.random.default_rng(0))["test"])
+    return split_sizes(K, task.spec.split)["test"]
 
 
 def run_many(task_ref, learners: Sequence[str], *, seed: int = 0,

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
+from dadbench import seeding
 from dadbench.errors import DadbenchError, DivergenceError, first_line
 
 if TYPE_CHECKING:
@@ -126,7 +127,7 @@ class Drive:
 
 def episode_rng(seed: int, episode: int) -> np.random.Generator:
     """The drive's stream of episode ``episode`` of dataset seed ``seed``."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), int(episode), 16]))
+    return seeding.rng(seed, "video", "episode", int(episode))
 
 
 def physics_episode(task: VideoTask, model: mujoco.MjModel, episode: int, frames: int, *,

@@ -1,4 +1,4 @@
-"""Open-loop simulation of a task's true system, and its random streams.
+"""Open-loop simulation of a task's true system.
 
 :func:`sample_initial_state` draws starts from the task's distribution;
 :func:`simulate_open_loop` steps uncontrolled and open-loop-policy tasks through
@@ -8,9 +8,8 @@ Python loop over :func:`~dadbench.sim.step.step_interval`), and the tests assert
 fast path equals it bit for bit. A ``gymnasium:`` source is stepped through its env
 (:func:`collect_gym`). Closed loops are :mod:`dadbench.sim.closed_loop`.
 
-Random streams are spawned from one :class:`numpy.random.SeedSequence` per dataset, one
-stream per purpose (initial states, process noise, sensor noise, split, policy), so
-changing how one is used never shifts another (:func:`streams`).
+The random streams a dataset draws from are :class:`dadbench.seeding.DatasetStreams`,
+derived once per dataset and passed in.
 """
 
 from __future__ import annotations
@@ -30,7 +29,7 @@ if TYPE_CHECKING:
     from dadbench.tasks.task import Task
 
 __all__ = ["STATE_SPEC", "collect_gym", "gym_seeds", "process_forces",
-           "sample_initial_state", "simulate_open_loop", "simulate_plain", "streams"]
+           "sample_initial_state", "simulate_open_loop", "simulate_plain"]
 
 
 def sample_initial_state(task: Task, rng: np.random.Generator, n: int) -> np.ndarray:
@@ -221,13 +220,3 @@ def collect_gym(task: Task, seeds: np.ndarray, inputs: np.ndarray | None,
     return SimBatch(qpos=qpos.reshape(K * T, -1), qvel=qvel.reshape(K * T, -1),
                     act=act.reshape(K * T, -1), controller=np.zeros((K * T, 0))), term
 
-
-def streams(seed: int) -> list[np.random.Generator]:
-    """The five streams of a dataset's seed: initial states, process noise, sensor noise,
-    split, policy.
-
-    ``spawn(5)``: the first four are the streams of the earlier ``spawn(4)``, so adding
-    the policy stream shifted none of them.
-    """
-    ss = np.random.SeedSequence(int(seed))
-    return [np.random.default_rng(s) for s in ss.spawn(5)]

@@ -20,24 +20,25 @@ from dadbench.sim.simulate import (
     process_forces,
     sample_initial_state,
     simulate_open_loop,
-    streams,
 )
 from dadbench.tasks.mjstate import SimBatch, split_state
 
 if TYPE_CHECKING:
+    from dadbench.seeding import DatasetStreams
     from dadbench.tasks.task import Task
 
 
-def simulate_task(task: Task, K: int, seed: int, *, threads: int | None = None, progress=None,
+def simulate_task(task: Task, K: int, streams: DatasetStreams, *, threads: int | None = None, progress=None,
                   inputs: np.ndarray | None = None
                   ) -> tuple[SimBatch, np.ndarray | None, dict[str, Any]]:
     """The clean trajectories (SimBatch over K*T), the inputs (or None) and the metadata.
 
-    ``inputs``, when given, replaces the policy's inputs (see
+    ``streams``: the dataset's (its ``init``, ``process`` and ``policy`` are drawn from
+    here). ``inputs``, when given, replaces the policy's inputs (see
     :func:`~dadbench.data.generate.replay`).
     """
     T = task.spec.simulation.steps
-    rng_init, rng_proc, _, _, rng_policy = streams(seed)
+    rng_init, rng_proc, rng_policy = streams.init, streams.process, streams.policy
     ctrl, policy = task.controller, task.policy
     gym = task.source.kind == "gymnasium"
     meta: dict[str, Any] = {}

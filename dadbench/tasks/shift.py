@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
+from dadbench import seeding
 from dadbench.errors import DadbenchError
 from dadbench.tasks.spec import InitialStateSpec, model_value_problem
 
@@ -28,12 +29,9 @@ __all__ = ["MODEL_ELEMENTS", "apply_model_changes", "shift_seed", "shifted_task"
 #: Named MjModel elements whose attributes a shift may set (``"<element>.<name>.<attr>"``).
 MODEL_ELEMENTS = ("body", "joint", "geom", "site", "actuator", "tendon")
 
-_SALT = 0x5817  # folds into the dataset seed: the shifted split's own random streams
-
-
 def shift_seed(seed: int) -> int:
     """The seed the shifted split is simulated with (independent of ``seed``'s streams)."""
-    return int(np.random.SeedSequence([int(seed), _SALT]).generate_state(1)[0])
+    return seeding.derived_seed(seed, "shift")
 
 
 def shifted_task(task: Task) -> Task:

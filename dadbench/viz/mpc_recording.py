@@ -26,7 +26,7 @@ from dadbench.fileio import atomic_path
 from dadbench.viz.geometry import drawable_geoms, element_names
 from dadbench.viz.kinematics import body_poses, trace_point
 from dadbench.viz.layout import GHOST_ALPHA, TRUTH_COLOR, color, path_part, unique_parts
-from dadbench.viz.recording import RecordingInfo, _Log, _log_scene, _log_world
+from dadbench.viz.recording import RecordingInfo, SceneLog, log_scene, log_world
 from dadbench.viz.viewer import open_viewer
 
 __all__ = ["write_mpc_recording"]
@@ -77,10 +77,10 @@ def write_mpc_recording(path: str | Path, task, episodes: Mapping[str, dict], *,
     with atomic_path(path) as tmp:
         rec = rr.RecordingStream(application_id, recording_id=None)
         rec.save(tmp)
-        log = _Log(rec)
+        log = SceneLog(rec)
         try:
             log.static("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
-            _log_world(log, m, geom_parts)
+            log_world(log, m, geom_parts)
             for i, name in enumerate(labels):
                 ep = episodes[name]
                 X, U = np.asarray(ep["states"], float), np.asarray(ep["inputs"], float)
@@ -95,14 +95,14 @@ def write_mpc_recording(path: str | Path, task, episodes: Mapping[str, dict], *,
                     idx = [rr.TimeColumn("step", sequence=steps),
                            rr.TimeColumn("time", duration=steps * dt)]
                     executed = body_poses(task, X[e])
-                    _log_scene(log, m, f"{root}/scene", "executed", "executed", executed,
+                    log_scene(log, m, f"{root}/scene", "executed", "executed", executed,
                                slice(0, L1), body_parts, body_geoms, geom_parts, TRUTH_COLOR,
                                TRUTH_COLOR, trace_label, idx)
                     # the plan made at step t, drawn at step t (its last state as ghosts)
                     plan_idx = [rr.TimeColumn("step", sequence=steps[:-1]),
                                 rr.TimeColumn("time", duration=steps[:-1] * dt)]
                     ends = body_poses(task, P[e, :, -1])
-                    _log_scene(log, m, f"{root}/scene", name, "plan_end", ends,
+                    log_scene(log, m, f"{root}/scene", name, "plan_end", ends,
                                slice(0, L1 - 1), body_parts, body_geoms, geom_parts, rgba,
                                ghost, trace_label, plan_idx)
                     paths = body_poses(task, P[e].reshape((L1 - 1) * H, -1)).trace

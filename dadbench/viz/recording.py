@@ -70,7 +70,7 @@ class RecordingInfo:
     entities: list[str]
 
 
-class _Log:
+class SceneLog:
     """Logs to one recording stream and keeps the entity paths logged to."""
 
     def __init__(self, rec):
@@ -190,12 +190,12 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
     with atomic_path(path) as tmp:
         rec = rr.RecordingStream(application_id, recording_id=None)
         rec.save(tmp)
-        log = _Log(rec)
+        log = SceneLog(rec)
         try:
             if recording_name:
                 rec.send_recording_name(recording_name)
             log.static("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP)
-            _log_world(log, m, geom_parts)
+            log_world(log, m, geom_parts)
             steps = np.arange(T)
             step_idx = [rr.TimeColumn("step", sequence=steps),
                         rr.TimeColumn("time", duration=steps * dt)]
@@ -210,7 +210,7 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
                 root = f"/traj_{tid}"
                 rows = slice(k * T, (k + 1) * T)
                 for who in [TRUTH, *labels]:
-                    _log_scene(log, m, f"{root}/scene", who, who_parts[who], poses[who], rows,
+                    log_scene(log, m, f"{root}/scene", who, who_parts[who], poses[who], rows,
                                body_parts, body_geoms, geom_parts, colors[who], ghost[who],
                                trace_label, step_idx)
                 _log_series(log, root, truth[k], [preds[n][k] for n in labels], labels, colors,
@@ -254,7 +254,7 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
     return info
 
 
-def _log_geoms(log: _Log, m, ent: str, geoms, geom_parts, rgba) -> None:
+def _log_geoms(log: SceneLog, m, ent: str, geoms, geom_parts, rgba) -> None:
     """Static geom primitives under ``ent``, each at its pose in the parent's frame."""
     import rerun as rr  # optional heavy dependency: loaded only to record
 
@@ -265,7 +265,7 @@ def _log_geoms(log: _Log, m, ent: str, geoms, geom_parts, rgba) -> None:
                 translation=m.geom_pos[g], quaternion=xyzw(m.geom_quat[g])), arch)
 
 
-def _log_scene(log: _Log, m, root, who, wp, P, rows, body_parts, body_geoms, geom_parts,
+def log_scene(log: SceneLog, m, root, who, wp, P, rows, body_parts, body_geoms, geom_parts,
                rgba, ghost_rgba, trace_label, step_idx) -> None:
     """One source's bodies (a pose per step, static geoms) and its traced path."""
     import rerun as rr  # optional heavy dependency: loaded only to record
@@ -284,7 +284,7 @@ def _log_scene(log: _Log, m, root, who, wp, P, rows, body_parts, body_geoms, geo
         strips=[tr[: t + 1] for t in range(len(tr))]))
 
 
-def _log_world(log: _Log, m, geom_parts) -> None:
+def log_world(log: SceneLog, m, geom_parts) -> None:
     """The world body's geoms; planes drawn translucent."""
     for g in drawable_geoms(m, 0):
         rgba = tuple(int(round(255 * c)) for c in m.geom_rgba[g])
@@ -293,7 +293,7 @@ def _log_world(log: _Log, m, geom_parts) -> None:
         _log_geoms(log, m, "/world", [g], geom_parts, rgba)
 
 
-def _log_series(log: _Log, root, truth_k, preds_k, labels, colors, ch_parts,
+def _log_series(log: SceneLog, root, truth_k, preds_k, labels, colors, ch_parts,
                 step_idx) -> None:
     """Per channel, one entity with a series per source, and one of the per-step errors."""
     import rerun as rr  # optional heavy dependency: loaded only to record
@@ -310,7 +310,7 @@ def _log_series(log: _Log, root, truth_k, preds_k, labels, colors, ch_parts,
         log.columns(ent, step_idx, _multi(vals[:, c, 1:] - vals[:, c, :1]))
 
 
-def _log_dad(log: _Log, root, task, it: DadIterations, k, truth_k, rgba, label, ch_parts,
+def _log_dad(log: SceneLog, root, task, it: DadIterations, k, truth_k, rgba, label, ch_parts,
              step_idx) -> None:
     """One learner's iterates on trajectory ``k``: paths, errors and a fan of predictions."""
     import rerun as rr  # optional heavy dependency: loaded only to record
