@@ -113,19 +113,8 @@ def evaluate(model_or_learner: Any, task: Any, *, seed: int = 0,
     """
     m = model_or_learner
     common = {"seed": seed, "trajectories": trajectories, "cache": cache}
-    if isinstance(m, str):
+    if isinstance(m, str | Learner):
         return run_experiment(task, m, **common, out_dir=out_dir)
-    if isinstance(m, Learner):
-        if not m.name:
-            raise DadbenchError(f"evaluate: learner {type(m).__name__} has no registered "
-                                "name: register it (dadbench.learners.register)")
-        params = m.get_params(deep=False)
-        base, bp = params.pop("base", "rff"), params.pop("base_params", None)
-        params.pop("random_state", None)
-        defaults = type(m)().get_params(deep=False)  # pass what differs, as the CLI would
-        params = {k: v for k, v in params.items() if k not in defaults or v != defaults[k]}
-        return run_experiment(task, m.name, base=base, base_params=bp,
-                              learner_params=params, **common, out_dir=out_dir)
     if callable(getattr(m, "fit", None)) and callable(getattr(m, "predict", None)):
         bp = ({k: v for k, v in m.get_params(deep=False).items() if _simple(v)}
               if hasattr(m, "get_params") else None)

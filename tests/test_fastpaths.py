@@ -196,7 +196,7 @@ def test_fused_dad_iteration_equals_pairs_then_accumulate(target, controlled, cf
 
 
 @pytest.mark.parametrize("controlled", [False, True])
-def test_dad_fit_on_fused_path_equals_plain_path(controlled, monkeypatch):
+def test_dad_fit_on_fused_path_equals_plain_path(controlled):
     from dadbench.learners import DaD
 
     rng = np.random.default_rng(1)
@@ -207,9 +207,8 @@ def test_dad_fit_on_fused_path_equals_plain_path(controlled, monkeypatch):
               val_inputs=None if U is None else U[20:])
     fits = {}
     for fused in (True, False):
-        monkeypatch.setattr(DaD, "_solver", "fused" if fused else "pairs")
-        fits[fused] = DaD(iterations=3, base_params={"n_features": 40, "sigma": 2.0,
-                                                     "alpha": 1e-4}).fit(
+        fits[fused] = DaD(iterations=3, solver="fused" if fused else "pairs",
+                          base_params={"n_features": 40, "sigma": 2.0, "alpha": 1e-4}).fit(
             trajs[:20], trajs[20:], **kw)
     a, b = fits[True], fits[False]
     wa, wb = a.model_.regressor.coef_, b.model_.regressor.coef_

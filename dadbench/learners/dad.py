@@ -51,7 +51,6 @@ Each restart iteration adds ``K_train * (T - 2) * min(H, T - 2)`` rows.
 from __future__ import annotations
 
 import time
-from typing import ClassVar
 
 import numpy as np
 
@@ -66,6 +65,7 @@ from dadbench.learners.base import (
     Constraint,
     IterativeLearner,
     Learner,
+    one_of,
     register,
 )
 from dadbench.learners.dad_select import VARIANTS_CONSTRAINT, select_variant
@@ -241,6 +241,11 @@ class DaD(IterativeLearner):
     refresh : float in (0, 1]
         Share of a forest base's trees refit each iteration, replacing the oldest
         (:func:`~dadbench.learners.aggregate.refit`); 1 refits the whole regressor.
+    solver : {"auto", "fused", "pairs"}
+        How an iteration is computed on a normal-equation base without truncation:
+        ``"auto"`` and ``"fused"`` accumulate its Gram terms directly
+        (:func:`dad_terms`), ``"pairs"`` builds the pairs and calls ``partial_fit``
+        (:func:`dad_pairs`, the plain reference). The results agree to rounding.
 
     Attributes
     ----------
@@ -268,20 +273,12 @@ class DaD(IterativeLearner):
         "refresh": [REFRESH],
         "variants": [VARIANTS_CONSTRAINT, None],
         "patience": [POSITIVE_INT, None],
+        "solver": [one_of("auto", "fused", "pairs")],
     }
-    #: How an iteration is computed on a normal-equation base without truncation:
-    #: ``"auto"`` and ``"fused"`` use :func:`dad_terms`, ``"pairs"`` :func:`dad_pairs` +
-    #: ``partial_fit`` (the reference; a class attribute, not a parameter, so that run
-    #: configurations do not change; tests set it to compare the two).
-    _solver: ClassVar[str] = "auto"
-    #: Parameters whose default reproduces the behaviour from before they existed: left out
-    #: of the run configuration at that default (:func:`dadbench.results.runner.run_config`).
-    _hash_neutral: ClassVar[dict] = {"refresh": 1.0}
-
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
                  iterations=30, starts="every", stride=1, horizon=3, truncate=None,
                  max_aggregate=200_000, refresh=1.0, variants="auto", patience=5,
-                 random_state=0):
+                 solver="auto", random_state=0):
         self.base = base
         self.base_params = base_params
         self.target = target
@@ -295,6 +292,7 @@ class DaD(IterativeLearner):
         self.refresh = refresh
         self.variants = variants
         self.patience = patience
+        self.solver = solver
         self.random_state = random_state
 
     def _aggregate_loss(self, reg, X, Y) -> float:
@@ -364,7 +362,7 @@ class DaD(IterativeLearner):
         if on_iteration is not None:
             on_iteration(0, model)
         bar = progress.task("DaD iterations", total=int(self.iterations)) if progress else None
-        fused = (incremental and self._solver != "pairs" and truncate is None
+        fused = (incremental and self.solver != "pairs" and truncate is None
                  and isinstance(reg, NormalEquationRidge))
         for it in range(1, int(self.iterations) + 1):
             t1 = time.perf_counter()

@@ -164,8 +164,6 @@ class DaDPaper(IterativeLearner):
         "max_train_size": [POSITIVE_INT, None],
         "refresh": [REFRESH],
     }
-    #: Left out of the run configuration at this default (see :class:`DaD`).
-    _hash_neutral: ClassVar[dict] = {"refresh": 1.0}
     #: 1 brings back the release's off-by-one (filter and selection) for measurement.
     _released_offset: ClassVar[int] = 0
 

@@ -21,6 +21,7 @@ import json
 import os
 import platform
 import subprocess
+from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 from typing import Any, NotRequired, TypedDict
@@ -42,7 +43,7 @@ from dadbench.results.record_read import (
 )
 
 __all__ = ["RECORD_VERSION", "RESULTS_DIR", "RUNS_DIR", "Baseline", "Config", "DatasetInfo",
-           "LearnerInfo", "Metrics", "RunRecord", "SplitMetrics", "Timings", "base_label",
+           "LearnerInfo", "Metrics", "RunContext", "RunRecord", "SplitMetrics", "Timings", "base_label",
            "baseline_metrics", "baseline_source", "build_record", "check_record_name",
            "checked_record",
            "config_hash", "config_of", "control_result", "dataset_info", "git_commit",
@@ -236,49 +237,48 @@ def now_iso() -> str:
 # --------------------------------------------------------------------------------------
 # writing
 # --------------------------------------------------------------------------------------
-def build_record(*, config: Config, est, learner: str, task: dict[str, Any], dataset,
-                 cache_info: dict[str, Any], test: SplitMetrics, val: SplitMetrics,
-                 baseline: SplitMetrics, baseline_source: str, example_rollout: dict,
-                 timings: Timings, command: str | None = None,
-                 shift: SplitMetrics | None = None, baseline_shift: SplitMetrics | None = None,
-                 control: dict[str, Any] | None = None) -> RunRecord:
-    """Assemble a run's record; provenance (versions, commit, machine) is added here.
+@dataclass(frozen=True)
+class RunContext:
+    """What a run's record is built from (:func:`build_record`): the run's ``config``, the
+    fitted ``est`` and its registered name ``learner``, ``Task.describe()``, the dataset and
+    its ``cache_info``, the scores (``test``, ``val``, the single-step ``baseline`` and its
+    source), the example rollout, and the scorers' ``extras`` (``shift``/``baseline_shift``
+    go to ``metrics``, ``control``/``video`` to the top level; :mod:`~.scorers`)."""
+    config: Config
+    est: Any
+    learner: str
+    task: dict[str, Any]
+    dataset: Any
+    cache_info: dict[str, Any]
+    test: SplitMetrics
+    val: SplitMetrics
+    baseline: SplitMetrics
+    baseline_source: str
+    example_rollout: dict
+    extras: dict[str, Any] = field(default_factory=dict)
+    command: str | None = None
 
-    Parameters
-    ----------
-    config : from :func:`dadbench.results.runner.run_config`
-    est : the fitted learner
-    learner : its registered name
-    task : ``Task.describe()``
-    dataset : the Dataset it was fit and scored on
-    cache_info : ``cache_hit`` / ``cache_path`` (and ``cache_regenerated`` or ``supplied``)
-    test, val, baseline : scores (:func:`dadbench.model.metrics.evaluate`) of the learner
-        on the clean test states, of the learner on the validation trajectories, and of
-        the single-step baseline on the clean test states
-    baseline_source : "itself", "iterate 0" or "separate fit"
-    shift, baseline_shift : optional, the learner's and the baseline's scores on the
-        shifted test split (a task's ``[shift]``; ``metrics.shift``,
-        ``metrics.baseline.shift``)
-    control : optional, the control evaluation (:mod:`dadbench.control`; ``control``)
-    """
-    rel = ((test["nrmse_pct"] - baseline["nrmse_pct"]) / baseline["nrmse_pct"]
-           if baseline["nrmse_pct"] > 0 else 0.0)
+
+def build_record(ctx: RunContext, *, timings: Timings) -> RunRecord:
+    """Assemble a run's record; provenance (versions, commit, machine) is added here."""
+    est, dataset, b = ctx.est, ctx.dataset, ctx.baseline["nrmse_pct"]
+    rel = (ctx.test["nrmse_pct"] - b) / b if b > 0 else 0.0
     record: RunRecord = {
         "record_version": RECORD_VERSION,
-        "config": config,
-        "config_hash": config_hash(config),
-        "command": command,
+        "config": ctx.config,
+        "config_hash": config_hash(ctx.config),
+        "command": ctx.command,
         "created": now_iso(),
-        "task": task,
+        "task": ctx.task,
         "dataset": {
             "hash": dataset.hash,
             "shape": list(dataset.shape),
             "split_sizes": {k: int(len(v)) for k, v in dataset.splits.items()},
             "meta": {k: v for k, v in dataset.meta.items() if k != "channels"},
-            **cache_info,
+            **ctx.cache_info,
         },
         "learner": {
-            "name": learner,
+            "name": ctx.learner,
             "class": f"{type(est).__module__}:{type(est).__name__}",
             "params": est.get_params(deep=False),
             "base_params_used": getattr(est, "base_params_", None),
@@ -289,23 +289,23 @@ def build_record(*, config: Config, est, learner: str, task: dict[str, Any], dat
         },
         "metrics": {
             "scored_against": "clean simulator states; rollouts start from the true x_0",
-            "test": test,
-            "val": {k: val[k] for k in ("nrmse_pct", "diverged_fraction")},
-            "baseline": {"learner": "single-step", "source": baseline_source, "test": baseline},
+            "test": ctx.test,
+            "val": {k: ctx.val[k] for k in ("nrmse_pct", "diverged_fraction")},
+            "baseline": {"learner": "single-step", "source": ctx.baseline_source,
+                         "test": ctx.baseline},
             "relative_change": rel,
         },
         "history": getattr(est, "history_", []),
-        "example_rollout": example_rollout,
+        "example_rollout": ctx.example_rollout,
         "timings": timings,
         "versions": package_versions(),
         "git_commit": git_commit(),
         "machine": machine_info(),
     }
-    if shift is not None:
-        record["metrics"]["shift"] = shift
-        record["metrics"]["baseline"]["shift"] = baseline_shift
-    if control is not None:
-        record["control"] = control
+    for key, value in ctx.extras.items():  # the shifted split's scores go to the metrics
+        m = record["metrics"]
+        {"shift": m, "baseline_shift": m["baseline"]}.get(key, record)[
+            "shift" if key in ("shift", "baseline_shift") else key] = value
     return record
 
 

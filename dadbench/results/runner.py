@@ -18,72 +18,39 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from sklearn.base import clone
 
-from dadbench._version import __version__
 from dadbench.budget import check_dataset_budget, check_seed
-from dadbench.control import control_config, evaluate_control
+from dadbench.control import control_config
 from dadbench.data.cache import load_or_generate
 from dadbench.data.dataset import load_dataset, split_sizes, validate_dataset
-from dadbench.data.video import video_scores
 from dadbench.errors import DadbenchError
 from dadbench.fileio import output_dir, writable_dir
 from dadbench.learners import SingleStep, get_learner_class, make_learner
 from dadbench.learners.trial import check_base, check_learner, validate_learner
 from dadbench.model.metrics import evaluate
-from dadbench.model.regressors import base_name
 from dadbench.paths import CACHE_FLAG, explicit_cache_dir
+from dadbench.results.config import learner_spec, run_config
 from dadbench.results.records import (
     RUNS_DIR,
+    RunContext,
     RunRecord,
     build_record,
     check_record_name,
     write_record,
 )
+from dadbench.results.scorers import SCORERS, Scorer, channel_names
 from dadbench.tasks.task import get_task
 
 
-def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = None,
-               iterations: int | None = None, base: Any = "rff",
-               base_params: dict | None = None, learner_params: dict | None = None) -> dict:
-    """The configuration that defines a run (and a sweep cell); hashed into its name."""
-    cls = get_learner_class(learner)
-    lp = dict(learner_params or {})
-    if iterations is not None and "iterations" in cls._get_param_names():
-        lp["iterations"] = int(iterations)
-    # Every learner parameter, defaults included, and the package version: a change of a
-    # default or of the code's version changes the hash, so a sweep never reuses a record
-    # made under other defaults.
-    # A parameter added later with a default that keeps the earlier behaviour is named in
-    # the class's ``_hash_neutral`` (name -> that default): at that default it is left out,
-    # so the cells made before it existed keep their hashes.
-    neutral = getattr(cls, "_hash_neutral", {})
-    try:
-        resolved = {k: v for k, v in cls(**lp).get_params(deep=False).items()
-                    if k not in ("base", "base_params", "random_state")
-                    and not (k in neutral and v == neutral[k])}
-    except Exception:  # bad parameters are reported by the caller's own checks
-        resolved = dict(lp)
-    return {
-        "task_id": task.id,
-        "spec_hash": task.spec_hash,
-        "learner": learner,
-        "base": base_name(base),
-        "base_params": dict(base_params or {}),
-        "learner_params": lp,
-        "resolved_params": {k: v if isinstance(v, str | int | float | bool | type(None))
-                            else repr(v) for k, v in resolved.items()},
-        "dadbench_version": __version__,
-        "seed": int(seed),
-        "trajectories": int(trajectories or task.spec.simulation.trajectories),
-    }
-
-
-def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
+def preflight(task, learner, *, seed: Any, trajectories: Any = None,
               iterations: Any = None, base: Any = "rff", base_params: dict | None = None,
               learner_params: dict | None = None):
     """Check a run's whole configuration before any long work (data, fitting).
 
-    Returns the unfitted learner. Every problem raises a one-line :class:`DadbenchError`.
+    ``learner``: a registered name or an unfitted instance (:func:`learner_spec`).
+    Returns the unfitted learner to fit (an instance is cloned, never fitted in place).
+    Every problem raises a one-line :class:`DadbenchError`.
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or int(seed) < 0:
         raise DadbenchError(f"seed must be a non-negative integer, got {seed!r}: pass e.g. "
@@ -97,6 +64,9 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
             iterations, int | np.integer) or int(iterations) < 0):
         raise DadbenchError(f"iterations must be an integer >= 0, got {iterations!r}: "
                             "pass e.g. -n 10")
+    proto = None if isinstance(learner, str) else learner
+    learner, base, base_params, learner_params = learner_spec(
+        learner, base=base, base_params=base_params, learner_params=learner_params)
     config = run_config(task, learner, seed=seed, trajectories=trajectories,
                         iterations=iterations, base=base, base_params=base_params,
                         learner_params=learner_params)
@@ -106,7 +76,7 @@ def preflight(task, learner: str, *, seed: Any, trajectories: Any = None,
     _check_integral(get_learner_class(learner), learner, config["learner_params"])
     params = dict(config["learner_params"], base=base, base_params=config["base_params"],
                   random_state=int(seed))
-    est = make_learner(learner, **params)
+    est = make_learner(learner, **params) if proto is None else clone(proto).set_params(**params)
     validate_learner(est, learner)
     if task.n_inputs and "train_inputs" not in inspect.signature(est.fit).parameters:
         raise DadbenchError(f"learner {learner!r} takes no exogenous inputs "
@@ -159,40 +129,35 @@ def load_supplied_dataset(path: str | Path | None, *, trajectories: int | None =
     return load_dataset(path)
 
 
-def run_experiment(task_ref, learner: str, *, out_dir: str | Path | None = RUNS_DIR,
-                   cache: str | Path | None = None, **kwargs) -> RunRecord:
-    """Run one learner on one task and seed; return (and write) its record.
-
-    See :func:`_run_experiment` for the arguments. The ``out_dir`` folder and an explicit
-    cache folder (``cache`` or ``DADBENCH_CACHE``) must be writable: each is an error
-    otherwise, before any long work. A folder this run created is removed again if the
-    run fails or is interrupted before it wrote anything there.
-    """
-    with contextlib.ExitStack() as stack:
-        if out_dir is not None:
-            stack.enter_context(output_dir(out_dir))
-        explicit = explicit_cache_dir(cache)
-        if explicit is not None and kwargs.get("dataset") is None:
-            stack.enter_context(output_dir(explicit, flag=CACHE_FLAG))
-        return _run_experiment(task_ref, learner, out_dir=out_dir, cache=cache, **kwargs)
-
-
-def _run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int | None = None,
+def run_experiment(task_ref, learner, *, seed: int = 0, trajectories: int | None = None,
                    iterations: int | None = None, base: Any = "rff",
                    base_params: dict | None = None, learner_params: dict | None = None,
                    out_dir: str | Path | None = RUNS_DIR, cache: str | Path | None = None,
-                   progress=None, command: str | None = None, dataset=None,
-                   dataset_source: str | None = None, on_iteration=None,
-                   on_fitted=None, control: bool = False) -> RunRecord:
+                   dataset=None, dataset_source: str | None = None,
+                   scorers: Sequence[Scorer] | None = None, control: bool = False,
+                   command: str | None = None, progress=None, on_iteration=None,
+                   on_fitted=None) -> RunRecord:
     """Run one learner on one task and seed; return (and write) its record.
 
     Parameters
     ----------
     task_ref : str or Task
-    learner : registered learner name
+    learner : str or Learner
+        A registered learner name, or an unfitted learner instance (its registered name
+        and its parameters define the run, :func:`learner_spec`; it is cloned, not fitted
+        in place).
     seed : int
         Seeds the dataset and the learner.
-    out_dir : folder for the JSON record, or ``None`` to write nothing.
+    trajectories, iterations : int, optional
+        The dataset's trajectory count (default: the task's); an iterative learner's
+        iterations.
+    base, base_params, learner_params
+        A learner name's base regressor (a name or an object), its parameters and the
+        learner's parameters (``--param``). An instance carries its own.
+    out_dir : folder, optional
+        Where the JSON record is written; ``None`` writes nothing.
+    cache : folder, optional
+        The dataset cache (default: ``DADBENCH_CACHE`` or the user cache).
     dataset : Dataset, optional
         Use this dataset instead of the cached / generated one (a sweep passes the
         generated one). It is validated against the task (state dimension, channel
@@ -201,95 +166,109 @@ def _run_experiment(task_ref, learner: str, *, seed: int = 0, trajectories: int 
         The file ``dataset`` was loaded from (``dadbench run --dataset``). Its hash and
         trajectory count then join the config, so the record never collides with those
         of generated data.
+    scorers : list of Scorer, optional
+        The extra scores to add (:mod:`dadbench.results.scorers`); default: every
+        registered scorer that applies to the run.
+    control : bool
+        Also score the fitted model as a controller in the true system (the ``control``
+        scorer: the record's ``control``, which holds its own settings and version). The
+        config is unchanged: the record is the same sweep cell's, with the score added.
+    command : str, optional
+        The command line, kept in the record.
+    progress : optional progress reporter (:mod:`dadbench.progress`)
     on_iteration : callable, optional
         Passed to ``fit`` when the learner accepts it (DaD): ``on_iteration(it, model)``.
     on_fitted : callable, optional
         Called as ``on_fitted(task=, dataset=, learner=, baseline=)`` once the learner and
         its single-step baseline are fit (e.g. to record them); the record is unchanged.
-    control : bool
-        Also score the fitted model as a controller in the true system
-        (:func:`dadbench.control.evaluate_control`, the record's ``control``, which holds
-        its own settings and version). The config is unchanged: the record is the same
-        sweep cell's, with the control score added.
 
     Every input is checked (:func:`preflight`) before the dataset is generated or the
-    learner fit, so a bad option fails in about a second, not after the long work.
+    learner fit, so a bad option fails in about a second, not after the long work. The
+    ``out_dir`` folder and an explicit cache folder (``cache`` or ``DADBENCH_CACHE``) must
+    be writable; a folder this run created is removed again if the run fails or is
+    interrupted before it wrote anything there.
     """
-    t_start = time.perf_counter()
-    task = get_task(task_ref)
-    est = preflight(task, learner, seed=seed, trajectories=trajectories,
-                    iterations=iterations, base=base, base_params=base_params,
-                    learner_params=learner_params)
-    config = run_config(task, learner, seed=seed, trajectories=trajectories,
-                        iterations=iterations, base=base, base_params=base_params,
-                        learner_params=learner_params)
-    if control:  # a task without inputs or [cost] fails here, before the long work
-        control_config(task)
-    if dataset is not None:
-        check_supplied_dataset(task, dataset, source=dataset_source or "dataset")
-        if dataset_source is not None:  # a user's file: its content defines the run
-            config["trajectories"] = int(dataset.shape[0])
-            config["dataset_hash"] = dataset.hash
-    if out_dir is not None:
-        writable_dir(Path(out_dir))  # fail before the long work, not after it
-    t0 = time.perf_counter()
-    if dataset is None:
-        if progress:
-            progress.message(f"dataset: {task.id}, seed {seed}, {config['trajectories']} "
-                             "trajectories")
-        ds, cache_info = load_or_generate(task, seed=seed, trajectories=config["trajectories"],
-                                          cache=cache, progress=progress)
-    else:
-        ds, cache_info = dataset, {"cache_hit": None, "cache_path": None,
-                                   "supplied": dataset_source or True}
-    t_data = time.perf_counter() - t0
-    train, val = ds.part("train"), ds.part("val")
-    test_clean = ds.part("test", clean=True)
-    U_train, U_val, U_test = (ds.part_inputs(s) for s in ("train", "val", "test"))
-    fit_inputs = {} if ds.inputs is None else {"train_inputs": U_train, "val_inputs": U_val}
-
-    if progress:
-        progress.message(f"fitting {learner} (base {config['base']})")
-    t0 = time.perf_counter()
-    hooks = {}
-    if on_iteration is not None and "on_iteration" in inspect.signature(est.fit).parameters:
-        hooks["on_iteration"] = on_iteration
-    est.fit(train, val, progress=progress, **fit_inputs, **hooks)
-    t_fit = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    baseline_model, baseline_src = single_step_baseline(
-        est, train, val, fit_inputs, base=base, base_params=config["base_params"], seed=seed)
-    t_base = time.perf_counter() - t0
-    if on_fitted is not None:
-        on_fitted(task=task, dataset=ds, learner=est, baseline=baseline_model)
-
-    names = ds.meta.get("channels") or task.channels_of(ds.states.shape[2]) or task.channel_names
-    m_test = evaluate(est, test_clean, inputs=U_test, channel_names=names)
-    m_base = evaluate(baseline_model, test_clean, inputs=U_test, channel_names=names)
-    m_val = evaluate(est, val, inputs=U_val, channel_names=names)
-    extra = {}  # the shifted split's and the control scores, where asked for
-    if "shift" in ds.splits:  # the shifted test split ([shift]): both models, clean states
-        s_clean, s_inputs = ds.part("shift", clean=True), ds.part_inputs("shift")
-        extra = {"shift": evaluate(est, s_clean, inputs=s_inputs, channel_names=names),
-                 "baseline_shift": evaluate(baseline_model, s_clean, inputs=s_inputs,
-                                            channel_names=names)}
-    example = example_rollout(est, baseline_model, test_clean, U_test)
-    if control:
+    with contextlib.ExitStack() as stack:
+        if out_dir is not None:
+            stack.enter_context(output_dir(out_dir))
+        explicit = explicit_cache_dir(cache)
+        if explicit is not None and dataset is None:
+            stack.enter_context(output_dir(explicit, flag=CACHE_FLAG))
+        t_start = time.perf_counter()
+        task = get_task(task_ref)
+        opts = {"seed": seed, "trajectories": trajectories, "iterations": iterations,
+                "base": base, "base_params": base_params, "learner_params": learner_params}
+        est = preflight(task, learner, **opts)
+        name, base, opts["base_params"], opts["learner_params"] = learner_spec(
+            learner, base=base, base_params=base_params, learner_params=learner_params)
+        config = run_config(task, name, **dict(opts, base=base))
+        if control:  # a task without inputs or [cost] fails here, before the long work
+            control_config(task)
+        if dataset is not None:
+            check_supplied_dataset(task, dataset, source=dataset_source or "dataset")
+            if dataset_source is not None:  # a user's file: its content defines the run
+                config["trajectories"] = int(dataset.shape[0])
+                config["dataset_hash"] = dataset.hash
+        if out_dir is not None:
+            writable_dir(Path(out_dir))  # fail before the long work, not after it
         t0 = time.perf_counter()
-        extra["control"] = evaluate_control(task, est, seed=seed, progress=progress)
-        extra["control"]["seconds"] = time.perf_counter() - t0
-    record = build_record(
-        config=config, est=est, learner=learner, task=_described(task, names), dataset=ds,
-        cache_info=cache_info, test=m_test, val=m_val, baseline=m_base,
-        baseline_source=baseline_src, example_rollout=example, command=command, **extra,
-        timings={"dataset_seconds": t_data, "fit_seconds": t_fit, "baseline_seconds": t_base,
-                 "wall_seconds": time.perf_counter() - t_start})
-    if "video_basis" in ds.extra:  # a video task: pixel RMSE of the reconstructed frames
-        record["video"] = video_scores(ds, est, baseline_model)
-    if out_dir is not None:
-        record["path"] = str(write_record(record, out_dir))
-    return record
+        if dataset is None:
+            if progress:
+                progress.message(f"dataset: {task.id}, seed {seed}, "
+                                 f"{config['trajectories']} trajectories")
+            ds, cache_info = load_or_generate(task, seed=seed,
+                                              trajectories=config["trajectories"],
+                                              cache=cache, progress=progress)
+        else:
+            ds, cache_info = dataset, {"cache_hit": None, "cache_path": None,
+                                       "supplied": dataset_source or True}
+        t_data = time.perf_counter() - t0
+        train, val = ds.part("train"), ds.part("val")
+        test_clean = ds.part("test", clean=True)
+        U_train, U_val, U_test = (ds.part_inputs(s) for s in ("train", "val", "test"))
+        fit_inputs = {} if ds.inputs is None else {"train_inputs": U_train,
+                                                   "val_inputs": U_val}
+
+        if progress:
+            progress.message(f"fitting {name} (base {config['base']})")
+        t0 = time.perf_counter()
+        hooks = {}
+        if on_iteration is not None and "on_iteration" in inspect.signature(
+                est.fit).parameters:
+            hooks["on_iteration"] = on_iteration
+        est.fit(train, val, progress=progress, **fit_inputs, **hooks)
+        t_fit = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        baseline_model, baseline_src = single_step_baseline(
+            est, train, val, fit_inputs, base=base, base_params=config["base_params"],
+            seed=seed)
+        t_base = time.perf_counter() - t0
+        if on_fitted is not None:
+            on_fitted(task=task, dataset=ds, learner=est, baseline=baseline_model)
+
+        names = channel_names(task, ds)
+        m_test = evaluate(est, test_clean, inputs=U_test, channel_names=names)
+        m_base = evaluate(baseline_model, test_clean, inputs=U_test, channel_names=names)
+        m_val = evaluate(est, val, inputs=U_val, channel_names=names)
+        example = example_rollout(est, baseline_model, test_clean, U_test)
+        options = {"control": bool(control)}
+        extras: dict[str, Any] = {}
+        for scorer in (SCORERS.get(n) for n in SCORERS.names()) if scorers is None \
+                else scorers:
+            if scorer.applies(task, ds, options=options):
+                extras.update(scorer.score(est, baseline_model, ds, task, seed=seed,
+                                           progress=progress))
+        record = build_record(RunContext(
+            config=config, est=est, learner=name, task=_described(task, names), dataset=ds,
+            cache_info=cache_info, test=m_test, val=m_val, baseline=m_base,
+            baseline_source=baseline_src, example_rollout=example, extras=extras,
+            command=command), timings={
+                "dataset_seconds": t_data, "fit_seconds": t_fit, "baseline_seconds": t_base,
+                "wall_seconds": time.perf_counter() - t_start})
+        if out_dir is not None:
+            record["path"] = str(write_record(record, out_dir))
+        return record
 
 
 def _described(task, names: list[str]) -> dict:

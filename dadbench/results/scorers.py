@@ -1,0 +1,104 @@
+"""The extra scores of a run, beside its test error: one small object each.
+
+A :class:`Scorer` has a ``name`` (the record key it fills), says whether it ``applies`` to
+a run (the task, its dataset and the run's options, e.g. ``{"control": True}``), and
+``score``\\ s the fitted learner and its single-step baseline, returning the record entries
+it fills. :data:`SCORERS` holds the built-in ones, in the order they run:
+
+* ``shift``: both models on the shifted test split of a task with a ``[shift]``
+  (``metrics.shift`` and ``metrics.baseline.shift``);
+* ``control``: the learned model as a controller in the true system, when the run asks
+  for it (:func:`dadbench.control.evaluate_control`; the record's ``control``);
+* ``video``: the pixel error of the reconstructed frames of a video task (``video``).
+
+:func:`dadbench.results.runner.run_experiment` runs every registered scorer that
+applies, or the list it is given.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Protocol, runtime_checkable
+
+from dadbench.control import evaluate_control
+from dadbench.data.video import video_scores
+from dadbench.model.metrics import evaluate
+from dadbench.registry import Registry
+
+__all__ = ["SCORERS", "ControlScorer", "Scorer", "ShiftScorer", "VideoScorer",
+           "channel_names"]
+
+
+@runtime_checkable
+class Scorer(Protocol):
+    """An extra score of a run."""
+
+    name: str   # the record key it fills ("shift", "control", "video", ...)
+
+    def applies(self, task, dataset, *, options: dict) -> bool:
+        """Whether this run gets the score (``options``: the run's flags)."""
+        ...
+
+    def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
+        """The record entries of the score of the fitted ``est`` (and ``baseline``)."""
+        ...
+
+
+def channel_names(task, dataset) -> list[str]:
+    """The state channels of ``dataset`` (the data's own, where ``[pca] variance`` chose
+    the dimension)."""
+    return (dataset.meta.get("channels") or task.channels_of(dataset.states.shape[2])
+            or task.channel_names)
+
+
+class ShiftScorer:
+    """Both models on the shifted test split (``[shift]``), scored on its clean states."""
+
+    name = "shift"
+
+    def applies(self, task, dataset, *, options: dict) -> bool:
+        return "shift" in dataset.splits
+
+    def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
+        names = channel_names(task, dataset)
+        clean, inputs = dataset.part("shift", clean=True), dataset.part_inputs("shift")
+        return {"shift": evaluate(est, clean, inputs=inputs, channel_names=names),
+                "baseline_shift": evaluate(baseline, clean, inputs=inputs,
+                                           channel_names=names)}
+
+
+class ControlScorer:
+    """The learned model as a controller in the true system (``options["control"]``)."""
+
+    name = "control"
+
+    def applies(self, task, dataset, *, options: dict) -> bool:
+        return bool(options.get("control"))
+
+    def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
+        t0 = time.perf_counter()
+        out: dict[str, Any] = evaluate_control(task, est, seed=seed, progress=progress)
+        out["seconds"] = time.perf_counter() - t0
+        return {"control": out}
+
+
+class VideoScorer:
+    """The pixel RMSE of a video task's reconstructed frames."""
+
+    name = "video"
+
+    def applies(self, task, dataset, *, options: dict) -> bool:
+        return "video_basis" in dataset.extra
+
+    def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
+        return {"video": video_scores(dataset, est, baseline)}
+
+
+#: The built-in scorers, in the order a run applies them.
+SCORERS: Registry[Scorer] = Registry("scorer")
+SCORERS.register("shift", ShiftScorer(),
+                 description="both models on the shifted test split ([shift])")
+SCORERS.register("control", ControlScorer(),
+                 description="the learned model as a controller in the true system")
+SCORERS.register("video", VideoScorer(),
+                 description="pixel RMSE of a video task's reconstructed frames")
