@@ -91,3 +91,27 @@ def test_unknown_variant_is_a_one_line_error(pend):
     _, ds = pend
     with pytest.raises(InvalidParameterError, match="variants must be 'auto' or"):
         DaD(variants="restart-4").fit(ds.part("train"), ds.part("val"))
+
+
+def test_the_family_is_public_variants_run_through_public_methods():
+    import ast
+    from pathlib import Path
+
+    from dadbench.learners import dad_select
+    from dadbench.learners.dad_paper import DaDPaper
+    from dadbench.learners.dad_select import Variant
+
+    assert all(isinstance(v, Variant) and v.name == n for n, v in FAMILY.items())
+    est = DaD(iterations=4, refresh=1.0, random_state=3)
+    for attr in ("bounds_", "n_inputs_", "base_params_", "tuning_"):
+        setattr(est, attr, {"fitted": attr})
+    assert FAMILY["restart-3"].runner(est, object()) is est
+    assert FAMILY["restart-5"].options(None)["horizon"] == 5
+    paper = FAMILY["paper"].runner(est, object())
+    assert isinstance(paper, DaDPaper) and paper.iterations == 4 and paper.random_state == 3
+    assert paper.tuning_ == {"fitted": "tuning_"} and FAMILY["paper"].options({}) == {}
+    # the selection drives its candidates through their public API only
+    tree = ast.parse(Path(dad_select.__file__).read_text(encoding="utf-8"))
+    private = [ast.unparse(n) for n in ast.walk(tree) if isinstance(n, ast.Attribute)
+               and n.attr.startswith("_") and not n.attr.startswith("__")]
+    assert private == []

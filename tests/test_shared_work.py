@@ -22,13 +22,13 @@ def test_family_scores_iterate_0_once_with_the_same_numbers(monkeypatch):
     equal to scoring iterate 0 afresh; the scoring runs once, not once per variant."""
     trajs = _case()
     firsts, scored = [], []
-    real_run, real_scores = DaD._run, DaD._scores
+    real_run, real_scores = DaD.iterate, DaD._scores
 
     def run(self, *a, **k):
         real_run(self, *a, **k)
         firsts.append(dict(self.history_[0]))
 
-    monkeypatch.setattr(DaD, "_run", run)
+    monkeypatch.setattr(DaD, "iterate", run)
     monkeypatch.setattr(DaD, "_scores", lambda self, *a: scored.append(1) or
                         real_scores(self, *a))
     est = _fit(trajs, iterations=2, patience=None, variants="restart-3,restart-5")
@@ -46,8 +46,8 @@ def test_family_fit_equals_the_plain_path_that_rescores_iterate_0(monkeypatch):
     once is the same fit, bit for bit, as each variant scoring it again."""
     trajs = _case(seed=5)
     shared = _fit(trajs, iterations=4, patience=2)
-    real_run = DaD._run
-    monkeypatch.setattr(DaD, "_run", lambda self, *a, start_scores=None, **k:
+    real_run = DaD.iterate
+    monkeypatch.setattr(DaD, "iterate", lambda self, *a, start_scores=None, **k:
                         real_run(self, *a, **k))
     plain = _fit(trajs, iterations=4, patience=2)
     assert shared.variants_ == plain.variants_

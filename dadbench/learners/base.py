@@ -256,7 +256,7 @@ class IterativeLearner(Learner):
     iterate with the lowest validation multi-step error, iterate 0 included.
 
     A subclass's ``fit`` calls :meth:`_start` with iterate 0 (after the single-step
-    fit), :meth:`_offer` with every later iterate it scores, and :meth:`_finish`.
+    fit), :meth:`_offer` with every later iterate it scores, and :meth:`finish`.
     Without validation trajectories the last iterate offered is returned.
 
     Attributes
@@ -300,10 +300,19 @@ class IterativeLearner(Learner):
             sel.update(best=copy.deepcopy(model), val=val_pct, it=it)
         return sel["val"]
 
-    def _finish(self, t0: float) -> None:
-        """Set ``model_`` and ``best_iteration_`` (the selection) and ``fit_seconds_``."""
+    def take_selection(self) -> dict:
+        """The selection of the iterations just run (the best iterate on validation, its
+        error and iteration, the last iterate), handed over and no longer held: a
+        candidate's result, to compare with others' (as ``GridSearchCV`` scores each
+        candidate) and to make the fit's with :meth:`finish`."""
         sel = self._selection
         del self._selection
+        return sel
+
+    def finish(self, t0: float, selection: dict | None = None) -> None:
+        """Set ``model_`` and ``best_iteration_`` from ``selection`` (default: this fit's
+        own, see :meth:`take_selection`) and ``fit_seconds_`` (since ``t0``)."""
+        sel = self.take_selection() if selection is None else selection
         if sel["val"] is None:  # no validation trajectories: the last iterate
             self.model_, self.best_iteration_ = sel["last"]
         else:

@@ -394,5 +394,5 @@ class BPTT(IterativeLearner):
                                  grad_norm_per_step=diag1["dW_per_step"],
                                  adjoint_last_per_step=diag1["adjoint_last"])
         self._offer(len(self.history_) - 1, model1, end["val_nrmse_pct"])
-        self._finish(t0)
+        self.finish(t0)
         return self

@@ -317,19 +317,19 @@ class DaD(IterativeLearner):
         check_refresh(self, reg)
         data = (train, val, U_tr, U_va)
         if self.variants is None:
-            self._run(reg, X0, Y0, data, t0, starts=self.starts, horizon=self.horizon,
+            self.iterate(reg, X0, Y0, data, t0, starts=self.starts, horizon=self.horizon,
                       truncate=self.truncate, patience=self.patience,
                       on_iteration=on_iteration, progress=progress)
-            self._finish(t0)
+            self.finish(t0)
         else:
             select_variant(self, reg, X0, Y0, data, t0, on_iteration=on_iteration,
                            progress=progress)
         return self
 
-    def _run(self, reg, X0, Y0, data, t0, *, starts, horizon, truncate, patience=None,
+    def iterate(self, reg, X0, Y0, data, t0, *, starts, horizon, truncate, patience=None,
              floor=None, on_iteration=None, progress=None, start_scores=None):
         """The restart iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0);
-        leaves ``history_`` and the selection for :meth:`_finish`. Stops early once
+        leaves ``history_`` and the selection for :meth:`finish`. Stops early once
         ``patience`` iterations pass without a validation error below the best so far
         (and below ``floor``, another variant's best, when given). ``start_scores``:
         iterate 0's train / val errors, when another variant already scored it."""

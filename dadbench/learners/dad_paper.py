@@ -190,15 +190,15 @@ class DaDPaper(IterativeLearner):
         t0 = time.perf_counter()
         reg, X0, Y0 = self._fit_single_step(train, val, U_tr, U_va)
         check_refresh(self, reg)
-        self._run(reg, X0, Y0, (train, val, U_tr, U_va), t0, on_iteration=on_iteration,
+        self.iterate(reg, X0, Y0, (train, val, U_tr, U_va), t0, on_iteration=on_iteration,
                   progress=progress)
-        self._finish(t0)
+        self.finish(t0)
         return self
 
-    def _run(self, reg, X0, Y0, data, t0, *, on_iteration=None, progress=None,
+    def iterate(self, reg, X0, Y0, data, t0, *, on_iteration=None, progress=None,
              patience=None, floor=None):
         """The DaD iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0); leaves
-        ``history_`` and the selection (:meth:`_offer`) for :meth:`_finish`. Stops early
+        ``history_`` and the selection (:meth:`_offer`) for :meth:`finish`. Stops early
         once ``patience`` iterations pass without a validation error below the best so
         far (and below ``floor``, another variant's best, when given)."""
         train, val, U_tr, U_va = data

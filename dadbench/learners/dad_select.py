@@ -24,14 +24,54 @@ the previous default on the leaderboard's ExtraTrees grid, pendulum).
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 
 from dadbench.learners.base import Constraint
 from dadbench.learners.dad_paper import DaDPaper
 
-#: name -> how the variant rolls out: ``("restart", horizon)`` restarts from every step
-#: with that horizon; ``("paper",)`` is :class:`DaDPaper`'s loop (x_0, full horizon,
-#: the two-threshold filter).
-FAMILY = {"paper": ("paper",), "restart-3": ("restart", 3), "restart-5": ("restart", 5)}
+
+@dataclass(frozen=True)
+class Variant:
+    """A member of DaD's variant family: how it rolls out from the shared iterate 0.
+
+    ``loop="restart"`` restarts from every step with rollouts of ``horizon`` steps
+    (:meth:`DaD.iterate <dadbench.learners.dad.DaD.iterate>`); ``loop="paper"`` is
+    :class:`DaDPaper`'s loop (x_0, full horizon, the two-threshold filter).
+    """
+
+    name: str
+    loop: str
+    horizon: int | None = None
+
+    def runner(self, est, reg):
+        """The learner that runs this variant for ``est`` (fitted up to iterate 0 ``reg``):
+        ``est`` itself for a restart variant, else a :class:`DaDPaper` made from ``est``'s
+        parameters that shares its iterate 0 and fitted attributes."""
+        if self.loop == "restart":
+            return est
+        incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
+        run = DaDPaper(base=est.base, base_params=est.base_params, target=est.target,
+                       tune=est.tune, iterations=est.iterations,
+                       random_state=est.random_state,
+                       max_train_size=None if incremental else est.max_aggregate,
+                       refresh=est.refresh)
+        for attr in ("bounds_", "n_inputs_", "base_params_", "tuning_"):
+            setattr(run, attr, getattr(est, attr))
+        return run
+
+    def options(self, start_scores: dict | None) -> dict:
+        """The runner's ``iterate`` options of this variant (``start_scores``: iterate 0's
+        train / val errors where an earlier variant scored them)."""
+        if self.loop == "restart":
+            return {"starts": "every", "horizon": self.horizon, "truncate": None,
+                    "start_scores": start_scores}
+        return {}
+
+
+#: The family, by name, in the order :func:`select_variant` runs it.
+FAMILY: dict[str, Variant] = {v.name: v for v in (
+    Variant("paper", "paper"), Variant("restart-3", "restart", 3),
+    Variant("restart-5", "restart", 5))}
 
 
 def variant_names(spec) -> list[str]:
@@ -55,18 +95,6 @@ VARIANTS_CONSTRAINT = Constraint(
     "'auto' or a comma-separated list of " + ", ".join(FAMILY), _valid)
 
 
-def _paper_runner(est, reg) -> DaDPaper:
-    """A :class:`DaDPaper` sharing ``est``'s base, iterate 0 and fitted attributes."""
-    incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
-    run = DaDPaper(base=est.base, base_params=est.base_params, target=est.target,
-                   tune=est.tune, iterations=est.iterations, random_state=est.random_state,
-                   max_train_size=None if incremental else est.max_aggregate,
-                   refresh=est.refresh)
-    for attr in ("bounds_", "n_inputs_", "base_params_", "tuning_"):
-        setattr(run, attr, getattr(est, attr))
-    return run
-
-
 def select_variant(est, reg, X0, Y0, data, t0, *, on_iteration=None, progress=None) -> None:
     """Run each variant of ``est.variants`` from iterate 0 ``reg``, in family order, and
     keep the best on validation; sets ``est``'s ``history_`` (the winner's), ``variant_``,
@@ -84,18 +112,15 @@ def select_variant(est, reg, X0, Y0, data, t0, *, on_iteration=None, progress=No
     runs = {}
     start = None  # iterate 0's train / val errors, scored by the first variant only
     for name in variant_names(est.variants):
-        kind = FAMILY[name]
+        variant = FAMILY[name]
         models = {}
         keep = None if on_iteration is None else (
             lambda it, m, models=models: models.__setitem__(it, copy.deepcopy(m)))
-        runner = est if kind[0] == "restart" else _paper_runner(est, reg)
-        kw = {"starts": "every", "horizon": kind[1], "truncate": None,
-              "start_scores": start} if kind[0] == "restart" else {}
-        runner._run(copy.deepcopy(reg), X0, Y0, data, t0, patience=est.patience,
-                    floor=None if best is None else best[0], on_iteration=keep,
-                    progress=progress, **kw)
-        sel = runner._selection
-        del runner._selection
+        runner = variant.runner(est, reg)
+        runner.iterate(copy.deepcopy(reg), X0, Y0, data, t0, patience=est.patience,
+                       floor=None if best is None else best[0], on_iteration=keep,
+                       progress=progress, **variant.options(start))
+        sel = runner.take_selection()
         runs[name] = (runner.history_, runner.single_step_model_, models)
         start = start or {k: runner.history_[0][k] for k in ("train_nrmse_pct",
                                                              "val_nrmse_pct")}
@@ -103,7 +128,7 @@ def select_variant(est, reg, X0, Y0, data, t0, *, on_iteration=None, progress=No
             best = (sel["val"], name, sel)
     _, name, selection = best
     history, ss_model, models = runs[name]
-    est.history_, est._selection, est.single_step_model_ = history, selection, ss_model
+    est.history_, est.single_step_model_ = history, ss_model
     est.variant_ = name
     curves = {n: [h["val_nrmse_pct"] for h in r[0]] for n, r in runs.items()}
     est.variants_ = {n: {"val_curve": c, "best_iteration": int(min(range(len(c)),
@@ -112,4 +137,4 @@ def select_variant(est, reg, X0, Y0, data, t0, *, on_iteration=None, progress=No
                      for n, c in curves.items()}
     for it in sorted(models):  # recordings see the winner's iterates, in order
         on_iteration(it, models[it])
-    est._finish(t0)
+    est.finish(t0, selection)

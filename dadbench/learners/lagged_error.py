@@ -247,5 +247,5 @@ class LaggedError(IterativeLearner):
             bar.close()
         self.final_model_ = model
         self.objective_ = np.asarray(self.objective_)
-        self._finish(t0)
+        self.finish(t0)
         return self
