@@ -2,7 +2,7 @@
 
 For ``helicopter-inputs-v0`` (the LQR-scored task) this fits the named learners on one
 seed's dataset, linearizes each at hover exactly as the control score does
-(:func:`dadbench.control.lqr.learned_gain`), and prints, against the task's own design
+(:func:`dadbench.control.learned_lqr.learned_gain`), and prints, against the task's own design
 (MuJoCo's linearization, the oracle):
 
 - the relative Frobenius error of the learned A and of the learned B;
@@ -29,7 +29,7 @@ import sys
 import numpy as np
 
 from dadbench.control.evaluate import evaluate_lqr
-from dadbench.control.lqr import learned_gain
+from dadbench.control.learned_lqr import learned_gain
 from dadbench.data.cache import load_or_generate
 from dadbench.fileio import atomic_write_text
 from dadbench.learners import make_learner
@@ -81,7 +81,7 @@ def main(argv=None) -> int:
              "Made by `python -m benchmarks.control_linearization --seeds "
              f"{a.seeds} --learners {a.learners}` (numpy {np.__version__}, Python "
              f"{platform.python_version()}). Each model is linearized at hover exactly as "
-             "the control score does (`dadbench.control.lqr.learned_gain`); dA, dB are "
+             "the control score does (`dadbench.control.learned_lqr.learned_gain`); dA, dB are "
              "relative Frobenius errors against MuJoCo's linearization (the task's own "
              "LQR design); rho is the spectral radius of the **true** closed loop A - B K "
              "with the gain K designed on the learned model (above 1: the flight "

@@ -282,3 +282,63 @@ def test_the_salt_check_leaves_a_plain_seed():
                       "c = RFF(random_state=self.random_state)\nd = rng(seed, 'x', 3)\n"
                       "e = m.set_params(random_state=seed % 2**32)\n"
                       "f = env.reset(seed=int(g.integers(2**31 - 1)))") == []
+
+
+def _stub(fn: ast.FunctionDef) -> str | None:
+    """Why ``fn`` is a stub, or None: its body (docstring aside) only raises, or only
+    returns a placeholder (``None``, an empty or literal container, a no-argument call)."""
+    body = [s for s in fn.body if not (isinstance(s, ast.Expr)
+                                       and isinstance(s.value, ast.Constant))]
+    if len(body) != 1:
+        return None
+    s = body[0]
+    if isinstance(s, ast.Raise):
+        return "only raises"
+    if isinstance(s, ast.Return):
+        v = s.value
+        if v is None or (isinstance(v, ast.Constant) and v.value is None):
+            return "returns None"
+        if isinstance(v, ast.List | ast.Tuple | ast.Set) and not v.elts:
+            return "returns an empty container"
+        if isinstance(v, ast.Dict) and all(isinstance(x, ast.Constant) for x in v.values):
+            return f"returns the placeholder {ast.unparse(v)}"
+        if isinstance(v, ast.Call) and not v.args and not v.keywords:
+            return f"returns the placeholder {ast.unparse(v)}"
+    return None
+
+
+def kind_stubs(src: str, classes: set[str]) -> list[str]:
+    """The stub members (:func:`_stub`) of the classes ``classes`` defined in ``src``."""
+    out = []
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, ast.ClassDef) and node.name in classes:
+            out += [f"{node.name}.{f.name} ({why})" for f in node.body
+                    if isinstance(f, ast.FunctionDef) and (why := _stub(f))]
+    return out
+
+
+def test_task_kinds_have_no_stubs():
+    """A task kind implements what it has; nothing that only raises or returns a
+    placeholder for what it lacks (a caller asks the kind instead)."""
+    import inspect
+
+    from dadbench.tasks.kinds import TASK_KINDS
+    from dadbench.tasks.task import Task
+
+    found = []
+    for name in TASK_KINDS.names():
+        kind = TASK_KINDS.get(name)
+        for cls in {kind.schema, kind.task_class, Task}:
+            src = Path(inspect.getsourcefile(cls)).read_text(encoding="utf-8")
+            found += [f"{name}: {s}" for s in kind_stubs(src, {cls.__name__})]
+    assert not found, "task-kind stubs: " + "; ".join(found)
+
+
+def test_the_stub_check_sees_one():
+    src = ("class V:\n    @property\n    def controller(self):\n"
+           "        return {'type': 'none'}\n    def observe(self, b):\n"
+           "        '''doc'''\n        raise NotImplementedError\n"
+           "    @property\n    def noise(self):\n        return NoiseSpec()\n"
+           "    def fine(self):\n        return self.x + 1\n")
+    assert [s.split(" ")[0] for s in kind_stubs(src, {"V"})] == [
+        "V.controller", "V.observe", "V.noise"]

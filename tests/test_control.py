@@ -137,7 +137,7 @@ def heli():
 def test_lqr_on_a_learned_linear_model_equals_dlqr_on_its_matrices(heli):
     import control
 
-    from dadbench.control.lqr import augment, learned_gain, linearize, tangent_map
+    from dadbench.control.learned_lqr import augment, learned_gain, linearize, tangent_map
 
     ctrl = heli.policy.ctrl
     D = ctrl.design
@@ -162,7 +162,7 @@ def test_lqr_on_a_learned_linear_model_equals_dlqr_on_its_matrices(heli):
 
 
 def test_lqr_flights_rank_oracle_above_a_wrong_gain_and_the_floor(heli):
-    from dadbench.control.lqr import fly
+    from dadbench.control.learned_lqr import fly
 
     starts = start_states(heli, 2, seed=0)
     K = heli.policy.ctrl.design["K"]
@@ -221,8 +221,9 @@ def test_run_with_control_writes_the_score_into_the_same_cell(tmp_path, monkeypa
     from pathlib import Path
 
     import dadbench.results.runner as runner
+    import dadbench.results.scorers as scorers
 
-    monkeypatch.setattr(runner, "evaluate_control",
+    monkeypatch.setattr(scorers, "evaluate_control",
                         functools.partial(evaluate_control, settings=TINY))
     kw = dict(trajectories=20, base="linear", out_dir=tmp_path)
     plain = runner.run_experiment("dmc-cartpole-v0", "single-step", **kw)

@@ -18,6 +18,7 @@ from dadbench.sim.closed_loop import closed_loop, closed_loop_plain
 from dadbench.sim.simulate import collect_gym, sample_initial_state, simulate_plain
 from dadbench.tasks import discover_tasks, get_task
 from dadbench.tasks.mjstate import SimBatch, split_state
+from dadbench.tasks.task import task_kind
 
 gymnasium.register_envs(dadbench.envs)
 
@@ -64,7 +65,10 @@ def _episode(env, actions, **reset):
 
 
 @pytest.mark.parametrize("tid", sorted(discover_tasks()))
-def test_every_task_is_registered(tid):
+def test_every_task_that_can_be_an_environment_is_registered(tid):
+    if not task_kind(discover_tasks()[tid]).environment:  # a video task: frames only
+        assert env_id(tid) not in gymnasium.registry
+        return
     spec = gymnasium.spec(env_id(tid))
     assert spec.entry_point == "dadbench.envs:TaskEnv"
     assert spec.kwargs == {"task": tid}
@@ -81,7 +85,9 @@ def test_ids_are_camel_case_and_registration_is_idempotent():
         ids = register_envs()
     assert gymnasium.registry.keys() == before.keys()
     assert all(gymnasium.registry[k] is v for k, v in before.items())
-    assert sorted(ids) == sorted(env_id(t) for t in discover_tasks())
+    assert sorted(ids) == sorted(env_id(t) for t, p in discover_tasks().items()
+                                 if task_kind(p).environment)
+    assert "dadbench/Flag-v0" not in ids and "dadbench/Pendulum-v0" in ids
 
 
 def test_learned_env_is_a_lazy_top_level_export():
@@ -337,3 +343,8 @@ def test_bad_input_is_one_line(dmc, dmc_fit):
         env.reset(options={"state": np.zeros(3)})
     with pytest.raises(DadbenchError, match="render_mode"):
         TaskEnv(dmc, render_mode="human")
+
+
+def test_a_video_task_is_no_environment():
+    with pytest.raises(DadbenchError, match="no system to step"):
+        TaskEnv("flag-v0")

@@ -12,8 +12,8 @@ from dadbench.sim.simulate import (
 )
 from dadbench.tasks import discover_tasks, get_task
 
-OPEN_LOOP = [t for t in sorted(discover_tasks())
-             if not get_task(t).controller.closed_loop and not get_task(t).policy.closed_loop
+OPEN_LOOP = [t for t in sorted(discover_tasks()) if get_task(t).kind == "dynamics"
+             and not get_task(t).controller.closed_loop and not get_task(t).policy.closed_loop
              and get_task(t).source.kind != "gymnasium"]
 
 

@@ -38,7 +38,7 @@ def test_task_generates_small_dataset(tid):
     assert (K, T, d) == (12 + n_shift, task.spec.simulation.steps, task.state_dim)
     assert np.all(np.isfinite(ds.states)) and np.all(np.isfinite(ds.obs))
     assert sorted(np.concatenate(list(ds.splits.values())).tolist()) == list(range(12 + n_shift))
-    if task.spec.noise.sensor == 0:
+    if task.kind != "dynamics" or task.spec.noise.sensor == 0:  # a video task: no noise
         np.testing.assert_array_equal(ds.obs, ds.states)
     else:
         assert not np.allclose(ds.obs, ds.states)

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dadbench.control.cost import task_cost
-from dadbench.control.lqr import fly, learned_gain
+from dadbench.control.learned_lqr import fly, learned_gain
 from dadbench.control.mpc import MPCSettings, run_episodes
 from dadbench.control.truth import TrueSystem, start_states
 from dadbench.errors import DadbenchError
@@ -53,7 +53,7 @@ def _setup(task: Task):
     if task.policy.closed_loop:
         raise DadbenchError(f"task {task.id}: MPC drives open-loop inputs, and its policy "
                             f"{task.policy.type!r} is a closed loop: score it with the LQR "
-                            "evaluation (dadbench.control.lqr) instead")
+                            "evaluation (dadbench.control.learned_lqr) instead")
     lo, hi = task.policy.bounds()
     if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
         raise DadbenchError(f"task {task.id}: MPC samples inputs within each actuator's "
@@ -167,7 +167,7 @@ def evaluate_control(task: Task, model, *, seed: int = 0,
 def evaluate_lqr(task: Task, model, *, seed: int = 0, episodes: int = LQR_EPISODES,
                  steps: int = LQR_STEPS) -> dict[str, Any]:
     """Control score of an LQR designed on ``model``'s linearization at hover
-    (:mod:`dadbench.control.lqr`), flown on the true system from the task's starts."""
+    (:mod:`dadbench.control.learned_lqr`), flown on the true system from the task's starts."""
     starts = start_states(task, episodes, seed)
     key = ("lqr", task.id, task.spec_hash, episodes, steps, int(seed))
     if key not in _REFS:

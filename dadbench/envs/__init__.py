@@ -5,7 +5,8 @@ interval ``dt``; its observation is the task's state vector (the same channels a
 dataset). :class:`LearnedDynamicsEnv` wraps a fitted one-step model the same way, so that
 a policy can be trained or tested inside the learned simulator and then on the true one.
 
-Importing this module registers every bundled task as ``dadbench/<CamelName>-v<k>``
+Importing this module registers every bundled task that can be an environment (a
+dynamics task; a video task has frames, not a system to step) as ``dadbench/<CamelName>-v<k>``
 (``pendulum-v0`` -> ``dadbench/Pendulum-v0``, ``helicopter-clean-v0`` ->
 ``dadbench/HelicopterClean-v0``). Gymnasium 1.x loads no plugin entry points, so::
 
@@ -53,7 +54,7 @@ from dadbench.envs.learned import LearnedDynamicsEnv
 from dadbench.envs.task_env import TaskEnv
 from dadbench.errors import DadbenchError
 from dadbench.tasks.ids import parse_task_id
-from dadbench.tasks.task import discover_tasks
+from dadbench.tasks.task import discover_tasks, task_kind
 
 #: Namespace of the registered ids.
 NAMESPACE = "dadbench"
@@ -69,7 +70,9 @@ def env_id(task_id: str) -> str:
 
 
 def register_envs(folder: str | Path | None = None) -> list[str]:
-    """Register every task in ``folder`` (default: the bundled tasks) with Gymnasium.
+    """Register every task in ``folder`` (default: the bundled tasks) that can be an
+    environment (its kind's ``environment``: a dynamics task, not a video task) with
+    Gymnasium.
 
     Idempotent: an id already in the registry is left as it is. The entry point is lazy
     (``"dadbench.envs:TaskEnv"``, kwargs ``{"task": <id or TOML path>}``); nothing is built
@@ -83,6 +86,8 @@ def register_envs(folder: str | Path | None = None) -> list[str]:
     for tid, path in discover_tasks(None if folder is None else Path(folder)).items():
         try:
             gid = env_id(tid)
+            if not task_kind(path).environment:
+                continue  # a video task has frames, not a system to step
         except DadbenchError:
             continue  # a malformed task file is reported when it is loaded, not here
         if gid not in gymnasium.registry:

@@ -31,7 +31,7 @@ from dadbench.sim.simulate import sample_initial_state
 from dadbench.sim.step import closed_loop_step, gym_step, step_interval
 from dadbench.tasks.mjstate import STATE_SPEC, data_batch
 from dadbench.tasks.sources import make_gym_env
-from dadbench.tasks.task import Task, get_task
+from dadbench.tasks.task import TASK_KINDS, Task, get_task
 
 
 class TaskEnv(HookMixin, gymnasium.Env):
@@ -81,6 +81,9 @@ class TaskEnv(HookMixin, gymnasium.Env):
                                 "envs: pass render_mode=None (use dadbench.viz.recording to visualise)")
         check_hooks(reward_fn, termination_fn)
         self.task = get_task(task)
+        if not TASK_KINDS.get(self.task.kind).environment:
+            raise DadbenchError(f"task {self.task.id} is a {self.task.kind} task, which has no "
+                                "system to step as an environment: use a dynamics task")
         self.render_mode = None
         self.reward_fn, self.termination_fn = reward_fn, termination_fn
         self.max_steps = check_max_steps(max_steps, self.task.spec.simulation.steps - 1)

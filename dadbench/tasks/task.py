@@ -19,7 +19,7 @@ import warnings
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import mujoco
 import numpy as np
@@ -30,6 +30,7 @@ from dadbench.paths import models_dir, task_dirs
 from dadbench.tasks.channels import CHANNELS, Channel
 from dadbench.tasks.controllers import Controller, build_controller
 from dadbench.tasks.ids import task_name, task_version
+from dadbench.tasks.kinds import TASK_KINDS, Kind, TaskKind, task_kind
 from dadbench.tasks.lqr import LQRController  # noqa: F401  (registers controller type 'lqr')
 from dadbench.tasks.mjstate import JOINT_NAMES, SimBatch, init_width
 from dadbench.tasks.policies import Policy, build_policy
@@ -46,27 +47,32 @@ from dadbench.tasks.spec import TaskSpec
 #: Most MuJoCo steps per recorded interval (``dt / timestep``): beyond, a run never ends.
 MAX_SUBSTEPS = 100_000
 
-__all__ = ["Task", "TaskSpec", "discover_tasks", "get_task", "load_task", "resolve_task_id"]
-
-#: Task kinds besides plain dynamics: ``kind`` key -> (spec schema, Task class); the video
-#: kind registers itself from :mod:`dadbench.tasks.video_spec`.
-TASK_KINDS: dict[str, tuple[type, type]] = {}
+__all__ = ["TASK_KINDS", "DynamicsTask", "Kind", "Task", "TaskKind", "TaskSpec", "task_kind",
+           "discover_tasks", "get_task", "load_task", "resolve_task_id"]
 
 
 @dataclass
 class Task:
-    """A loaded, validated task: its spec, model and observation channels."""
+    """What every kind of task has: its spec, file, model and state channels' names.
 
-    spec: TaskSpec
+    A kind's class adds what it has (:class:`DynamicsTask`: observation channels, a
+    controller, a policy, ``observe``; :class:`~dadbench.tasks.video_spec.VideoTask`: a
+    camera and PCA states); a caller asks ``task.kind`` or :data:`TASK_KINDS` for the rest.
+    """
+
+    spec: Any
     path: Path
     model_path: Path | None
     xml: bytes = field(repr=False)
     source: Source = Source("mjcf", "")
-    #: ``"dynamics"``, or a key of :data:`TASK_KINDS` (``"video"``)
-    kind = "dynamics"
+    #: a name in :data:`TASK_KINDS`
+    kind: ClassVar[str] = "dynamics"
     #: False where the data decide the state dimension (a video task's ``[pca] variance``):
     #: ``state_dim`` is then the most, and a dataset's ``meta["channels"]`` its own
-    fixed_dim = True
+    fixed_dim: ClassVar[bool] = True
+    #: the width n_u of the exogenous input (a dynamics task's policy may have one)
+    n_inputs: ClassVar[int] = 0
+    input_names: ClassVar[tuple[str, ...]] = ()
 
     @property
     def id(self) -> str:
@@ -101,6 +107,67 @@ class Task:
                 ) from None
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         return m
+
+    @property
+    def state_dim(self) -> int:
+        return len(self.channel_names)
+
+    def channels_of(self, d: int) -> list[str] | None:
+        """The channel names of this task's states of dimension ``d``: ``channel_names``,
+        their first ``d`` where the data decide the dimension, ``None`` if ``d`` cannot be."""
+        if d == self.state_dim or (not self.fixed_dim and 1 <= d <= self.state_dim):
+            return list(self.channel_names)[:d]
+        return None
+
+    @cached_property
+    def spec_hash(self) -> str:
+        """Content hash of the spec and the model XML (16 hex digits)."""
+        h = hashlib.sha256()
+        spec = self.spec.model_dump(mode="json")
+        # keys added with exogenous inputs hash only when used, so that the spec hash of
+        # every earlier task (and so its records and cached datasets) is unchanged
+        for key, default in (("source", None), ("policy", {"type": "none"}), ("shift", None)):
+            if spec.get(key) == default:
+                spec.pop(key, None)
+        if spec.get("model") is None:
+            spec.pop("model", None)
+        spec.pop("cost", None)  # scores controllers, never changes the data
+        if isinstance(spec.get("pca"), dict) and spec["pca"].get("variance", 0) is None:
+            spec["pca"].pop("variance")  # a video task's share of variance: only when used
+        h.update(json.dumps(spec, sort_keys=True).encode())
+        h.update(b"\0")
+        h.update(self.xml)
+        return h.hexdigest()[:16]
+
+    @property
+    def source_text(self) -> str:
+        return (f"mjcf:{self.model_path.name}" if self.source.kind == "mjcf"
+                else f"{self.source.kind}:{self.source.name}")
+
+    def describe(self) -> dict[str, Any]:
+        """The task in one dict (plain values): what ``dadbench list`` shows."""
+        return {
+            "id": self.id,
+            "description": self.spec.description,
+            "state_dim": self.state_dim,
+            "channels": self.channel_names,
+            "source": self.source_text,
+            "n_inputs": self.n_inputs,
+            "inputs": list(self.input_names),
+            "policy": "none",
+            "dt": self.spec.simulation.dt,
+            "trajectories": self.spec.simulation.trajectories,
+            "steps": self.spec.simulation.steps,
+            "spec_hash": self.spec_hash,
+        }
+
+
+class DynamicsTask(Task):
+    """A dynamics task: a simulated system observed through state channels, with an
+    optional controller (closed loop) or data-collection policy (exogenous inputs)."""
+
+    spec: TaskSpec
+    kind = "dynamics"
 
     @cached_property
     def gym_env(self):
@@ -144,17 +211,6 @@ class Task:
     def channel_names(self) -> list[str]:
         return [n for c in self.channels for n in c.names()]
 
-    @property
-    def state_dim(self) -> int:
-        return len(self.channel_names)
-
-    def channels_of(self, d: int) -> list[str] | None:
-        """The channel names of this task's states of dimension ``d``: ``channel_names``,
-        their first ``d`` where the data decide the dimension, ``None`` if ``d`` cannot be."""
-        if d == self.state_dim or (not self.fixed_dim and 1 <= d <= self.state_dim):
-            return list(self.channel_names)[:d]
-        return None
-
     @cached_property
     def substeps(self) -> int:
         """MuJoCo steps per recorded interval (``dt / timestep``, must be an integer)."""
@@ -173,31 +229,6 @@ class Task:
                 f"whole multiple of the model timestep {ts}: choose a multiple"
             )
         return int(round(n))
-
-    @cached_property
-    def spec_hash(self) -> str:
-        """Content hash of the spec and the model XML (16 hex digits)."""
-        h = hashlib.sha256()
-        spec = self.spec.model_dump(mode="json")
-        # keys added with exogenous inputs hash only when used, so that the spec hash of
-        # every earlier task (and so its records and cached datasets) is unchanged
-        for key, default in (("source", None), ("policy", {"type": "none"}), ("shift", None)):
-            if spec.get(key) == default:
-                spec.pop(key, None)
-        if spec.get("model") is None:
-            spec.pop("model", None)
-        spec.pop("cost", None)  # scores controllers, never changes the data
-        if isinstance(spec.get("pca"), dict) and spec["pca"].get("variance", 0) is None:
-            spec["pca"].pop("variance")  # a video task's share of variance: only when used
-        h.update(json.dumps(spec, sort_keys=True).encode())
-        h.update(b"\0")
-        h.update(self.xml)
-        return h.hexdigest()[:16]
-
-    @property
-    def source_text(self) -> str:
-        return (f"mjcf:{self.model_path.name}" if self.source.kind == "mjcf"
-                else f"{self.source.kind}:{self.source.name}")
 
     def observe(self, batch: SimBatch) -> np.ndarray:
         """Map a :class:`~dadbench.tasks.mjstate.SimBatch` to state vectors (N, state_dim)."""
@@ -282,21 +313,9 @@ class Task:
                           stacklevel=3)
 
     def describe(self) -> dict[str, Any]:
-        """The task in one dict (plain values): what ``dadbench list`` shows."""
-        return {
-            "id": self.id,
-            "description": self.spec.description,
-            "state_dim": self.state_dim,
-            "channels": self.channel_names,
-            "source": self.source_text,
-            "n_inputs": self.n_inputs,
-            "inputs": self.input_names,
-            "policy": self.policy.type,
-            "dt": self.spec.simulation.dt,
-            "trajectories": self.spec.simulation.trajectories,
-            "steps": self.spec.simulation.steps,
-            "spec_hash": self.spec_hash,
-        }
+        out = super().describe()
+        out["policy"] = self.policy.type
+        return out
 
 
 def load_task(path: str | Path) -> Task:
@@ -311,18 +330,18 @@ def load_task(path: str | Path) -> Task:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise DadbenchError(f"{path}: not valid TOML ({exc}): fix the syntax") from None
-    kind = raw.get("kind")
-    if kind is not None and kind not in TASK_KINDS:
-        known = unknown_name("task kind", str(kind), TASK_KINDS)
+    kind = raw.get("kind", "dynamics")
+    if kind not in TASK_KINDS:
+        known = unknown_name("task kind", str(kind), TASK_KINDS.names())
         raise DadbenchError(f"{path}: key 'kind': {known}")
-    schema, cls = TASK_KINDS.get(kind, (TaskSpec, Task))
+    schema, cls = TASK_KINDS.get(kind).schema, TASK_KINDS.get(kind).task_class
     try:
         spec = schema.model_validate(raw)
     except ValidationError as exc:
         raise from_pydantic(exc, where=str(path)) from None
-    if spec.source is not None:
+    if getattr(spec, "source", None) is not None:  # a dynamics task's gymnasium/dm_control
         src = parse_source(spec.source, where=str(path))
-        return Task(spec=spec, path=path, model_path=None, source=src,
+        return cls(spec=spec, path=path, model_path=None, source=src,
                     xml=source_fingerprint(src, where=str(path)))
     model_path = Path(spec.model)
     if not model_path.is_absolute():
@@ -335,6 +354,10 @@ def load_task(path: str | Path) -> Task:
             f"file and in {models_dir()}): fix the path"
         )
     return cls(spec=spec, path=path, model_path=model_path, xml=model_path.read_bytes())
+
+
+TASK_KINDS.register("dynamics", Kind("dynamics", TaskSpec, DynamicsTask, environment=True),
+                   description="a simulated system observed through state channels")
 
 
 def discover_tasks(folder: Path | None = None) -> dict[str, Path]:

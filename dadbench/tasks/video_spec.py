@@ -19,8 +19,10 @@ each kept frame. Its tables:
                ``target``: ``"wind"`` (3 components) or ``"ctrl:<actuator>"`` (a list
                of them gets the same value)
 
-:class:`VideoTask` is a :class:`~dadbench.tasks.task.Task`, so every stage downstream of
-the data (learners, metrics, records) takes it unchanged.
+:class:`VideoTask` is a :class:`~dadbench.tasks.task.Task` beside the dynamics one (a peer,
+:data:`~dadbench.tasks.task.TASK_KINDS`): it has a camera, frames and PCA states, and no
+observation channels, controller, policy or noise; every stage downstream of the data
+(learners, metrics, records) takes it unchanged.
 
 With ``[pca] variance`` the state dimension ``k`` is known only once the training frames
 are rendered (it may differ between seeds), so :attr:`VideoTask.fixed_dim` is False:
@@ -42,14 +44,13 @@ from pydantic import Field, model_validator
 from dadbench.budget import check_work
 from dadbench.errors import DadbenchError
 from dadbench.tasks.ids import ID_RE
+from dadbench.tasks.kinds import TASK_KINDS, Kind
 from dadbench.tasks.spec import (
-    InitialStateSpec,
-    NoiseSpec,
     SimulationSpec,
     SplitSpec,
     Strict,
 )
-from dadbench.tasks.task import TASK_KINDS, Task
+from dadbench.tasks.task import Task
 
 #: The longest window the paper uses (Sec. 5.2: trajectories of 16-26 steps).
 MAX_WINDOW = 26
@@ -129,7 +130,7 @@ class VideoTaskSpec(Strict):
             )
         return self
 
-    # --- the attributes downstream stages read from every task spec -------------------
+    # --- the sampling, derived from the frames, episodes and windows ---------------------
     @property
     def dt(self) -> float:
         return self.frames.keep / self.frames.fps
@@ -152,38 +153,6 @@ class VideoTaskSpec(Strict):
         return SimulationSpec(dt=self.dt, steps=self.windows.steps,
                               trajectories=max(3, self.episodes.count * self.windows_per_episode))
 
-    @property
-    def noise(self) -> NoiseSpec:
-        return NoiseSpec()
-
-    @property
-    def source(self) -> None:
-        return None
-
-    @property
-    def controller(self) -> dict[str, Any]:
-        return {"type": "none"}
-
-    @property
-    def policy(self) -> dict[str, Any]:
-        return {"type": "none"}
-
-    @property
-    def initial_state(self) -> InitialStateSpec:
-        return InitialStateSpec()
-
-    @property
-    def observation(self) -> list:
-        return []
-
-    @property
-    def shift(self) -> None:  # no shifted test split
-        return None
-
-    @property
-    def cost(self) -> None:
-        return None
-
 
 class VideoTask(Task):
     """A video-texture task: the state is the PCA coefficients of the rendered frames."""
@@ -198,10 +167,6 @@ class VideoTask(Task):
     @property
     def channel_names(self) -> list[str]:
         return [f"pc{i + 1}" for i in range(self.spec.pca.components)]
-
-    @property
-    def channels(self) -> list:
-        return []
 
     @property
     def state_dim(self) -> int:
@@ -239,10 +204,6 @@ class VideoTask(Task):
         E = max(4, math.ceil(K / w))  # make_splits: >= 2 train, 1 val, 1 test
         per = math.ceil(K / E)
         return E, (per - 1) * stride + T, K
-
-    def observe(self, batch):
-        raise DadbenchError(f"task {self.id} is a video task: its states are PCA "
-                            "coefficients of rendered frames, made by dadbench.data.video")
 
     def validate(self) -> VideoTask:
         s, m, where = self.spec, self.model, self.path
@@ -301,4 +262,5 @@ class VideoTask(Task):
         return out
 
 
-TASK_KINDS["video"] = (VideoTaskSpec, VideoTask)
+TASK_KINDS.register("video", Kind("video", VideoTaskSpec, VideoTask, environment=False),
+                   description="rendered frames of a scene, reduced to PCA states")

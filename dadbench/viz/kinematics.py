@@ -12,7 +12,7 @@ from dadbench.errors import DadbenchError
 
 def _channel_slices(task) -> list[tuple[object, slice]]:
     out, off = [], 0
-    for ch in task.channels:
+    for ch in getattr(task, "channels", ()):  # a video task has PCA states, no joints
         out.append((ch, slice(off, off + ch.dim)))
         off += ch.dim
     return out
