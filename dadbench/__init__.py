@@ -8,12 +8,14 @@ stages before it (``tests/test_architecture.py`` checks this)::
     data/      datasets: generation (noise, split), files, the content-hashed cache
     model/     the learned model: base regressors, tuning, the batched rollout, metrics
     learners/  single-step, DaD, lagged-error, BPTT and their registry
-    results/   one run, run records, sweeps, the leaderboard and its figures
+    control/   a learned model as a controller in the true system: costs, MPC, LQR
+    results/   one run (its config, its scorers), run records, sweeps, the leaderboard
     api        ``dadbench.evaluate``: score your own regressor, learner or f(x, u)
     viz/       rerun recordings;  envs/  Gymnasium envs;  cli  the command line
 
 Below them sit leaf modules every stage shares: ``errors``, ``registry``, ``arrays``,
-``fileio``, ``paths``, ``progress``, ``threads``.
+``fileio``, ``paths``, ``progress``, ``threads``, ``budget``, ``seeding`` (the named
+random streams).
 """
 
 from dadbench._version import __version__

@@ -33,6 +33,7 @@ from dadbench.data.dataset import Dataset
 from dadbench.data.generate import generate
 from dadbench.errors import DadbenchError
 from dadbench.fileio import output_dir, to_jsonable
+from dadbench.tasks.ids import task_name, task_version
 
 INSTALL_HINT = 'pip install "dadbench[minari]"'
 
@@ -57,10 +58,7 @@ def dataset_id(task_id: str, seed: int) -> str:
     """``dadbench/<task name>/seed<seed>-v<task version>``: Minari's
     ``namespace/env_name/dataset_name-vN`` syntax (``pendulum-v0``, seed 3 ->
     ``dadbench/pendulum/seed3-v0``)."""
-    name, _, version = task_id.rpartition("-v")
-    if not name or not version.isdigit():
-        name, version = task_id, "0"
-    return f"dadbench/{name}/seed{int(seed)}-v{version}"
+    return f"dadbench/{task_name(task_id)}/seed{int(seed)}-v{task_version(task_id)}"
 
 
 @contextmanager

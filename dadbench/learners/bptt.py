@@ -186,7 +186,7 @@ class RFFRollout:
         return loss, grad, diag
 
     def _loss_grad_fast(self, W, X0, Y, mask, *, weight: float, U=None):
-        """``(loss, grad)`` of :meth:`loss_grad`, about 2-5x faster.
+        """``(loss, grad)`` of :meth:`loss_grad` by the fast path (tested equal to the plain one).
 
         * small blocks of rows (:data:`_FAST_CHUNK`), so each step's features are still in
           cache when the backward pass reads them again;

@@ -22,9 +22,8 @@ The off-by-one of the release (not reproduced)
 The release measures the rollout error as ``rms(Xpred[:-1] - Xs[1:])``: the prediction at
 ``t`` against the truth at ``t + 1``, in the filter (both the pair errors and the mean
 rollout error) and in the model selection. This port compares the prediction at ``t``
-with the truth at ``t``. Its measured effect on the paper tasks is in
-``results/dad_select_cost.md`` (``benchmarks/dad_select_cost.py``, rows "release
-off-by-one"). The class attribute
+with the truth at ``t`` (its effect on the paper tasks: ``docs/measured.md``). The class
+attribute
 ``_released_offset = 1`` (not a parameter, so run configurations never carry it) brings
 the bug back for that measurement only.
 

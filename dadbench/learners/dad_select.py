@@ -9,16 +9,11 @@ with the lowest validation multi-step error over all variants (iterate 0 include
 the fits and only the validation split the choice (``tests/test_dad_select.py``).
 
 Budget: at most ``len(family) * iterations`` DaD iterations (3 x 30 by default); with
-early stopping far fewer. Measured (``results/dad_select_cost.md``,
-``benchmarks/dad_select_cost.py``, seed 0, K = 1000): 1.2-2.2x the CPU time of the
-previous default (restarts, horizon 3, 10 iterations) on pendulum, cartpole and the
-helicopter; early stopping on each variant's own best instead cost 2.7x / 5x on
-pendulum / cartpole, for the same choices there.
+early stopping far fewer (its measured cost: ``docs/measured.md``).
 
 On a base that refits from scratch every iteration (sklearn trees, ...), each variant
 refits once per iteration on its aggregate, capped at ``max_aggregate`` rows: the
-selection costs about the sum of the variants' iterations in tree fits (measured 2.0x
-the previous default on the leaderboard's ExtraTrees grid, pendulum).
+selection costs about the sum of the variants' iterations in tree fits.
 """
 
 from __future__ import annotations
@@ -106,8 +101,7 @@ def select_variant(est, reg, X0, Y0, data, t0, *, on_iteration=None, progress=No
     and the earlier variants' (the slow, cheap ``paper`` loop runs first). The choice is
     the same as running every variant to its own early stop and taking the best, except
     where a later variant would have overtaken the best only after ``patience`` iterations
-    behind it; it costs far less where one variant leads (measured:
-    ``results/dad_select_cost.md``)."""
+    behind it; it costs less where one variant leads (``docs/measured.md``)."""
     best = None  # (val, name, selection)
     runs = {}
     start = None  # iterate 0's train / val errors, scored by the first variant only

@@ -2,7 +2,7 @@
 single-step (iterate 0) ridge fit.
 
 Every RFF learner of a sweep starts the same way on a dataset: the same sigma / lambda
-search (:func:`~dadbench.model.tuning.tune_rff`, about 8 s) and the same single-step fit.
+search (:func:`~dadbench.model.tuning.tune_rff`) and the same single-step fit.
 The cells run in separate worker processes, so the share lives on disk, in the folder
 given to :func:`sharing` (a sweep passes ``<cache dir>/shared``). Outside a
 :func:`sharing` block nothing is memoized: a library user's ``fit`` is the plain path.

@@ -309,7 +309,7 @@ def run_sweep(cells: Sequence[Cell], *, out_dir: str | Path = RUNS_DIR,
         instance with ``jobs`` CPUs).
     blas_threads : BLAS threads per worker (default 1). More than one per worker only
         pays on an otherwise idle machine: on a busy one OpenBLAS threads spin against
-        each other (measured by ``benchmarks/blas_threads.py``).
+        each other (``docs/measured.md``).
     max_crashes : a cell whose worker process dies this many times is reported failed.
 
     The cells are dispatched in :func:`dadbench.results.schedule.order_cells` order (seed
