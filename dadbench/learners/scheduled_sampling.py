@@ -259,5 +259,5 @@ class ScheduledSampling(IterativeLearner):
                 bar.advance(val=f"{rec['val_nrmse_pct']:.2f}%", best=f"{best:.2f}%")
         if bar:
             bar.close()
-        self._finish(t0)
+        self.finish(t0)
         return self
