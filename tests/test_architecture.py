@@ -169,3 +169,176 @@ def test_internal_imports_are_at_module_level(mod):
 def test_modules_stay_small(mod):
     n = len(MODS[mod].read_text(encoding="utf-8").splitlines())
     assert n <= MAX_LINES, f"{MODS[mod].relative_to(PKG.parent)} has {n} lines (> {MAX_LINES})"
+
+
+#: Private names another module still imports, each with its owner's reason; new code
+#: gets none (make the name public where it is used across modules).
+KNOWN_PRIVATE = {
+    ("dadbench.results.table2", "dadbench.results.headline._change"): "leaderboard round",
+    ("dadbench.results.table2", "dadbench.results.headline._num"): "leaderboard round",
+    ("dadbench.results.control_board", "dadbench.results.figures._plt"): "leaderboard round",
+    ("dadbench.results.control_board", "dadbench.results.figures._save"): "leaderboard round",
+}
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def private_imports(mod: str, src: str) -> list[str]:
+    """The private names (``_x``, not ``__x__``) that ``mod`` takes from another dadbench
+    module: ``from dadbench.m import _x``, and ``m._x`` on an imported dadbench module."""
+    tree = ast.parse(src)
+    out, modules = [], set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("dadbench"):
+            for a in node.names:
+                target = f"{node.module}.{a.name}"
+                if target in MODS:
+                    modules.add(a.asname or a.name)
+                if _private(a.name) and node.module != mod:
+                    out.append(target)
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.startswith("dadbench") and a.asname:
+                    modules.add(a.asname)
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+                and node.value.id in modules and _private(node.attr)):
+            out.append(f"{node.value.id}.{node.attr}")
+    return out
+
+
+@pytest.mark.parametrize("mod", sorted(MODS))
+def test_no_private_name_crosses_modules(mod):
+    found = [t for t in private_imports(mod, MODS[mod].read_text(encoding="utf-8"))
+             if (mod, t) not in KNOWN_PRIVATE]
+    assert not found, (f"{mod} uses private names of other modules: {', '.join(found)}: "
+                       "make them public where they are used across modules")
+
+
+def test_the_private_check_sees_one():
+    src = ("from dadbench.viz.recording import _Log, __version__\n"
+           "from dadbench.model import neural as _neural\n"
+           "from dadbench.learners import dad\ndad._x\n")
+    assert private_imports("dadbench.fake", src) == ["dadbench.viz.recording._Log",
+                                                     "dad._x"]
+
+
+_RNG_CALLS = {"default_rng", "SeedSequence", "RandomState", "PCG64", "Generator", "seed",
+              "manual_seed"}
+_SEED_KEYWORDS = {"seed", "random_state", "entropy"}
+
+
+def _salted(arg) -> bool:
+    """A seed built from a number at its point of use: ``seed + 7919``, ``[seed, 0xC0]``,
+    ``[seed, e]`` (a list or tuple of entropy words), ``seed ^ SALT``."""
+    if isinstance(arg, ast.List | ast.Tuple):
+        return len(arg.elts) > 1
+    if isinstance(arg, ast.BinOp):  # seed % 2**32 reduces a seed, and 2**31 - 1 is a bound
+        return (isinstance(arg.op, ast.Add | ast.Sub | ast.Mult | ast.BitXor | ast.BitOr)
+                and any(isinstance(n, ast.Name | ast.Attribute) for n in ast.walk(arg)))
+    if isinstance(arg, ast.Call):  # int(seed + 1), SeedSequence([seed, 16])
+        name = getattr(arg.func, "attr", getattr(arg.func, "id", ""))
+        return name in {"int", "SeedSequence"} and any(_salted(a) for a in arg.args)
+    return False
+
+
+def seed_salts(src: str) -> list[str]:
+    """The numeric seed salts in ``src`` (see :func:`_salted`), as source text."""
+    out = []
+    for node in ast.walk(ast.parse(src)):
+        if not isinstance(node, ast.Call):
+            continue
+        f = node.func
+        name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+        args = list(node.args[:1]) if name in _RNG_CALLS else []
+        args += [k.value for k in node.keywords if k.arg in _SEED_KEYWORDS]
+        out += [ast.unparse(node) for a in args if _salted(a)]
+    return out
+
+
+@pytest.mark.parametrize("mod", sorted(m for m in MODS if m != "dadbench.seeding"))
+def test_no_numeric_seed_salt_outside_seeding(mod):
+    found = seed_salts(MODS[mod].read_text(encoding="utf-8"))
+    assert not found, (f"{mod} salts a seed with a number: {'; '.join(found)}: name the "
+                       "stream instead, dadbench.seeding.rng(seed, 'name', ...)")
+
+
+@pytest.mark.parametrize("src", [
+    "rng = np.random.default_rng(self.random_state + 104729)",
+    "rng = np.random.default_rng([int(seed), 0xC0])",
+    "rng = default_rng([seed, e])",
+    "s = np.random.SeedSequence([int(seed), _SALT]).generate_state(1)",
+    "est = Ridge(random_state=seed + 1)",
+    "rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(ep), 16]))",
+])
+def test_the_salt_check_sees_one(src):
+    assert seed_salts(src)
+
+
+def test_the_salt_check_leaves_a_plain_seed():
+    assert seed_salts("a = np.random.default_rng(seed)\nb = default_rng(0)\n"
+                      "c = RFF(random_state=self.random_state)\nd = rng(seed, 'x', 3)\n"
+                      "e = m.set_params(random_state=seed % 2**32)\n"
+                      "f = env.reset(seed=int(g.integers(2**31 - 1)))") == []
+
+
+def _stub(fn: ast.FunctionDef) -> str | None:
+    """Why ``fn`` is a stub, or None: its body (docstring aside) only raises, or only
+    returns a placeholder (``None``, an empty or literal container, a no-argument call)."""
+    body = [s for s in fn.body if not (isinstance(s, ast.Expr)
+                                       and isinstance(s.value, ast.Constant))]
+    if len(body) != 1:
+        return None
+    s = body[0]
+    if isinstance(s, ast.Raise):
+        return "only raises"
+    if isinstance(s, ast.Return):
+        v = s.value
+        if v is None or (isinstance(v, ast.Constant) and v.value is None):
+            return "returns None"
+        if isinstance(v, ast.List | ast.Tuple | ast.Set) and not v.elts:
+            return "returns an empty container"
+        if isinstance(v, ast.Dict) and all(isinstance(x, ast.Constant) for x in v.values):
+            return f"returns the placeholder {ast.unparse(v)}"
+        if isinstance(v, ast.Call) and not v.args and not v.keywords:
+            return f"returns the placeholder {ast.unparse(v)}"
+    return None
+
+
+def kind_stubs(src: str, classes: set[str]) -> list[str]:
+    """The stub members (:func:`_stub`) of the classes ``classes`` defined in ``src``."""
+    out = []
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, ast.ClassDef) and node.name in classes:
+            out += [f"{node.name}.{f.name} ({why})" for f in node.body
+                    if isinstance(f, ast.FunctionDef) and (why := _stub(f))]
+    return out
+
+
+def test_task_kinds_have_no_stubs():
+    """A task kind implements what it has; nothing that only raises or returns a
+    placeholder for what it lacks (a caller asks the kind instead)."""
+    import inspect
+
+    from dadbench.tasks.kinds import TASK_KINDS
+    from dadbench.tasks.task import Task
+
+    found = []
+    for name in TASK_KINDS.names():
+        kind = TASK_KINDS.get(name)
+        for cls in {kind.schema, kind.task_class, Task}:
+            src = Path(inspect.getsourcefile(cls)).read_text(encoding="utf-8")
+            found += [f"{name}: {s}" for s in kind_stubs(src, {cls.__name__})]
+    assert not found, "task-kind stubs: " + "; ".join(found)
+
+
+def test_the_stub_check_sees_one():
+    src = ("class V:\n    @property\n    def controller(self):\n"
+           "        return {'type': 'none'}\n    def observe(self, b):\n"
+           "        '''doc'''\n        raise NotImplementedError\n"
+           "    @property\n    def noise(self):\n        return NoiseSpec()\n"
+           "    def fine(self):\n        return self.x + 1\n")
+    assert [s.split(" ")[0] for s in kind_stubs(src, {"V"})] == [
+        "V.controller", "V.observe", "V.noise"]

@@ -51,10 +51,10 @@ Each restart iteration adds ``K_train * (T - 2) * min(H, T - 2)`` rows.
 from __future__ import annotations
 
 import time
-from typing import ClassVar
 
 import numpy as np
 
+from dadbench import seeding
 from dadbench.learners.aggregate import Reservoir, check_refresh, refit
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,
@@ -65,6 +65,7 @@ from dadbench.learners.base import (
     Constraint,
     IterativeLearner,
     Learner,
+    one_of,
     register,
 )
 from dadbench.learners.dad_select import VARIANTS_CONSTRAINT, select_variant
@@ -240,6 +241,11 @@ class DaD(IterativeLearner):
     refresh : float in (0, 1]
         Share of a forest base's trees refit each iteration, replacing the oldest
         (:func:`~dadbench.learners.aggregate.refit`); 1 refits the whole regressor.
+    solver : {"auto", "fused", "pairs"}
+        How an iteration is computed on a normal-equation base without truncation:
+        ``"auto"`` and ``"fused"`` accumulate its Gram terms directly
+        (:func:`dad_terms`), ``"pairs"`` builds the pairs and calls ``partial_fit``
+        (:func:`dad_pairs`, the plain reference). The results agree to rounding.
 
     Attributes
     ----------
@@ -267,20 +273,12 @@ class DaD(IterativeLearner):
         "refresh": [REFRESH],
         "variants": [VARIANTS_CONSTRAINT, None],
         "patience": [POSITIVE_INT, None],
+        "solver": [one_of("auto", "fused", "pairs")],
     }
-    #: How an iteration is computed on a normal-equation base without truncation:
-    #: ``"auto"`` and ``"fused"`` use :func:`dad_terms`, ``"pairs"`` :func:`dad_pairs` +
-    #: ``partial_fit`` (the reference; a class attribute, not a parameter, so that run
-    #: configurations do not change; tests set it to compare the two).
-    _solver: ClassVar[str] = "auto"
-    #: Parameters whose default reproduces the behaviour from before they existed: left out
-    #: of the run configuration at that default (:func:`dadbench.results.runner.run_config`).
-    _hash_neutral: ClassVar[dict] = {"refresh": 1.0}
-
     def __init__(self, *, base="rff", base_params=None, target="next", tune="one-step-cv",
                  iterations=30, starts="every", stride=1, horizon=3, truncate=None,
                  max_aggregate=200_000, refresh=1.0, variants="auto", patience=5,
-                 random_state=0):
+                 solver="auto", random_state=0):
         self.base = base
         self.base_params = base_params
         self.target = target
@@ -294,6 +292,7 @@ class DaD(IterativeLearner):
         self.refresh = refresh
         self.variants = variants
         self.patience = patience
+        self.solver = solver
         self.random_state = random_state
 
     def _aggregate_loss(self, reg, X, Y) -> float:
@@ -318,24 +317,24 @@ class DaD(IterativeLearner):
         check_refresh(self, reg)
         data = (train, val, U_tr, U_va)
         if self.variants is None:
-            self._run(reg, X0, Y0, data, t0, starts=self.starts, horizon=self.horizon,
+            self.iterate(reg, X0, Y0, data, t0, starts=self.starts, horizon=self.horizon,
                       truncate=self.truncate, patience=self.patience,
                       on_iteration=on_iteration, progress=progress)
-            self._finish(t0)
+            self.finish(t0)
         else:
             select_variant(self, reg, X0, Y0, data, t0, on_iteration=on_iteration,
                            progress=progress)
         return self
 
-    def _run(self, reg, X0, Y0, data, t0, *, starts, horizon, truncate, patience=None,
+    def iterate(self, reg, X0, Y0, data, t0, *, starts, horizon, truncate, patience=None,
              floor=None, on_iteration=None, progress=None, start_scores=None):
         """The restart iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0);
-        leaves ``history_`` and the selection for :meth:`_finish`. Stops early once
+        leaves ``history_`` and the selection for :meth:`finish`. Stops early once
         ``patience`` iterations pass without a validation error below the best so far
         (and below ``floor``, another variant's best, when given). ``start_scores``:
         iterate 0's train / val errors, when another variant already scored it."""
         train, val, U_tr, U_va = data
-        rng = np.random.default_rng(self.random_state + 104729)
+        rng = seeding.rng(self.random_state, "dad", "aggregate")
         incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
         agg_X, agg_Y = [X0], [Y0]
         pool = Reservoir(max(0, int(self.max_aggregate) - len(X0)), X0.shape[1],
@@ -363,7 +362,7 @@ class DaD(IterativeLearner):
         if on_iteration is not None:
             on_iteration(0, model)
         bar = progress.task("DaD iterations", total=int(self.iterations)) if progress else None
-        fused = (incremental and self._solver != "pairs" and truncate is None
+        fused = (incremental and self.solver != "pairs" and truncate is None
                  and isinstance(reg, NormalEquationRidge))
         for it in range(1, int(self.iterations) + 1):
             t1 = time.perf_counter()

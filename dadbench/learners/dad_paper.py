@@ -22,9 +22,8 @@ The off-by-one of the release (not reproduced)
 The release measures the rollout error as ``rms(Xpred[:-1] - Xs[1:])``: the prediction at
 ``t`` against the truth at ``t + 1``, in the filter (both the pair errors and the mean
 rollout error) and in the model selection. This port compares the prediction at ``t``
-with the truth at ``t``. Its measured effect on the paper tasks is in
-``results/dad_select_cost.md`` (``benchmarks/dad_select_cost.py``, rows "release
-off-by-one"). The class attribute
+with the truth at ``t`` (its effect on the paper tasks: ``docs/measured.md``). The class
+attribute
 ``_released_offset = 1`` (not a parameter, so run configurations never carry it) brings
 the bug back for that measurement only.
 
@@ -59,6 +58,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from dadbench import seeding
 from dadbench.learners.aggregate import check_refresh, refit
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,
@@ -163,8 +163,6 @@ class DaDPaper(IterativeLearner):
         "max_train_size": [POSITIVE_INT, None],
         "refresh": [REFRESH],
     }
-    #: Left out of the run configuration at this default (see :class:`DaD`).
-    _hash_neutral: ClassVar[dict] = {"refresh": 1.0}
     #: 1 brings back the release's off-by-one (filter and selection) for measurement.
     _released_offset: ClassVar[int] = 0
 
@@ -191,20 +189,20 @@ class DaDPaper(IterativeLearner):
         t0 = time.perf_counter()
         reg, X0, Y0 = self._fit_single_step(train, val, U_tr, U_va)
         check_refresh(self, reg)
-        self._run(reg, X0, Y0, (train, val, U_tr, U_va), t0, on_iteration=on_iteration,
+        self.iterate(reg, X0, Y0, (train, val, U_tr, U_va), t0, on_iteration=on_iteration,
                   progress=progress)
-        self._finish(t0)
+        self.finish(t0)
         return self
 
-    def _run(self, reg, X0, Y0, data, t0, *, on_iteration=None, progress=None,
+    def iterate(self, reg, X0, Y0, data, t0, *, on_iteration=None, progress=None,
              patience=None, floor=None):
         """The DaD iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0); leaves
-        ``history_`` and the selection (:meth:`_offer`) for :meth:`_finish`. Stops early
+        ``history_`` and the selection (:meth:`_offer`) for :meth:`finish`. Stops early
         once ``patience`` iterations pass without a validation error below the best so
         far (and below ``floor``, another variant's best, when given)."""
         train, val, U_tr, U_va = data
         off = int(self._released_offset)
-        rng = np.random.default_rng(self.random_state + 7919)
+        rng = seeding.rng(self.random_state, "dad-paper", "aggregate")
         cap = None if self.max_train_size is None else int(self.max_train_size)
         incremental = (cap is None and bool(getattr(reg, "incremental", False))
                        and hasattr(reg, "partial_fit"))
