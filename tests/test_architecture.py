@@ -173,12 +173,7 @@ def test_modules_stay_small(mod):
 
 #: Private names another module still imports, each with its owner's reason; new code
 #: gets none (make the name public where it is used across modules).
-KNOWN_PRIVATE = {
-    ("dadbench.results.table2", "dadbench.results.headline._change"): "leaderboard round",
-    ("dadbench.results.table2", "dadbench.results.headline._num"): "leaderboard round",
-    ("dadbench.results.control_board", "dadbench.results.figures._plt"): "leaderboard round",
-    ("dadbench.results.control_board", "dadbench.results.figures._save"): "leaderboard round",
-}
+KNOWN_PRIVATE: dict[tuple[str, str], str] = {}
 
 
 def _private(name: str) -> bool:
