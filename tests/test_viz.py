@@ -63,7 +63,9 @@ def _explicit_qpos(task, x):
         return np.array([x[0], np.arctan2(x[2], x[1])])
     q = task.model.qpos0.copy()[None, :]
     off = 0
-    for ch in task.channels:  # other tasks: one state at a time through each channel
+    # other tasks: one state at a time through each channel (a video task has PCA states
+    # and no joint channels: its scene stays at qpos0, as viz.kinematics draws it)
+    for ch in getattr(task, "channels", ()):
         ch.write_qpos(x[None, off:off + ch.dim], q)
         off += ch.dim
     return q[0]
