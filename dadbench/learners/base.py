@@ -23,11 +23,13 @@ validation trajectories, iterate 0 (the single-step model) included.
 Rollouts go through the one shared batched :func:`dadbench.model.rollout.rollout`; no learner
 writes its own prediction loop.
 
-Every built-in learner has a ``tune`` parameter, the criterion that picks the RFF base's
-sigma and lambda (:mod:`dadbench.model.tuning`): ``"one-step-cv"`` (the paper's, the default),
-``"multi-step-val"`` (the stronger single-step baseline) or ``"none"``. Tuning applies to
-the ``rff`` base when ``base_params`` does not fix both ``sigma`` and ``alpha``; other
-bases are used with the parameters given (``tuning_`` is then ``None``). The iterative
+Every built-in learner has a ``tune`` parameter, the criterion that picks the base's
+hyperparameters (:mod:`dadbench.model.tuning`): ``"one-step-cv"`` (the paper's, the
+default), ``"multi-step-val"`` (the stronger single-step baseline) or ``"none"``. Tuning
+applies to the ``rff`` base (sigma and lambda, unless ``base_params`` fixes both), to a
+base that declares its grid (``sindy``: threshold x degree) and to an ``ensemble``'s
+member base (:func:`tune_base`); other bases are used with the parameters given
+(``tuning_`` is then ``None``). The iterative
 learners tune their iterate 0 (the single-step model) and keep those values.
 """
 
@@ -45,10 +47,10 @@ from dadbench.arrays import check_inputs, check_trajectories
 from dadbench.errors import DadbenchError, InvalidParameterError, first_line
 from dadbench.model.dynamics import DynamicsModel, make_targets, one_step_pairs
 from dadbench.model.metrics import normalized_error_pct
-from dadbench.model.regressors import make_regressor
+from dadbench.model.regressors import REGRESSORS, make_regressor
 from dadbench.model.rollout import data_bounds
 from dadbench.model.tuning import TUNE_CRITERIA
-from dadbench.model.tuning_cache import shared_fit, shared_tune
+from dadbench.model.tuning_cache import shared_fit, shared_tune, shared_tune_grid
 from dadbench.registry import Registry
 
 
@@ -94,6 +96,46 @@ def _satisfied(allowed, value) -> bool:
         if ok:
             return True
     return False
+
+
+def tune_base(base, params: dict, train, val, bounds, U_train=None, U_val=None, *,
+              target: str, criterion: str, random_state) -> tuple[dict, dict | None]:
+    """The base parameters ``params`` after the ``criterion`` search, and its record.
+
+    * ``rff``: sigma and alpha (:func:`~dadbench.model.tuning.tune_rff`), unless
+      ``params`` fixes both;
+    * a registered base whose class declares ``tuning_grid`` (``sindy``: threshold x
+      degree): that grid (:func:`~dadbench.model.tuning.tune_grid`), less the names
+      ``params`` fixes;
+    * ``ensemble``: its member base, tuned once on all training pairs as if it were the
+      base itself; the members share the result (``base_params``);
+    * any other base, or ``criterion="none"``: ``params`` as given (record ``None``).
+    """
+    params = dict(params)
+    if criterion == "none" or not isinstance(base, str):
+        return params, None
+    common = dict(target=target, criterion=criterion, val=val, random_state=random_state,
+                  bounds=bounds, train_inputs=U_train, val_inputs=U_val)
+    t0 = time.perf_counter()
+    if base == "rff":
+        if {"sigma", "alpha"} <= params.keys():
+            return params, None
+        best, table, hit = shared_tune(train, fixed=params, **common)
+    elif base == "ensemble":
+        inner, rec = tune_base(params.get("base", "rff"), dict(params.get("base_params") or {}),
+                               train, val, bounds, U_train, U_val, target=target,
+                               criterion=criterion, random_state=random_state)
+        if rec is not None:
+            params["base_params"] = inner
+            rec = {**rec, "base": params.get("base", "rff")}
+        return params, rec
+    elif base in REGRESSORS and hasattr(REGRESSORS.get(base), "tuning_grid"):
+        best, table, hit = shared_tune_grid(base, train, fixed=params, **common)
+    else:
+        return params, None
+    params.update(best)
+    return params, {"criterion": criterion, "best": best, "table": table,
+                    "seconds": time.perf_counter() - t0, "shared": hit}
 
 
 class Learner(BaseEstimator):
@@ -150,22 +192,16 @@ class Learner(BaseEstimator):
         return self.base, dict(self.base_params or {})
 
     def _tuned_base_params(self, train, val, bounds, U_train=None, U_val=None) -> dict:
-        """Base parameters after tuning (RFF only; other bases are used as given).
+        """Base parameters after tuning (:func:`tune_base`; ``tuning_`` records it, or is
+        ``None`` for a base used as given).
 
         Inside a :func:`dadbench.model.tuning_cache.sharing` block (a sweep cell) the
         search is shared with the other cells of the dataset (``tuning_["shared"]``
         says whether this one reused it); the result is bit-identical either way."""
         base, params = self._base_spec()
-        self.tuning_ = None
-        if base == "rff" and self.tune != "none" and not {"sigma", "alpha"} <= params.keys():
-            t0 = time.perf_counter()
-            best, table, hit = shared_tune(train, target=self.target, criterion=self.tune,
-                                           val=val, fixed=params,
-                                           random_state=self.random_state, bounds=bounds,
-                                           train_inputs=U_train, val_inputs=U_val)
-            self.tuning_ = {"criterion": self.tune, "best": best, "table": table,
-                            "seconds": time.perf_counter() - t0, "shared": hit}
-            params.update(best)
+        params, self.tuning_ = tune_base(base, params, train, val, bounds, U_train, U_val,
+                                         target=self.target, criterion=self.tune,
+                                         random_state=self.random_state)
         return params
 
     def _new_regressor(self, params: dict):

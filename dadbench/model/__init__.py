@@ -2,3 +2,4 @@
 the multi-step metrics."""
 
 from dadbench.model import neural as _neural  # noqa: F401  (registers the ``mlp`` base)
+from dadbench.model import sindy as _sindy  # noqa: F401  (registers the ``sindy`` base)

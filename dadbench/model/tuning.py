@@ -13,15 +13,22 @@ Two criteria, a parameter of every learner (``tune=``):
 
 The sigma grid is in units of ``sqrt(d)`` (the typical distance between standardized
 inputs grows like ``sqrt(d)``).
+
+Other bases declare their own grid (a ``tuning_grid`` classmethod, e.g. SINDy's
+threshold x degree) and are searched by :func:`tune_grid` on the same criteria, each
+point by plain fits.
 """
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
+from dadbench import seeding
 from dadbench.model.dynamics import DynamicsModel, make_targets, one_step_pairs
 from dadbench.model.metrics import normalized_error_pct
-from dadbench.model.regressors import RFFRidge
+from dadbench.model.regressors import REGRESSORS, RFFRidge, make_regressor
 
 SIGMA_GRID = (0.25, 0.5, 1.0, 2.0, 4.0)  # times sqrt(d)
 ALPHA_GRID = (1e-8, 1e-6, 1e-4, 1e-2)
@@ -100,3 +107,80 @@ def tune_rff(train: np.ndarray, *, target: str = "next", criterion: str = "one-s
             raise ValueError(f"unknown tuning criterion {criterion!r}")
     best = min(table, key=lambda r: (r["score"], -r["sigma"], r["alpha"]))
     return {"sigma": best["sigma"], "alpha": best["alpha"]}, table
+
+
+# -- any base that declares its grid -----------------------------------------------------
+def grid_points(grid: dict[str, list]) -> list[dict]:
+    """The grid's points, the last name varying fastest."""
+    names = list(grid)
+    return [dict(zip(names, vals, strict=True)) for vals in itertools.product(
+        *(grid[n] for n in names))]
+
+
+def tune_grid(base: str, train: np.ndarray, *, target: str = "next",
+              criterion: str = "one-step-cv", val: np.ndarray | None = None,
+              fixed: dict | None = None, n_folds: int = 3, random_state: int = 0,
+              bounds=None, grid: dict | None = None, train_inputs=None, val_inputs=None):
+    """Grid-search the parameters a base regressor declares (its ``tuning_grid``
+    classmethod, e.g. SINDy's threshold x degree), as :func:`tune_rff` does RFF's.
+
+    ``"one-step-cv"``: the one-step squared loss (summed over outputs, mean over rows)
+    of a fit on the other folds, mean over ``n_folds`` folds split **by trajectory**
+    (:func:`trajectory_folds`); ``"multi-step-val"``: a fit on all training pairs, rolled
+    out on the validation trajectories (normalized multi-step error, %). Each point is a
+    plain fit of the base (no shared terms), so a grid costs ``n_folds`` fits per point.
+
+    Parameters
+    ----------
+    base : a registered base name whose class has ``tuning_grid``
+    fixed : the base parameters given by the user; names found there are not searched.
+    grid : optional, replaces the declared grid (name -> values).
+
+    Returns
+    -------
+    best : dict, the chosen point (ties: the first in grid order)
+    table : list of dicts, one per grid point, with its score
+    """
+    fixed = dict(fixed or {})
+    K, T = train.shape[:2]
+    X, Xn = one_step_pairs(train, train_inputs)
+    Y = make_targets(X, Xn, target)
+    if grid is None:
+        n_rows = len(X)
+        if criterion == "one-step-cv":  # the smallest training fold
+            n_rows = (K - -(-K // max(2, min(n_folds, K)))) * (T - 1)
+        grid = REGRESSORS.get(base).tuning_grid(n_columns=X.shape[1], n_rows=n_rows,
+                                                fixed=fixed)
+    grid = {k: list(v) for k, v in grid.items() if k not in fixed}
+    points = grid_points(grid)
+    if criterion == "one-step-cv":
+        folds = trajectory_folds(K, n_folds, seeding.rng(random_state, "tuning", "folds"))
+        rows_of = [(f[:, None] * (T - 1) + np.arange(T - 1)).ravel() for f in folds]
+        rest_of = [np.setdiff1d(np.arange(len(X)), r) for r in rows_of]
+    elif criterion == "multi-step-val":
+        if val is None:
+            raise ValueError("multi-step-val tuning needs validation trajectories")
+    else:
+        raise ValueError(f"unknown tuning criterion {criterion!r}")
+
+    def fitted(point, rows):
+        reg = make_regressor(base, {**fixed, **point}, random_state=random_state)
+        return reg.fit(X[rows], Y[rows])
+
+    table = []
+    for point in points:
+        if criterion == "one-step-cv":
+            losses = []
+            for r, rest in zip(rows_of, rest_of, strict=True):
+                with np.errstate(all="ignore"):
+                    P = np.asarray(fitted(point, rest).predict(X[r])).reshape(Y[r].shape)
+                    loss = float(np.mean(np.sum((P - Y[r]) ** 2, axis=1)))
+                losses.append(loss if np.isfinite(loss) else float("inf"))
+            score = float(np.mean(losses))
+        else:
+            model = DynamicsModel(fitted(point, slice(None)), target=target, bounds=bounds,
+                                  n_inputs=X.shape[1] - Xn.shape[1])
+            score = normalized_error_pct(model.simulate(val, val_inputs).states, val)
+        table.append({**point, "score": float(score), "criterion": criterion})
+    best = min(range(len(table)), key=lambda i: (table[i]["score"], i))
+    return dict(points[best]), table

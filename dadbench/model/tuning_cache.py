@@ -35,6 +35,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import hashlib
+import inspect
 import json
 import os
 import warnings
@@ -235,3 +236,32 @@ def shared_fit(reg, X: np.ndarray, Y: np.ndarray):
         if state is not None:
             _save(write_sealed_npz, path, state, key)
     return reg
+
+
+def shared_tune_grid(base: str, train: np.ndarray, *, val=None, train_inputs=None,
+                     val_inputs=None, bounds=None, **kw) -> tuple[dict, list, bool]:
+    """:func:`~dadbench.model.tuning.tune_grid` (a base that declares its grid, e.g.
+    ``sindy``) through the memo of the enclosing :func:`sharing` block, as
+    :func:`shared_tune` for RFF. The key holds the base's name and the source of its
+    module (besides the modules of :data:`_CODE_MODULES`)."""
+    args = dict(val=val, train_inputs=train_inputs, val_inputs=val_inputs, bounds=bounds, **kw)
+    folder = active_folder()
+    if folder is None:
+        return *tuning.tune_grid(base, train, **args), False
+    cls = regressors.REGRESSORS.get(base)
+    src = hashlib.sha256(Path(inspect.getsourcefile(cls)).read_bytes()).hexdigest()[:16]
+    key = memo_key("tune-grid", {"train": train, "val": val, "train_inputs": train_inputs,
+                                 "val_inputs": val_inputs, **_bounds_arrays(bounds)},
+                   {**kw, "base": base, "base_source": src})
+    path = folder / f"{key}.json"
+    with _locked(folder, key):
+        try:
+            got = read_sealed_json(path, key=key)
+            return got["best"], got["table"], True
+        except BrokenSeal as exc:
+            _distrust(exc)  # absent, edited or unreadable: compute (and overwrite)
+        except (KeyError, TypeError):
+            _distrust(BrokenSeal(path, "not a tuning entry"))
+        best, table = tuning.tune_grid(base, train, **args)
+        _save(write_sealed_json, path, {"best": best, "table": table}, key)
+    return best, table, False
