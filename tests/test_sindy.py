@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from base_conformance import ANY_BASE, TASKS, check_learner_over_base
 from sklearn.utils.estimator_checks import parametrize_with_checks
 
 from dadbench.cli import main
@@ -205,3 +206,9 @@ def test_cli_too_large_library_is_one_line(tmp_path, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err.strip()
     assert "lower the degree" in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("name", ANY_BASE)
+def test_learner_conformance_over_sindy(name, task):
+    check_learner_over_base(name, task, "sindy", {"degree": 2, "threshold": 1e-3})
