@@ -212,3 +212,10 @@ def test_cli_too_large_library_is_one_line(tmp_path, capsys):
 @pytest.mark.parametrize("name", ANY_BASE)
 def test_learner_conformance_over_sindy(name, task):
     check_learner_over_base(name, task, "sindy", {"degree": 2, "threshold": 1e-3})
+
+
+def test_nothing_is_searched_when_the_grid_is_fixed(traj):
+    fixed = {"degree": 2, "threshold": 1e-3}
+    assert tune_grid("sindy", traj, fixed=fixed) == ({}, [])
+    ss = SingleStep(base="sindy", base_params=fixed).fit(traj[:7], traj[7:])
+    assert ss.tuning_ is None and ss.base_params_ == fixed

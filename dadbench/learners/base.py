@@ -131,6 +131,8 @@ def tune_base(base, params: dict, train, val, bounds, U_train=None, U_val=None, 
         return params, rec
     elif base in REGRESSORS and hasattr(REGRESSORS.get(base), "tuning_grid"):
         best, table, hit = shared_tune_grid(base, train, fixed=params, **common)
+        if not table:  # params fixes every name of the grid
+            return params, None
     else:
         return params, None
     params.update(best)

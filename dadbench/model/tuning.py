@@ -138,8 +138,9 @@ def tune_grid(base: str, train: np.ndarray, *, target: str = "next",
 
     Returns
     -------
-    best : dict, the chosen point (ties: the first in grid order)
-    table : list of dicts, one per grid point, with its score
+    best : dict, the chosen point (ties: the first in grid order); ``{}`` when
+        ``fixed`` holds every name of the grid
+    table : list of dicts, one per grid point, with its score (``[]`` then)
     """
     fixed = dict(fixed or {})
     K, T = train.shape[:2]
@@ -152,6 +153,8 @@ def tune_grid(base: str, train: np.ndarray, *, target: str = "next",
         grid = REGRESSORS.get(base).tuning_grid(n_columns=X.shape[1], n_rows=n_rows,
                                                 fixed=fixed)
     grid = {k: list(v) for k, v in grid.items() if k not in fixed}
+    if not grid:  # everything fixed: nothing to search
+        return {}, []
     points = grid_points(grid)
     if criterion == "one-step-cv":
         folds = trajectory_folds(K, n_folds, seeding.rng(random_state, "tuning", "folds"))
