@@ -265,7 +265,8 @@ trajectories_option = click.option(
     "--trajectories", "-k", type=click.IntRange(min=4), default=None,
     help="Override the task's trajectory count (quick runs).")
 base_option = click.option("--base", "-b", default="rff", show_default=True,
-                           help="Base regressor: rff, linear, or module:Class.")
+                           help="Base regressor: rff, linear, mlp, sindy, ensemble (dadbench list shows them), "
+                           "or module:Class.")
 quiet_option = click.option("--quiet", "-q", is_flag=True, help="No progress bars.")
 #: One BLAS thread by default, as every sweep worker: measured faster on a small shared
 #: machine (benchmarks/blas_speed.py; the numbers are in docs/performance.md).

@@ -109,7 +109,7 @@ def test_scorer_applies_to_ensembles_and_scores_the_test_split(pend):
     assert scorer.applies(task, ds, options={"base": "ensemble"})
     assert not scorer.applies(task, ds, options={"base": "rff"})
     assert scorer.applies(task, ds, options={"base": None, "learner": ss})
-    out = scorer.score(ss, ss.model_, ds, task, seed=0)
+    out = scorer.score(ss, ss.model_, ds, task, seed=0)["uncertainty"]
     test = ds.part("test", clean=True)
     ref = probabilistic_scores(member_rollouts(ss, test)[0], test)
     assert out["nll"] == ref["nll"] and out["crps_per_step"] == ref["crps_per_step"]
@@ -119,7 +119,7 @@ def test_scorer_applies_to_ensembles_and_scores_the_test_split(pend):
         ds.part("train"), ds.part("val"))
     with pytest.raises(ValueError, match="bootstrap ensemble"):
         scorer.score(rff, None, ds, task, seed=0)
-    assert "baseline" not in scorer.score(ss, rff.model_, ds, task, seed=0)
+    assert "baseline" not in scorer.score(ss, rff.model_, ds, task, seed=0)["uncertainty"]
 
 
 def test_scorer_on_dad_over_an_ensemble_of_a_controlled_task():
@@ -128,7 +128,24 @@ def test_scorer_on_dad_over_an_ensemble_of_a_controlled_task():
     dad = DaD(base="ensemble", base_params=ENS, tune="none", iterations=1, variants=None,
               random_state=0).fit(ds.part("train"), ds.part("val"), **kw)
     out = UncertaintyScorer().score(dad, dad.single_step_model_, ds, get_task("dmc-cartpole"),
-                                    seed=0)
+                                    seed=0)["uncertainty"]
     test, U = ds.part("test", clean=True), ds.part_inputs("test")
     ref = probabilistic_scores(member_rollouts(dad, test, U)[0], test)
     assert out["crps"] == ref["crps"] and np.isfinite(out["baseline"]["nll"])
+
+
+def test_a_run_over_an_ensemble_records_its_uncertainty_and_others_do_not(tmp_path):
+    """The scorer is registered: run_experiment puts the ensemble's scores in the record,
+    equal to the scorer called on the same fitted learner; an RFF run has none."""
+    from dadbench.results.runner import run_experiment
+    from dadbench.results.scorers import SCORERS
+
+    assert "uncertainty" in SCORERS
+    kw = dict(seed=0, trajectories=12, out_dir=None, cache=tmp_path)
+    rec = run_experiment("pendulum", "single-step", base="ensemble", base_params=ENS,
+                         learner_params={"tune": "none"}, **kw)
+    assert np.isfinite(rec["uncertainty"]["crps"]) and np.isfinite(rec["uncertainty"]["nll"])
+    horizon = rec["metrics"]["test"]["horizon_rmse"]  # from x_0 (error 0) on
+    assert horizon[0] == 0 and len(rec["uncertainty"]["crps_per_step"]) == len(horizon) - 1
+    assert "uncertainty" not in run_experiment("pendulum", "single-step",
+                                               learner_params={"tune": "none"}, **kw)

@@ -252,7 +252,7 @@ def run_experiment(task_ref, learner, *, seed: int = 0, trajectories: int | None
         m_base = evaluate(baseline_model, test_clean, inputs=U_test, channel_names=names)
         m_val = evaluate(est, val, inputs=U_val, channel_names=names)
         example = example_rollout(est, baseline_model, test_clean, U_test)
-        options = {"control": bool(control)}
+        options = {"control": bool(control), "base": base, "est": est}
         extras: dict[str, Any] = {}
         for scorer in (SCORERS.get(n) for n in SCORERS.names()) if scorers is None \
                 else scorers:

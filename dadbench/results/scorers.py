@@ -9,7 +9,9 @@ it fills. :data:`SCORERS` holds the built-in ones, in the order they run:
   (``metrics.shift`` and ``metrics.baseline.shift``);
 * ``control``: the learned model as a controller in the true system, when the run asks
   for it (:func:`dadbench.control.evaluate_control`; the record's ``control``);
-* ``video``: the pixel error of the reconstructed frames of a video task (``video``).
+* ``video``: the pixel error of the reconstructed frames of a video task (``video``);
+* ``uncertainty``: the NLL and CRPS of the true test states under a bootstrap ensemble's
+  member rollouts, for a run over ``--base ensemble`` (``uncertainty``).
 
 :func:`dadbench.results.runner.run_experiment` runs every registered scorer that
 applies, or the list it is given.
@@ -24,8 +26,10 @@ from dadbench.control import evaluate_control
 from dadbench.data.video import video_scores
 from dadbench.model.metrics import evaluate
 from dadbench.registry import Registry
+from dadbench.results.uncertainty import UncertaintyScorer
 
-__all__ = ["SCORERS", "ControlScorer", "Scorer", "ShiftScorer", "VideoScorer",
+__all__ = ["SCORERS", "ControlScorer", "Scorer", "ShiftScorer", "UncertaintyScorer",
+           "VideoScorer",
            "channel_names"]
 
 
@@ -102,3 +106,5 @@ SCORERS.register("control", ControlScorer(),
                  description="the learned model as a controller in the true system")
 SCORERS.register("video", VideoScorer(),
                  description="pixel RMSE of a video task's reconstructed frames")
+SCORERS.register("uncertainty", UncertaintyScorer(),
+                 description="NLL and CRPS of the true states under an ensemble's members")

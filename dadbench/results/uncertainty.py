@@ -36,8 +36,9 @@ class UncertaintyScorer:
         return out
 
     def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
-        """Scores of ``est`` (a fitted learner or model) and, when it is an ensemble too,
-        of ``baseline``, on ``dataset``'s clean test states. Deterministic: ``seed`` is
+        """``{"uncertainty": scores}``: the scores of ``est`` (a fitted learner or model)
+        and, when it is an ensemble too, of ``baseline`` (``scores["baseline"]``), on
+        ``dataset``'s clean test states. Deterministic: ``seed`` is
         not used (the members are fitted already)."""
         if ensemble_of(est) is None:
             raise ValueError("the uncertainty score needs a model over a bootstrap ensemble "
@@ -51,4 +52,4 @@ class UncertaintyScorer:
                **self._score_model(est, truth, inputs)}
         if baseline is not None and ensemble_of(baseline) is not None:
             out["baseline"] = self._score_model(baseline, truth, inputs)
-        return out
+        return {self.name: out}
