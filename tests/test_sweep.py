@@ -85,6 +85,8 @@ def test_default_grid_discovers_learners_at_run_time(monkeypatch):
     assert ("newcomer-test", "rff") in names
     assert ("dad", "sklearn.ensemble:ExtraTreesRegressor") in names
     assert ("single-step", "sklearn.ensemble:ExtraTreesRegressor") in names
+    for base in ("sindy", "ensemble"):  # DaD over the field's bases, beside single-step
+        assert {("dad", base), ("single-step", base)} <= names
     tree = [c for c in cells if c.base != "rff" and c.learner == "dad"][0]
     assert tree.config["learner_params"]["max_aggregate"] == 50_000
     assert all(not t.rsplit("-v", 1)[0].endswith("-clean") for t in default_task_ids())

@@ -67,6 +67,8 @@ TREE_BASE_PARAMS: dict[str, Any] = {"n_estimators": 30, "min_samples_leaf": 3, "
 #: error -2.4 to +2.2 points, every interval containing 0; refresh 0.34 and a 20k cap in
 #: ``tree_refresh34.md`` and ``tree_aggregate_cap.md`` (the cap: up to +14.9 points).
 TREE_LEARNER_PARAMS: dict[str, Any] = {"max_aggregate": 50_000, "refresh": 0.2}
+#: The field's base regressors the default sweep runs single-step and DaD over.
+PEER_BASES = ("sindy", "ensemble")
 EXECUTORS = ("local", "ray")
 
 
@@ -144,7 +146,8 @@ def default_grids(*, tasks: Sequence[str] | None = None, seeds: Sequence[int] | 
                   trajectories: int | None = None, iterations: int | None = None,
                   learners: Sequence[str] | None = None) -> list[Grid]:
     """The default leaderboard: tasks x all learners x ``rff``, plus single-step and DaD
-    over extremely randomized trees (:data:`TREE_BASE`)."""
+    over extremely randomized trees (:data:`TREE_BASE`) and over the field's bases
+    (:data:`PEER_BASES`: SINDy and a bootstrap ensemble of RFF ridge)."""
     seeds = tuple(range(DEFAULT_SEEDS)) if seeds is None else tuple(seeds)
     names = list(learners) if learners is not None else registered_learners()
     common = {"tasks": tasks, "seeds": seeds, "trajectories": trajectories,
@@ -155,6 +158,7 @@ def default_grids(*, tasks: Sequence[str] | None = None, seeds: Sequence[int] | 
         grids.append(Grid(learners=tree_learners, bases=(TREE_BASE,),
                           base_params=dict(TREE_BASE_PARAMS),
                           learner_params=dict(TREE_LEARNER_PARAMS), **common))
+        grids.append(Grid(learners=tree_learners, bases=PEER_BASES, **common))
     return grids
 
 
