@@ -227,8 +227,10 @@ def test_sweep_wall_runs_the_sweep_and_compares_each_cell_with_the_committed(tmp
     fig = sweep_wall.sweep_wall_figure(S["l_tasks"], seeds=S["l_seeds"],
                                        trajectories=S["l_K"], learners=S["l_learners"],
                                        committed=tmp_path / "none")
-    assert fig["cells"] == 2 * S["l_seeds"] and fig["failed"] == 0  # rff and tree bases
-    assert set(fig["per_learner"]) == {"single-step (rff)", "single-step (ExtraTreesRegressor)"}
+    # the default grid's bases: rff, trees and the field's (sindy, ensemble)
+    assert fig["cells"] == 4 * S["l_seeds"] and fig["failed"] == 0
+    assert set(fig["per_learner"]) == {"single-step (rff)", "single-step (ExtraTreesRegressor)",
+                                       "single-step (sindy)", "single-step (ensemble)"}
     assert 0 < fig["cells_seconds"] <= fig["sweep_seconds"] <= fig["wall_s"]
     assert fig["compared_with_committed"] == 0 and fig["met"] is True
     # analyse mode: a sweep's records against "committed" copies, one of them altered

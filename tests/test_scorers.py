@@ -18,7 +18,7 @@ K = 12
 
 
 def test_the_registered_scorers_follow_the_protocol_in_order():
-    assert SCORERS.names() == ["shift", "control", "video"]
+    assert SCORERS.names() == ["shift", "control", "video", "uncertainty"]
     for name in SCORERS.names():
         s = SCORERS.get(name)
         assert isinstance(s, Scorer) and s.name == name

@@ -102,7 +102,8 @@ def test_make_grids_and_preflight_check_before_any_work(tmp_path):
         make_grids(tasks=["pendulum"], learners=["single-step"], learner_params={"bogus": 1})
     (g,) = make_grids(tasks=["pendulum"], learners=["dad"], bases=[], seeds=[0, 1], **TINY)
     assert list(g.bases) == ["rff"] and list(g.seeds) == [0, 1]
-    assert len(make_grids(tasks=["pendulum"], seeds=[0])) == 2  # rff, plus the trees
+    # rff, plus the trees and the field's bases (sindy, ensemble)
+    assert len(make_grids(tasks=["pendulum"], seeds=[0])) == 3
     cells = plan(make_grids(tasks=["pendulum"], learners=["single-step"], bases=["linear"],
                             seeds=[0, 1], base_params={"no_such_param": 1}, **TINY))
     with pytest.raises(DadbenchError, match="does not accept"):
