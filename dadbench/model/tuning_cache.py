@@ -165,6 +165,12 @@ def shared_tune(train: np.ndarray, *, val=None, train_inputs=None, val_inputs=No
         return *tuning.tune_rff(train, **args), False
     key = memo_key("tune", {"train": train, "val": val, "train_inputs": train_inputs,
                             "val_inputs": val_inputs, **_bounds_arrays(bounds)}, kw)
+    return _memo_tuning(folder, key, lambda: tuning.tune_rff(train, **args))
+
+
+def _memo_tuning(folder: Path, key: str, compute) -> tuple[dict, list, bool]:
+    """A tuning's (best, table) from the sealed entry ``key``, or ``compute()``d and
+    stored; the flag says whether it came from the memo."""
     path = folder / f"{key}.json"
     with _locked(folder, key):
         try:
@@ -174,7 +180,7 @@ def shared_tune(train: np.ndarray, *, val=None, train_inputs=None, val_inputs=No
             _distrust(exc)  # absent, edited or unreadable: compute (and overwrite)
         except (KeyError, TypeError):
             _distrust(BrokenSeal(path, "not a tuning entry"))
-        best, table = tuning.tune_rff(train, **args)
+        best, table = compute()
         _save(write_sealed_json, path, {"best": best, "table": table}, key)
     return best, table, False
 
@@ -253,15 +259,4 @@ def shared_tune_grid(base: str, train: np.ndarray, *, val=None, train_inputs=Non
     key = memo_key("tune-grid", {"train": train, "val": val, "train_inputs": train_inputs,
                                  "val_inputs": val_inputs, **_bounds_arrays(bounds)},
                    {**kw, "base": base, "base_source": src})
-    path = folder / f"{key}.json"
-    with _locked(folder, key):
-        try:
-            got = read_sealed_json(path, key=key)
-            return got["best"], got["table"], True
-        except BrokenSeal as exc:
-            _distrust(exc)  # absent, edited or unreadable: compute (and overwrite)
-        except (KeyError, TypeError):
-            _distrust(BrokenSeal(path, "not a tuning entry"))
-        best, table = tuning.tune_grid(base, train, **args)
-        _save(write_sealed_json, path, {"best": best, "table": table}, key)
-    return best, table, False
+    return _memo_tuning(folder, key, lambda: tuning.tune_grid(base, train, **args))
