@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from dadbench import seeding
+import dadbench.seeding as seeding
 from dadbench.control.cost import QuadraticCost
 from dadbench.control.truth import TrueSystem
 

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
-from dadbench import seeding
+import dadbench.seeding as seeding
 from dadbench.errors import DadbenchError
 from dadbench.model.rollout import RolloutResult
 from dadbench.sim.simulate import sample_initial_state

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from dadbench import seeding
+import dadbench.seeding as seeding
 from dadbench.data.dataset import Dataset, make_splits
 from dadbench.errors import DadbenchError
 from dadbench.sim.render import simulate_episodes

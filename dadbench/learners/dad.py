@@ -54,7 +54,7 @@ import time
 
 import numpy as np
 
-from dadbench import seeding
+import dadbench.seeding as seeding
 from dadbench.learners.aggregate import Reservoir, check_refresh, refit
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,

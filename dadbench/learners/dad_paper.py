@@ -58,7 +58,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from dadbench import seeding
+import dadbench.seeding as seeding
 from dadbench.learners.aggregate import check_refresh, refit
 from dadbench.learners.base import (
     NON_NEGATIVE_INT,

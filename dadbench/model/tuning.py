@@ -25,7 +25,7 @@ import itertools
 
 import numpy as np
 
-from dadbench import seeding
+import dadbench.seeding as seeding
 from dadbench.model.dynamics import DynamicsModel, make_targets, one_step_pairs
 from dadbench.model.metrics import normalized_error_pct
 from dadbench.model.regressors import REGRESSORS, RFFRidge, make_regressor

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import mujoco
 import numpy as np
 
-from dadbench import seeding
+import dadbench.seeding as seeding
 from dadbench.errors import DadbenchError, DivergenceError, first_line
 
 if TYPE_CHECKING:

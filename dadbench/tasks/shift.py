@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import mujoco
 import numpy as np
 
-from dadbench import seeding
+import dadbench.seeding as seeding
 from dadbench.errors import DadbenchError
 from dadbench.tasks.spec import InitialStateSpec, model_value_problem
 
