@@ -27,36 +27,14 @@ from _cli_helper import run_cli as _cli
 from sklearn.base import BaseEstimator, RegressorMixin
 from test_bad_input import GOOD_TOML, _check_error, _files, _replace, _write
 from test_bad_input import _run_argv as _run
+from test_bad_input_video import GOOD as VIDEO_GOOD
 
 from dadbench.budget import FRAMES_ENV, MEMORY_ENV, STEPS_ENV
-from dadbench.paths import models_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 RUNS = ROOT / "results" / "runs"
-FLAG_XML = models_dir() / "video_flag.xml"
-
 #: A small video task (the video catalogue's): 5 episodes of 8 s, 16 x 16 frames.
-VIDEO = f"""
-id = "tinyflag-v0"
-kind = "video"
-model = "{FLAG_XML}"
-[render]
-camera = "front"
-width = 16
-height = 16
-[episodes]
-count = 5
-seconds = 8
-warmup = 0.4
-[windows]
-steps = 8
-[pca]
-components = 4
-[[drive]]
-target = "wind"
-mean = [6.0, 0.0, 0.0]
-std = [2.0, 3.0, 1.0]
-"""
+VIDEO = VIDEO_GOOD
 
 
 @pytest.fixture

@@ -10,42 +10,17 @@ from pathlib import Path
 
 import pytest
 from _cli_helper import run_cli
+from test_bad_input import GOOD_TOML
 
 from dadbench.learners import ENTRY_POINT_GROUP
-from dadbench.paths import models_dir
 from dadbench.results import catalogue as cg
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("mujoco", "sklearn", "scipy", "matplotlib", "gymnasium", "dm_control", "torch",
          "rerun", "dadbench.tasks", "dadbench.learners", "dadbench.model")
 
-PROBE = f"""\
-id = "probe-v0"
-model = "{models_dir() / 'pendulum.xml'}"
-description = "pendulum copy for the listing tests"
-
-[simulation]
-dt = 0.1
-trajectories = 12
-steps = 10
-
-[split]
-train = 0.5
-val = 0.25
-test = 0.25
-
-[initial_state]
-qpos = {{ hinge = [-3.0, 3.0] }}
-qvel = {{ hinge = [-1.0, 1.0] }}
-
-[[observation]]
-kind = "cos_sin"
-joint = "hinge"
-
-[[observation]]
-kind = "joint_vel"
-joint = "hinge"
-"""
+#: The bad-input catalogue's self-contained pendulum task (its description says so).
+PROBE = GOOD_TOML
 #: the same task with no start range: loading it warns that every trajectory is the same
 SAME = PROBE.replace('id = "probe-v0"', 'id = "same-v0"').replace(
     "qpos = { hinge = [-3.0, 3.0] }\nqvel = { hinge = [-1.0, 1.0] }\n", "")
@@ -86,7 +61,7 @@ def test_a_changed_task_file_changes_the_key(folder):
     key = cg.listing_key()
     assert cg.listing_key() == key
     cg.catalogue()
-    (folder / "same.toml").write_text(SAME.replace("listing tests", "edited listing"))
+    (folder / "same.toml").write_text(SAME.replace("bad-input catalogue", "edited listing"))
     assert cg.listing_key() != key
     assert cg.catalogue()["tasks"]["same-v0"]["description"] == "pendulum copy for the edited listing"
     (folder / "probe.toml").write_text(PROBE)  # a new file in a task folder
