@@ -5,8 +5,9 @@
 The README's numbers are therefore never typed by hand: they are the leaderboard's own
 "Beside the paper's Table 1", "Beside the paper's Table 2", "Controlled tasks" and "Best
 per task" (the overview's best entry per task and the entries tied with it) sections, and
-the generated objective-mismatch paragraph of its "Control and distribution shift"
-section, regenerated from the run records.
+the generated paragraphs of its "Control and distribution shift" section (the control
+ranking per task by J_oracle/J_model with the pairs a paired test separates, and the
+objective-mismatch paragraph), regenerated from the run records.
 """
 
 from __future__ import annotations
@@ -15,12 +16,15 @@ import re
 import sys
 from pathlib import Path
 
+from dadbench.results.control_rank import PARAGRAPH_START as RANKING
+
 ROOT = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"
 #: Leaderboard sections copied, in order; the first is the headline itself.
 SECTIONS = ("## Beside the paper's Table 1", "## Beside the paper's Table 2",
             "## Controlled tasks", "## Best per task")
-#: The section whose generated paragraph (its lines starting "On ") is copied too.
+#: The section whose generated paragraphs are copied too: the control ranking (lines starting
+#: RANKING) and the objective-mismatch paragraph (lines starting "On ").
 CONTROL = "## Control and distribution shift"
 
 
@@ -40,8 +44,12 @@ def headline(leaderboard: str) -> str:
         if body is not None:  # the later sections keep their heading (as bold text)
             title = leaderboard[leaderboard.index(heading) + 3:].split("\n", 1)[0]
             parts.append(body if i == 0 else f"**{title}**\n\n{body}")
-    control = _section(leaderboard, CONTROL)
-    said = [ln for ln in (control or "").splitlines() if ln.startswith("On ")]
+    control = (_section(leaderboard, CONTROL) or "").splitlines()
+    ranked = [ln for ln in control if ln.startswith(RANKING)]
+    if ranked:
+        parts.append("**Which learned model controls best?** (from the leaderboard's "
+                     "control section)\n\n" + "\n\n".join(ranked))
+    said = [ln for ln in control if ln.startswith("On ")]
     if said:
         parts.append("**Does lower multi-step error mean better control?** (from the "
                      "leaderboard's control section)\n\n" + "\n".join(said))

@@ -174,11 +174,13 @@ def test_lqr_flights_rank_oracle_above_a_wrong_gain_and_the_floor(heli):
 # --------------------------------------------------------------------------------------
 # the leaderboard section
 # --------------------------------------------------------------------------------------
-def _rec(learner, seed, err, ctl, shifted=None):
+def _rec(learner, seed, err, ctl, shifted=None, cost_model=None):
+    # the ratio J_oracle / J_model the section ranks by equals ctl unless cost_model is given
     rec = {"config": {"task_id": "dmc-cartpole-v0", "learner": learner, "seed": seed,
                       "base": "rff"},
            "metrics": {"test": {"nrmse_pct": err}, "baseline": {}},
-           "control": {"method": "mpc-cem", "score": ctl, "cost_model": 1.0,
+           "control": {"method": "mpc-cem", "score": ctl,
+                       "cost_model": 0.5 / ctl if cost_model is None else cost_model,
                        "cost_oracle": 0.5, "cost_floor": 2.0,
                        "episode_costs": {"model": [1.0]}}}
     if shifted is not None:
@@ -203,16 +205,17 @@ def test_paragraph_says_what_the_numbers_say(tmp_path):
     clash = [_rec("dad", s, 10.0 + s, 0.2 + 0.01 * s) for s in range(3)] + [
         _rec("single-step", s, 20.0 + s, 0.8 + 0.01 * s) for s in range(3)]
     text = mismatch_paragraph(control_points(clash))
-    assert "*worse* control" in text and "`single-step` controlled best" in text
-    md = control_section([_rec("dad", 0, 10.0, 0.7, shifted=33.0),
-                          _rec("dad", 1, 12.0, 0.8, shifted=35.0)])
-    assert "| dmc-cartpole-v0 | dad | rff | 2 |" in md and "34.00 ±" in md
+    assert "*worse* control" in text and "`single-step (rff)` controlled best" in text
+    md = control_section([_rec("dad", 0, 10.0, 0.7, shifted=33.0, cost_model=1.0),
+                          _rec("dad", 1, 12.0, 0.8, shifted=35.0, cost_model=1.0)])
+    assert "| dmc-cartpole-v0 | #1 | dad | rff | 2 |" in md and "34.00 ±" in md
     assert "| 1 | 0.5 | 2 |" in md  # the mean J_model, J_oracle, J_floor the score is made of
     assert control_section([{"config": agree[0]["config"], "metrics": {"test": {}}}]) == ""
     figs = mismatch_figure(agree, tmp_path)
     assert len(figs) == 1 and (tmp_path / "objective_mismatch.png").stat().st_size > 1000
     lines = summary_lines(_rec("dad", 0, 10.0, 0.7, shifted=33.0))
     assert len(lines) == 2 and "33.000 %" in lines[0] and "0.700" in lines[1]
+    assert "J_oracle/J_model = 0.7 " in lines[1]  # the ranking score, 0.5 / (0.5 / 0.7)
 
 
 def test_run_with_control_writes_the_score_into_the_same_cell(tmp_path, monkeypatch):

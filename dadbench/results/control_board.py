@@ -1,11 +1,14 @@
 """The leaderboard's control and distribution-shift section, and the objective-mismatch plot.
 
 From the records that carry them: the shifted test split's error beside the ordinary test
-error (a task's ``[shift]``), the control score (``dadbench run --control``), a figure of
-multi-step test error against control score (one point per learner x seed, Lambert et
-al. 2020's objective mismatch), and a generated paragraph that says, per task, whether
-lower multi-step error went with better control (Spearman's rank correlation over the
-fitted models).
+error (a task's ``[shift]``), the control score (``dadbench run --control``) ranked by the
+cost ratio ``J_oracle / J_model`` (:mod:`dadbench.results.control_rank`: its interval over
+seeds, the overview's tie-aware rank, and one generated paragraph per task saying which
+pairs a paired t-test over seeds separates), the normalised score beside it, a figure of
+multi-step test error against the ratio (one point per learner x seed, Lambert et al.
+2020's objective mismatch), and a generated paragraph that says, per task, whether lower
+multi-step error went with better control (Spearman's rank correlation over the fitted
+models).
 """
 
 from __future__ import annotations
@@ -18,10 +21,19 @@ import numpy as np
 from scipy import stats
 
 from dadbench.fileio import writable_dir
-from dadbench.results.doc import Block, Heading, Para, Table, TRow, cell, markdown
+from dadbench.results.control_rank import (
+    RATIO,
+    ControlEntry,
+    control_entries,
+    cost_ratio,
+    fmt_ratio,
+    separation_paragraph,
+)
+from dadbench.results.doc import Block, Cell, Heading, Para, Table, TRow, cell, markdown
 from dadbench.results.plotting import pyplot, save_png
 from dadbench.results.records import (
     RunRecord,
+    base_label,
     control_result,
     shift_metrics,
     test_metrics,
@@ -60,25 +72,29 @@ def summary_lines(record: RunRecord) -> list[str]:
                    "outside the training distribution")
     c = control_result(record)
     if c is not None:
-        out.append(f"control score ({c['method']}): {_num(c['score'], '.3f')} = (J_model - "
-                   f"J_floor) / (J_oracle - J_floor), costs {c['cost_model']:.4g} / "
-                   f"{c['cost_oracle']:.4g} / {c['cost_floor']:.4g} over "
-                   f"{len(c['episode_costs']['model'])} episodes")
+        out.append(f"control ({c['method']}): {RATIO} = {fmt_ratio(cost_ratio(c))} (1: the "
+                   f"oracle; the leaderboard ranks by it), score (J_model - J_floor) / "
+                   f"(J_oracle - J_floor) = {_num(c['score'], '.3f')}; costs "
+                   f"{c['cost_model']:.4g} / {c['cost_oracle']:.4g} / {c['cost_floor']:.4g} "
+                   f"over {len(c['episode_costs']['model'])} episodes")
     return out
 
 
 def control_points(records: list[RunRecord]) -> dict[str, list[dict]]:
-    """task -> one point per record with a control score: learner, seed, error, score."""
+    """task -> one point per record with a control score: learner, base, ``name``
+    (``learner (base)``), seed, error, ratio (:func:`~dadbench.results.control_rank.cost_ratio`,
+    ``score``) and the normalised score (``normalised``)."""
     out: dict[str, list[dict]] = defaultdict(list)
     for r in records:
         c = control_result(r)
-        if c is None or c.get("score") is None or not math.isfinite(c["score"]):
+        ratio = cost_ratio(c) if c is not None else math.nan
+        if not math.isfinite(ratio):
             continue
         out[r["config"]["task_id"]].append({
             "learner": r["config"]["learner"], "seed": r["config"]["seed"],
-            "base": r["config"]["base"], "error": float(test_metrics(r)["nrmse_pct"]),
-            "score": float(c["score"]), "method": c["method"],
-            "ratio": c.get("cost_ratio")})
+            "base": r["config"]["base"],
+            "name": f"{r['config']['learner']} ({base_label(r['config']['base'])})", "error": float(test_metrics(r)["nrmse_pct"]),
+            "score": ratio, "normalised": c.get("score"), "method": c["method"]})
     return dict(out)
 
 
@@ -95,7 +111,7 @@ def mismatch_paragraph(points: dict[str, list[dict]]) -> str:
         rho, pval = stats.spearmanr(err, sc)
         means = defaultdict(list)
         for p in pts:
-            means[p["learner"]].append(p)
+            means[p["name"]].append(p)
         by_err = min(means, key=lambda n: np.mean([p["error"] for p in means[n]]))
         by_ctl = max(means, key=lambda n: np.mean([p["score"] for p in means[n]]))
         if not math.isfinite(rho):
@@ -110,54 +126,80 @@ def mismatch_paragraph(points: dict[str, list[dict]]) -> str:
                        f"(p ≥ {ALPHA})")
         same = ("the same learner" if by_err == by_ctl
                 else f"not the same: `{by_ctl}` controlled best")
-        parts.append(f"On {tid}, over {len(pts)} fitted models ({len(means)} learners x "
-                     f"seeds), Spearman's ρ between test error and control score is "
+        parts.append(f"On {tid}, over {len(pts)} fitted models ({len(means)} entries x "
+                     f"seeds), Spearman's ρ between test error and {RATIO} is "
                      f"{rho:+.2f} (p = {pval:.2g}): {verdict}. The learner with the lowest "
                      f"mean error, `{by_err}`, and the best mean controller are {same}.")
     return " ".join(parts)
+
+
+def _ratio_cell(e: ControlEntry) -> Cell:
+    if not e.ratio:
+        return Cell("—")
+    text = fmt_ratio(e.mean) + (f" ± {e.half:.2g}" if math.isfinite(e.half) else " (n=1)")
+    mark = "best" if e.best else "tie" if e.tie_with_best else ""
+    title = f"{e.name} on {e.task}: {len(e.ratio)} seed(s)"
+    if e.p_vs_best is not None:
+        title += f", p = {e.p_vs_best:.2g} against the best"
+    return Cell(text, title=title, sort=e.mean, mark=mark)
+
+
+def _entry_row(e: ControlEntry, with_shift: bool) -> TRow:
+    recs = list(e.records.values())
+    ctl = [c for c in (control_result(r) for r in recs) if c]
+    costs = [_num(float(np.mean([c[k] for c in ctl])), ".4g") if ctl else "—"
+             for k in ("cost_model", "cost_oracle", "cost_floor")]
+    shifted = [shift_metrics(r)["nrmse_pct"] for r in recs if shift_metrics(r)]
+    cells = [cell(e.task), cell("—" if e.rank is None else f"#{e.rank}"), cell(e.learner),
+             cell(e.base), cell(str(len(recs))), _ratio_cell(e),
+             cell(_pm(list(e.normalised.values()), ".3f")),
+             cell(_pm([test_metrics(r)["nrmse_pct"] for r in recs]))]
+    if with_shift:
+        cells.append(cell(_pm(shifted)))
+    return TRow(tuple(cells + [cell(c) for c in costs]), task=e.task, learner=e.learner,
+                base=e.base)
 
 
 def control_blocks(records: list[RunRecord], *, shift: bool = True) -> list[Block]:
     """The section (empty when no record has a shifted split or a control score).
 
     ``shift=False`` leaves out the records that have a shifted split but no control
-    score (the leaderboard shows those in its overview and per-task tables)."""
-    groups: dict[tuple, list[RunRecord]] = defaultdict(list)
-    for r in records:
-        if (shift and shift_metrics(r) is not None) or control_result(r) is not None:
-            groups[(r["config"]["task_id"], r["config"]["learner"], r["config"]["base"])
-                   ].append(r)
-    if not groups:
+    score (the leaderboard shows those in its overview and per-task tables). Per task,
+    the entries are ranked by :data:`~dadbench.results.control_rank.RATIO` and followed by
+    their separation paragraph."""
+    chosen = [r for r in records
+              if (shift and shift_metrics(r) is not None) or control_result(r) is not None]
+    if not chosen:
         return []
+    by_task = control_entries(chosen)
+    with_shift = any(shift_metrics(r) is not None for r in chosen)
     out: list[Block] = [
         Heading(HEADING),
-        Para("*test %*: the ordinary test error; *shifted %*: the same models on the task's "
-             "shifted test split (`[shift]`: starts, policy or physical parameters outside "
-             "the training distribution); *control*: (J_model − J_floor) / (J_oracle − "
-             "J_floor) on summed episode costs in the true simulator (1: as good as the "
-             "oracle, 0: as the floor); MPC tasks plan with the cross-entropy method on the "
-             "learned model, the oracle plans the same way on the true simulator, the floor "
-             "applies no input; on LQR tasks the gain is designed on the learned model's "
-             "hover linearization, the oracle is the task's own LQR, the floor holds the "
-             "trim (*J_oracle/J_model* shows how far the learned LQR is from the oracle). "
-             "Mean ± 95 % t-interval over seeds."),
-        Para("*J_model*, *J_oracle*, *J_floor*: the mean summed episode costs the score is "
-             "made of (the oracle and the floor depend only on the task and the seed).")]
-    body = []
-    for (tid, learner, base), recs in sorted(groups.items()):
-        shifted = [shift_metrics(r)["nrmse_pct"] for r in recs if shift_metrics(r)]
-        ctl = [control_result(r) for r in recs if control_result(r)]
-        ratio = [c["cost_ratio"] for c in ctl if c.get("cost_ratio") is not None]
-        costs = [_num(float(np.mean([c[k] for c in ctl])), ".4g") if ctl else "—"
-                 for k in ("cost_model", "cost_oracle", "cost_floor")]
-        body.append(TRow(tuple(cell(c) for c in (
-            tid, learner, base, str(len(recs)),
-            _pm([test_metrics(r)["nrmse_pct"] for r in recs]), _pm(shifted),
-            _pm([c["score"] for c in ctl], ".3f"), _pm(ratio, ".3f"), *costs)),
-            task=tid, learner=learner, base=base))
-    out.append(Table(("task", "learner", "base", "seeds", "test %", "shifted %", "control",
-                      "J_oracle/J_model", "J_model", "J_oracle", "J_floor"),
-                     "lllrrrrrrrr", tuple(body)))
+        Para(f"*{RATIO}*: the oracle's mean summed episode cost over the learned model's, "
+             "in the true simulator (1: as good as the oracle, towards 0: worse; above 1 "
+             "the model's plans beat the oracle's sampled ones; a diverged controller, "
+             "whose cost is infinite or undefined, counts 0). It ranks the entries: mean "
+             "± 95 % t-interval over seeds, *#k* the rank by the overview's rule (**bold** "
+             "the highest mean, *italic* the entries a paired t-test over seeds on the same "
+             "datasets cannot tell apart from it). *score*: the normalised (J_model − "
+             "J_floor) / (J_oracle − J_floor) (1: the oracle, 0: the floor), kept beside "
+             "it: where the floor's cost dwarfs the oracle's (the helicopter), it reads "
+             "1.000 for every model that flies and cannot rank them (docs/control.md). MPC "
+             "tasks plan with the cross-entropy method on the learned model, the oracle "
+             "plans the same way on the true simulator, the floor applies no input; on LQR "
+             "tasks the gain is designed on the learned model's hover linearization, the "
+             "oracle is the task's own LQR, the floor holds the trim."
+             + (" *test %*: the ordinary test error; *shifted %*: the same models on the "
+                "task's shifted test split (`[shift]`)." if with_shift else
+                " *test %*: the ordinary test error.")),
+        Para("*J_model*, *J_oracle*, *J_floor*: the mean summed episode costs the scores "
+             "are made of (the oracle and the floor depend only on the task and the seed).")]
+    head = ("task", "rank", "learner", "base", "seeds", RATIO, "score", "test %",
+            *(("shifted %",) if with_shift else ()), "J_model", "J_oracle", "J_floor")
+    body = [_entry_row(e, with_shift) for es in by_task.values() for e in es]
+    out.append(Table(head, "lrllr" + "r" * (len(head) - 5), tuple(body)))
+    out += [Para(separation_paragraph(t, es)) for t, es in by_task.items()
+            if any(e.ratio for e in es)]
     points = control_points(records)
     if points:
         out.append(Para(mismatch_paragraph(points)))
@@ -179,18 +221,18 @@ def mismatch_figure(records: list[RunRecord], out_dir: str | Path) -> list[dict]
     n = len(points)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.6), squeeze=False)
     for ax, (tid, pts) in zip(axes[0], sorted(points.items()), strict=True):
-        for i, learner in enumerate(sorted({p["learner"] for p in pts})):
-            mine = [p for p in pts if p["learner"] == learner]
+        for i, learner in enumerate(sorted({p["name"] for p in pts})):
+            mine = [p for p in pts if p["name"] == learner]
             ax.scatter([p["error"] for p in mine], [p["score"] for p in mine], s=22,
                        label=learner, color=f"C{i}")
         ax.set_title(tid, fontsize=9)
         ax.set_xlabel("multi-step test error %")
-        ax.set_ylabel("control score")
+        ax.set_ylabel(RATIO)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.tight_layout()
     writable_dir(Path(out_dir))
     path = Path(out_dir) / "objective_mismatch.png"
     return [{"path": str(save_png(fig, path)), "kind": "objective_mismatch", "task": None,
-             "caption": "objective mismatch: multi-step test error against control score, "
+             "caption": f"objective mismatch: multi-step test error against {RATIO}, "
                         "one point per learner x seed"}]
