@@ -31,8 +31,11 @@ and ``bench.md``, one module per question:
     DaD, DaD, BPTT, lagged-error): each cell's functions with the largest own time.
 (n) :mod:`.ray`: Ray with 2 workers against 1 and against the local pool
     (:mod:`benchmarks.ray_scaling`'s measurement).
-A plain run measures a, b, d, e, f and k; (c) and (g) to (n) run when asked for by
-letter (``--only hijklmn``).
+(o) :mod:`.sweep_records`: the default sweep's cell-seconds per learner x base (count,
+    sum, median per cell, per task) from the committed records' ``timings``, and the
+    grid's projected total: a sum of records' cell times, not a measured sweep.
+A plain run measures a, b, d, e, f and k and reads (o) (seconds); (c) and (g) to (n)
+run when asked for by letter (``--only hijklmn``).
 
 Every figure carries the machine's rates, measured in the same process just before and
 just after it (:mod:`.machine_rates`: the Gram update's syrk, float32 trig, raw
@@ -74,6 +77,7 @@ FIGURES: dict[str, str] = {
     "l": "sweep_wall",  # run with --only l (not in the default set; about an hour)
     "m": "profile",  # run with --only m (not in the default set)
     "n": "ray",  # run with --only n (not in the default set; needs Ray)
+    "o": "sweep_records",  # in the default set: reads the committed records, runs nothing
 }
 
 #: What each question's figure is held to, keyed by question (see :data:`FIGURES`).
@@ -88,6 +92,8 @@ TARGETS: dict[str, str] = {
     "rendering": "our offscreen frames >= 70 % of a bare mujoco.Renderer loop's rate",
     "sweep": "<= 20 min wall on 2 cores (default sweep, projected)",
     "sweep_wall": "<= 20 min wall on 2 cores (default sweep, measured)",
+    "sweep_records": "<= 20 min on 2 workers (default sweep: the committed records' cell-"
+                     "seconds / 2, every cell projected; a sum, not a measured sweep)",
     "profile": "where the time goes (no target)",
     "ray": ">= 1.8x one worker with 2 (over the cells' span, which is what remains of a "
            "default sweep; end to end beside it)",

@@ -26,12 +26,14 @@ from .report import explain, markdown
 from .roofline import roofline_figure
 from .scaling import scaling_figure
 from .sweep_cost import bptt_kernel_figure, sweep_cost_figure
+from .sweep_records import records_figure
 from .sweep_wall import PAPER_TASKS, sweep_wall_figure
 
 COMMAND = "python -m benchmarks.perf"
-#: The figures a plain run measures. (c), incremental against a home-made refit, is
-#: retired (issue 31) in favour of (k), against the authors' own loop; ``--only c`` runs it.
-DEFAULT_FIGURES = "abdefk"
+#: The figures a plain run measures ((o) only reads the committed records). (c),
+#: incremental against a home-made refit, is retired (issue 31) in favour of (k), against
+#: the authors' own loop; ``--only c`` runs it.
+DEFAULT_FIGURES = "abdefko"
 
 
 def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads: int = 1,
@@ -101,6 +103,8 @@ def run_bench(*, mode: str = "full", out: str | Path = "results/bench", threads:
             "profile": lambda: cell_profile_figure(S.get("m_task", "helicopter"),
                                                    trajectories=S.get("m_K"),
                                                    iterations=S.get("m_N"), cache=cache),
+            "sweep_records": lambda: records_figure(S.get("o_runs", "results/runs"),
+                                                    S.get("o_tasks", PAPER_TASKS)),
             "ray": lambda: ray_figure(repeats=S.get("n_repeats", 2), seeds=S.get("n_seeds", 6),
                                       trajectories=S.get("n_K", 200)),
         }

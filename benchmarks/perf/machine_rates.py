@@ -55,7 +55,9 @@ TIME_TARGETS: dict[str, tuple[str, float]] = {
 }
 
 #: Figures that are no time at all.
-NOT_TIMED = {"memory": "memory, not a time", "profile": "a profile, no target"}
+NOT_TIMED = {"memory": "memory, not a time", "profile": "a profile, no target",
+             "sweep_records": "records' times from earlier runs, which carry no rate probe: "
+                              "not scaled"}
 
 
 class MachineProbe:

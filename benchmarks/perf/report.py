@@ -14,6 +14,9 @@ import numpy as np
 
 from . import target
 from .machine_rates import REFERENCE, REFERENCE_SOURCE, short
+from .sweep_records import note as records_note
+from .sweep_records import row_text as records_row
+from .sweep_records import section as records_section
 
 
 def pct(x) -> str:
@@ -154,6 +157,10 @@ def markdown(res: dict[str, Any]) -> str:
             f"{f['fixed_cost_s']['ray-2']:.1f} s against the pool's "
             f"{f['fixed_cost_s']['local-2']:.1f} s ({f['cells']} cells, records identical: "
             f"{f['records_identical']})"))
+    if "o" in F:  # read from the committed records; (l), when run, is the headline
+        row("o", "default sweep, from the records", lambda f: (
+            (f"(l)'s measured {F['l']['wall_s'] / 60:.1f} min is the headline; "
+             if "l" in F and "error" not in F["l"] else "") + records_row(f)))
     if "m" in F:  # run on its own (--only m)
         row("m", "where a sweep cell's time goes", lambda f: "; ".join(
             f"{c['cell'].split('/', 1)[1].rsplit('/', 1)[0]} {c['cpu_s']:.0f} s: "
@@ -194,6 +201,8 @@ def markdown(res: dict[str, Any]) -> str:
             lines += ["", "Metrics differing from the committed record: "
                       + ", ".join(f["metrics_differing"])]
         lines.append("")
+    if "o" in F and "error" not in F["o"]:
+        lines += records_section(F["o"])
     if "m" in F and "error" not in F["m"]:
         f = F["m"]
         lines += [f"## (m) Where a sweep cell's time goes ({f['task']}, seed {f['seed']}; "
@@ -376,6 +385,8 @@ def explain(F: dict[str, Any]) -> list[str]:
             f" (dad, variant {d['variant']}); single-step {r['single_step_test_nrmse_pct']:.2f}"
             " %.")
     notes += _sweep_notes(F)
+    if F.get("o") and "error" not in F["o"]:
+        notes.append(records_note(F["o"], F.get("l")))
     e = F.get("e")
     if e and "error" not in e:
         rt = e.get("record_timings") or {}
