@@ -9,9 +9,14 @@ time is reported as ``datasets_seconds``). A sweep already run by hand can be an
 instead: ``runs`` is its record folder and ``summary`` the file its ``--json`` output
 went to.
 
-The grid is the issue's default sweep: the paper's five tasks (pendulum, cartpole,
-helicopter and the two controlled ones) x every registered learner x 5 seeds, with the
-tree-based base beside RFF (200 cells when issue 19 was filed).
+The grid is the default sweep, ``dadbench.results.sweep.default_grids(tasks=PAPER_TASKS)``:
+the paper's five tasks (pendulum, cartpole, helicopter and the two controlled ones) x 5
+seeds x every registered learner over RFF (single-step, dad, lagged-error, bptt,
+dad-paper, single-step-ms and the field's scheduled-sampling, multistep-nn, trajectory
+and narx), plus single-step and dad over the trees (ExtraTreesRegressor), sindy and
+ensemble: 400 cells at this writing (``len(plan(default_grids(tasks=PAPER_TASKS)))``; it
+was 200 when issue 19 was filed). Figure (o) (:mod:`.sweep_records`) gives the same
+grid's cell-seconds per learner x base from the committed records, without running it.
 """
 
 from __future__ import annotations
@@ -30,7 +35,7 @@ from typing import Any
 from . import TARGETS
 from .common import loadavg
 
-#: The grid of issue 19's figure: the tasks of its 200-cell default sweep.
+#: The tasks of the default sweep's figure (issue 19's, 200 cells then, 400 now).
 PAPER_TASKS = ("pendulum", "cartpole", "helicopter", "dmc-cartpole",
                "gym-inverted-double-pendulum")
 #: Issue 19's committed total for that sweep.
