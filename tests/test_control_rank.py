@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from scipy import stats
 
-from dadbench.results.control_board import control_section
+from dadbench.results.control_board import control_section, summary_lines
 from dadbench.results.control_rank import (
     control_entries,
     cost_ratio,
@@ -52,6 +52,7 @@ def test_cost_ratio_of_a_diverged_or_undefined_controller():
     assert math.isnan(cost_ratio({"cost_model": 20.0, "cost_oracle": None}))
     assert math.isnan(cost_ratio({"cost_model": 0.0, "cost_oracle": 1.0}))
     assert cost_ratio({"cost_model": 0.0, "cost_oracle": 0.0}) == 1.0
+    assert math.isnan(cost_ratio({"cost_oracle": 10.0}))  # no evaluation, not a diverged one
 
 
 def test_cost_ratio_reproduces_the_ratio_the_lqr_evaluation_stored():
@@ -122,13 +123,18 @@ def test_records_without_a_control_part_are_left_out_of_the_ranking():
 
 def test_a_diverged_controller_ranks_last_with_ratio_zero():
     recs = _many("dad", BEST) + _many("bptt", [0.3, 0.2, 0.25, 0.3, 0.2])
-    ss = [_rec("single-step", s, 1.0, cost_model=math.inf) for s in range(5)]
-    for r in ss[3:]:
+    sick = [_rec("single-step", s, 1.0, cost_model=math.inf) for s in range(5)]
+    for r in sick[3:]:
         r["control"]["cost_model"] = None  # a NaN cost, as the record's JSON stores it
-    recs += ss
+    recs += sick
     es = control_entries(recs)["dmc-cartpole-v0"]
     ss = es[-1]
     assert ss.learner == "single-step" and ss.ratio == dict.fromkeys(range(5), 0.0)
     assert ss.rank == 3 and ss.diverged == 5
     text = separation_paragraph("dmc-cartpole-v0", es)
     assert "#3 `single-step (rff)` 0 ± 0, 5 diverged" in text
+    sick[0]["control"]["cost_model"] = "inf"  # as the record's JSON stores an infinite cost
+    md = control_section(recs)
+    line = next(ln for ln in md.splitlines() if "| single-step |" in ln)
+    assert "| #3 | single-step | rff | 5 | 0 ± 0 |" in line and "| — | 10 | 100 |" in line
+    assert "J_oracle/J_model = 0 " in summary_lines(sick[0])[0]

@@ -24,6 +24,7 @@ from dadbench.fileio import writable_dir
 from dadbench.results.control_rank import (
     RATIO,
     ControlEntry,
+    as_cost,
     control_entries,
     cost_ratio,
     fmt_ratio,
@@ -75,7 +76,8 @@ def summary_lines(record: RunRecord) -> list[str]:
         out.append(f"control ({c['method']}): {RATIO} = {fmt_ratio(cost_ratio(c))} (1: the "
                    f"oracle; the leaderboard ranks by it), score (J_model - J_floor) / "
                    f"(J_oracle - J_floor) = {_num(c['score'], '.3f')}; costs "
-                   f"{c['cost_model']:.4g} / {c['cost_oracle']:.4g} / {c['cost_floor']:.4g} "
+                   + " / ".join(format(as_cost(c.get(k)), ".4g") for k in
+                                ("cost_model", "cost_oracle", "cost_floor")) + " "
                    f"over {len(c['episode_costs']['model'])} episodes")
     return out
 
@@ -147,7 +149,7 @@ def _ratio_cell(e: ControlEntry) -> Cell:
 def _entry_row(e: ControlEntry, with_shift: bool) -> TRow:
     recs = list(e.records.values())
     ctl = [c for c in (control_result(r) for r in recs) if c]
-    costs = [_num(float(np.mean([c[k] for c in ctl])), ".4g") if ctl else "—"
+    costs = [_num(float(np.mean([as_cost(c.get(k)) for c in ctl])), ".4g") if ctl else "—"
              for k in ("cost_model", "cost_oracle", "cost_floor")]
     shifted = [shift_metrics(r)["nrmse_pct"] for r in recs if shift_metrics(r)]
     cells = [cell(e.task), cell("—" if e.rank is None else f"#{e.rank}"), cell(e.learner),

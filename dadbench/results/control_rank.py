@@ -13,8 +13,9 @@ separates them (``results/control_separation.md``, ``docs/control.md``).
   worse. A **diverged** controller, whose ``J_model`` is infinite or undefined (``inf`` /
   ``nan``, stored as ``"inf"`` / ``null``), has ratio **0**: as far from the oracle as a
   ratio goes. The ratio is undefined (NaN, the seed left out) where the oracle's cost is
-  not a finite non-negative number, or where ``J_model = 0 < J_oracle`` (impossible with a
-  positive-definite cost); ``J_model = J_oracle = 0`` is 1.
+  not a finite non-negative number, where the part has no ``cost_model`` at all, or where
+  ``J_model = 0 < J_oracle`` (impossible with a positive-definite cost); ``J_model =
+  J_oracle = 0`` is 1.
 * :func:`control_entries`: the records grouped per task x learner x base (x settings),
   one :class:`ControlEntry` each, with the per-seed ratios, their mean and 95 % Student-t
   interval (:func:`~dadbench.results.stats.t_interval`) and the overview's tie-aware rank
@@ -40,8 +41,8 @@ from dadbench.results.records import RunRecord, base_label, control_result
 from dadbench.results.rows import config_label, settings_key
 from dadbench.results.stats import ALPHA, Paired, t_interval
 
-__all__ = ["PARAGRAPH_START", "RATIO", "ControlEntry", "control_entries", "cost_ratio", "fmt_ratio",
-           "pair_tests", "separation_paragraph"]
+__all__ = ["PARAGRAPH_START", "RATIO", "ControlEntry", "as_cost", "control_entries", "cost_ratio",
+           "fmt_ratio", "pair_tests", "separation_paragraph"]
 
 #: The ranking score's name, as the tables head it.
 RATIO = "J_oracle/J_model"
@@ -49,7 +50,7 @@ RATIO = "J_oracle/J_model"
 PARAGRAPH_START = "Control ranking on "
 
 
-def _cost(v) -> float:
+def as_cost(v) -> float:
     """A stored cost as a float: ``None`` (a NaN written to JSON) is NaN, ``"inf"`` inf."""
     if v is None:
         return math.nan
@@ -62,7 +63,9 @@ def _cost(v) -> float:
 def cost_ratio(control: dict) -> float:
     """``J_oracle / J_model`` of one control part (see the module docstring for the
     diverged and undefined cases)."""
-    j_model, j_oracle = _cost(control.get("cost_model")), _cost(control.get("cost_oracle"))
+    if "cost_model" not in control:  # no evaluation to rank, not a diverged one
+        return math.nan
+    j_model, j_oracle = as_cost(control["cost_model"]), as_cost(control.get("cost_oracle"))
     if not math.isfinite(j_oracle) or j_oracle < 0:
         return math.nan
     if not math.isfinite(j_model):
@@ -130,9 +133,9 @@ def _entry(task: str, by_seed: dict[int, RunRecord], config: str) -> ControlEntr
         v = cost_ratio(c)
         if math.isfinite(v):
             ratio[s] = v
-            if not math.isfinite(_cost(c.get("cost_model"))):
+            if not math.isfinite(as_cost(c.get("cost_model"))):
                 diverged += 1
-        n = _cost(c.get("score"))
+        n = as_cost(c.get("score"))
         if math.isfinite(n):
             normalised[s] = n
     ci = t_interval(list(ratio.values()))
