@@ -100,6 +100,16 @@ def test_the_separation_paragraph_names_the_pairs_the_test_cannot_separate():
     noise = control_entries(_many("dad", TIED) + _many("lagged-error", BEST))
     assert "separates none of the 1 pair" in separation_paragraph(
         "dmc-cartpole-v0", noise["dmc-cartpole-v0"])
+    few = control_entries(_many("dad", BEST) + _many("bptt", TIED) + _many("narx", BEST[::-1])
+                          + _many("trajectory", [0.96, 0.93, 0.95, 0.97, 0.94])
+                          + _many("single-step", WORSE))["dmc-cartpole-v0"]
+    k = sum(t.separable() for _, _, t in pair_tests(few))
+    assert 0 < k < 10 - k  # mostly ties: the paragraph lists the separated pairs instead
+    text = separation_paragraph("t", few)
+    assert f"separates only {k} of the 10 pairs: " in text
+    assert f"cannot separate the other {10 - k}." in text
+    # each separated pair named better first: the worst entry only ever after "above"
+    assert "`single-step (rff)` above" not in text and "above `single-step (rff)` (p = " in text
     apart = control_entries(_many("dad", BEST) + _many("single-step", WORSE))
     assert "separates the 1 pair." in separation_paragraph("t", apart["dmc-cartpole-v0"])
     md = control_section(recs)  # the section carries the paragraph

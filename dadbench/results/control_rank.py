@@ -188,8 +188,12 @@ def _pairs(n: int) -> str:
     return "1 pair" if n == 1 else f"{n} pairs"
 
 
-def _pair(a: ControlEntry, b: ControlEntry, t: Paired, sep: str) -> str:
-    return f"`{a.name}` {sep} `{b.name}` (p = {t.p:.2g})"
+def _grouped(pairs, word: str) -> str:
+    """``a word b (p) or c (p); b word c (p)``: the pairs grouped by their first entry."""
+    by: dict[str, list[str]] = {}
+    for a, b, t in pairs:
+        by.setdefault(a.name, []).append(f"`{b.name}` (p = {t.p:.2g})")
+    return "; ".join(f"`{a}` {word} " + " or ".join(bs) for a, bs in by.items())
 
 
 def separation_paragraph(task: str, entries: list[ControlEntry]) -> str:
@@ -222,11 +226,11 @@ def separation_paragraph(task: str, entries: list[ControlEntry]) -> str:
         text += head + f"separates {'the' if n == 1 else 'all'} {_pairs(n)}."
     elif len(unsep) <= len(sep):
         text += (head + f"separates {len(sep)} of the {n} pairs; it cannot separate "
-                 + "; ".join(_pair(a, b, t, "from") for a, b, t in unsep) + ".")
+                 + _grouped(unsep, "from") + ".")
     else:
+        won = [(a, b, t) if t.diff < 0 else (b, a, t) for a, b, t in sep]  # winner first
         text += (head + f"separates only {len(sep)} of the {n} pairs: "
-                 + "; ".join(_pair(a, b, t, ">" if t.diff < 0 else "<") for a, b, t in sep)
-                 + f"; it cannot separate the other {len(unsep)}.")
+                 + _grouped(won, "above") + f"; it cannot separate the other {len(unsep)}.")
     untested = len(tests) - n
     if untested:
         text += (f" {untested} pair(s) share fewer than two seeds on the same datasets and "
