@@ -165,10 +165,33 @@ def test_internal_imports_are_at_module_level(mod):
                       "level (lazy imports are for optional heavy dependencies only)")
 
 
+def code_lines(src: str) -> int:
+    """Lines of ``src`` outside its docstrings (module, class and function ones).
+
+    The size rule is about code: numpydoc sections (one entry per parameter) make a
+    docstring long without making the module any bigger to understand.
+    """
+    doc = set()
+    for node in ast.walk(ast.parse(src)):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+            first = node.body[0] if node.body else None
+            if (isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant)
+                    and isinstance(first.value.value, str)):
+                doc.update(range(first.lineno, first.end_lineno + 1))
+    return len(src.splitlines()) - len(doc)
+
+
+def test_code_lines_skip_docstrings_only():
+    src = 'def f(x):\n    """Doc.\n\n    More.\n    """\n    return x\n'
+    assert code_lines(src) == 2
+    assert code_lines('x = 1\ny = """a\nb"""\n') == 3  # a string that is no docstring counts
+
+
 @pytest.mark.parametrize("mod", sorted(MODS))
 def test_modules_stay_small(mod):
-    n = len(MODS[mod].read_text(encoding="utf-8").splitlines())
-    assert n <= MAX_LINES, f"{MODS[mod].relative_to(PKG.parent)} has {n} lines (> {MAX_LINES})"
+    n = code_lines(MODS[mod].read_text(encoding="utf-8"))
+    assert n <= MAX_LINES, (f"{MODS[mod].relative_to(PKG.parent)} has {n} lines outside "
+                            f"its docstrings (> {MAX_LINES})")
 
 
 #: Private names another module still imports, each with its owner's reason; new code
