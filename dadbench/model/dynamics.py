@@ -13,7 +13,19 @@ from dadbench.model.rollout import RolloutResult, rollout
 
 
 def model_input(X: np.ndarray, U: np.ndarray | None) -> np.ndarray:
-    """What the base regressor sees: ``X`` (n, d), or ``[X, U]`` (n, d + n_u)."""
+    """What the base regressor sees: ``X``, or ``[X, U]``.
+
+    Parameters
+    ----------
+    X : (n, d) array
+        States.
+    U : (n, n_u) array or None
+        Inputs, appended after the state columns; ``None`` for an autonomous model.
+
+    Returns
+    -------
+    (n, d) or (n, d + n_u) array
+    """
     if U is None or U.shape[-1] == 0:
         return X
     return np.concatenate([X, U], axis=-1)
@@ -29,9 +41,11 @@ class DynamicsModel:
 
     Parameters
     ----------
-    regressor : fitted object with ``predict``, on inputs ``[x, u]`` (n, d + n_u)
+    regressor : object
+        Fitted, with ``predict``, on inputs ``[x, u]`` (n, d + n_u).
     target : {"next", "delta"}
-    bounds : (lo, hi)
+        What the regressor predicts: the next state or the residual.
+    bounds : (lo, hi) or None
         Divergence bound box of the states (from the training data).
     n_inputs : int
         Width n_u of the exogenous input the model was fitted with.
@@ -45,7 +59,20 @@ class DynamicsModel:
         self.n_inputs = int(n_inputs)
 
     def predict(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
-        """One-step prediction: X (n, d) and U (n, n_u) -> (n, d)."""
+        """One-step prediction.
+
+        Parameters
+        ----------
+        X : (n, d) array
+            States.
+        U : (n, n_u) array or None
+            Inputs (``None`` for an autonomous model).
+
+        Returns
+        -------
+        (n, d) array
+            The next states.
+        """
         X = np.asarray(X, dtype=np.float64)
         U = check_input_width(U, self.n_inputs, X.shape[:-1])
         Y = np.asarray(self.regressor.predict(model_input(X, U)),
@@ -53,22 +80,60 @@ class DynamicsModel:
         return X + Y if self.target == "delta" else Y
 
     def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> RolloutResult:
-        """Batched rollout from ``x0`` (N, d), replaying ``inputs`` (N, steps, n_u)."""
+        """Batched rollout from ``x0``, replaying ``inputs``.
+
+        Parameters
+        ----------
+        x0 : (N, d) array
+            Start states.
+        steps : int
+            Number of predicted steps.
+        inputs : (N, steps, n_u) array or None
+            Exogenous inputs replayed along the rollout.
+        out : (N, steps + 1, d) array or None
+            Preallocated output buffer.
+
+        Returns
+        -------
+        RolloutResult
+        """
         inputs = check_input_width(inputs, self.n_inputs, (np.shape(x0)[0], steps))
         return rollout(self.predict, x0, steps, inputs=inputs, bounds=self.bounds, out=out)
 
     def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> RolloutResult:
         """Roll out from each trajectory's first state over its length.
 
-        trajs : (K, T, d);  inputs : (K, T-1, n_u) the recorded inputs, for a controlled
-        model.
+        Parameters
+        ----------
+        trajs : (K, T, d) array
+            Trajectories; only ``trajs[:, 0]`` and the length are used.
+        inputs : (K, T-1, n_u) array or None
+            The recorded inputs, for a controlled model.
+
+        Returns
+        -------
+        RolloutResult
         """
         return self.rollout(trajs[:, 0], trajs.shape[1] - 1, inputs=inputs)
 
 
 def make_targets(X: np.ndarray, Xnext: np.ndarray, target: str) -> np.ndarray:
-    """Regression targets of pairs (X, Xnext); X may carry inputs after its d state
-    columns (``[x, u]``), which a residual target ignores."""
+    """Regression targets of the pairs (X, Xnext).
+
+    Parameters
+    ----------
+    X : (n, d) or (n, d + n_u) array
+        States, possibly carrying inputs after their d state columns (``[x, u]``), which
+        a residual target ignores.
+    Xnext : (n, d) array
+        Next states.
+    target : {"next", "delta"}
+        ``Xnext`` itself, or the residual ``Xnext - x``.
+
+    Returns
+    -------
+    (n, d) array
+    """
     if target == "next":
         return Xnext
     if target == "delta":
@@ -78,12 +143,21 @@ def make_targets(X: np.ndarray, Xnext: np.ndarray, target: str) -> np.ndarray:
 
 def one_step_pairs(trajs: np.ndarray, inputs: np.ndarray | None = None
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """All one-step pairs of trajectories (K, T, d) with inputs (K, T-1, n_u) or None.
+    """All one-step pairs of trajectories.
+
+    Parameters
+    ----------
+    trajs : (K, T, d) array
+        Trajectories.
+    inputs : (K, T-1, n_u) array or None
+        Their inputs, or ``None`` for an autonomous task.
 
     Returns
     -------
-    X : (K*(T-1), d + n_u)  regressor inputs ``[x_t, u_t]``
-    Y : (K*(T-1), d)        next states ``x_{t+1}``
+    X : (K*(T-1), d + n_u) array
+        Regressor inputs ``[x_t, u_t]``.
+    Y : (K*(T-1), d) array
+        Next states ``x_{t+1}``.
     """
     d = trajs.shape[-1]
     X = trajs[:, :-1].reshape(-1, d)

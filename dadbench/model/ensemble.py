@@ -102,14 +102,37 @@ class BootstrapEnsemble(RegressorMixin, BaseEstimator):
             raise InvalidParameterError(f"random_state must be an integer >= 0, got {rs!r}")
 
     def member_stream(self, i: int) -> np.random.Generator:
-        """Member ``i``'s generator: its seed, then its resamples."""
+        """Member ``i``'s generator: its seed, then its resamples.
+
+        Parameters
+        ----------
+        i : int
+            The member's index.
+
+        Returns
+        -------
+        numpy.random.Generator
+        """
         return named_rng(int(self.random_state), "ensemble", "member", int(i))
 
     def _new_member(self, seed: int):
         return make_regressor(self.base, self.base_params, random_state=int(seed))
 
     def fit(self, X, Y):
-        """Fit every member on its bootstrap resample of (X, Y); returns self."""
+        """Fit every member on its bootstrap resample of (X, Y).
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+        Y : (n,) or (n, d_out) array
+            Targets.
+
+        Returns
+        -------
+        BootstrapEnsemble
+            self.
+        """
         self._check_params()
         X, Y = validate_data(self, X, Y, multi_output=True, y_numeric=True, dtype=np.float64)
         Y = np.asarray(Y, dtype=np.float64)
@@ -128,8 +151,27 @@ class BootstrapEnsemble(RegressorMixin, BaseEstimator):
         return self
 
     def partial_fit(self, X, Y):
-        """Add rows (X, Y): each member gets its own resample of them (``partial_fit``);
-        the first call on an unfitted ensemble is :meth:`fit`."""
+        """Add rows (X, Y): each member gets its own resample of them (``partial_fit``).
+
+        The first call on an unfitted ensemble is :meth:`fit`.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+        Y : (n,) or (n, d_out) array
+            Targets.
+
+        Returns
+        -------
+        BootstrapEnsemble
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            When the member base is not incremental.
+        """
         if not hasattr(self, "members_"):
             return self.fit(X, Y)
         if not self.incremental:
@@ -151,13 +193,34 @@ class BootstrapEnsemble(RegressorMixin, BaseEstimator):
         return float(np.mean([m.training_loss() for m in self.members_]))
 
     def member_predictions(self, X) -> np.ndarray:
-        """Every member's prediction: (M, n, d_out), or (M, n) for a single output."""
+        """Every member's prediction.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+
+        Returns
+        -------
+        (M, n, d_out) or (M, n) array
+            (M, n) for a single output.
+        """
         check_is_fitted(self, "members_")
         X = validate_data(self, X, reset=False, dtype=np.float64)
         return np.stack([np.asarray(m.predict(X), dtype=np.float64) for m in self.members_])
 
     def predict(self, X):
-        """The members' mean prediction, (n,) or (n, d_out)."""
+        """The members' mean prediction.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+
+        Returns
+        -------
+        (n,) or (n, d_out) array
+        """
         P = self.member_predictions(X)
         out = P.mean(axis=0)
         if self._single_output_ and out.ndim == 2 and out.shape[1] == 1:

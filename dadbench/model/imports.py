@@ -19,7 +19,22 @@ from dadbench.errors import DadbenchError
 
 
 def import_object(path: str):
-    """The object at ``path`` (``module:attr`` or ``module.attr``); imports the module."""
+    """The object at ``path``; imports the module.
+
+    Parameters
+    ----------
+    path : str
+        ``module:attr`` or ``module.attr``.
+
+    Returns
+    -------
+    object
+
+    Raises
+    ------
+    DadbenchError
+        When ``path`` is no import path, or its module or attribute does not exist.
+    """
     if ":" in path:
         mod_name, attr = path.split(":", 1)
     else:
@@ -48,8 +63,10 @@ def import_object(path: str):
 
 
 def _kind(cls: type) -> str | None:
-    """What scikit-learn would call ``cls`` ("regressor", "classifier", ...), from its
-    class attributes only."""
+    """What scikit-learn would call ``cls`` ("regressor", "classifier", ...).
+
+    Read from its class attributes only.
+    """
     for mixin, name in (("ClassifierMixin", "classifier"), ("ClusterMixin", "clusterer"),
                         ("TransformerMixin", "transformer"), ("OutlierMixin", "outlier detector"),
                         ("DensityMixin", "density estimator")):
@@ -61,14 +78,39 @@ def _kind(cls: type) -> str | None:
 
 
 def is_regressor_class(cls: type) -> bool:
-    """Whether the class ``cls`` is a scikit-learn regressor (nothing is called)."""
+    """Whether the class ``cls`` is a scikit-learn regressor (nothing is called).
+
+    Parameters
+    ----------
+    cls : type
+        The class to check.
+
+    Returns
+    -------
+    bool
+    """
     if issubclass(cls, RegressorMixin):
         return True
     return _kind(cls) == "regressor"
 
 
 def import_regressor_class(path: str) -> type:
-    """The regressor class at ``path``, checked (class, fit/predict, regressor) before use."""
+    """The regressor class at ``path``, checked (class, fit/predict, regressor) before use.
+
+    Parameters
+    ----------
+    path : str
+        ``module:Class`` or ``module.Class``.
+
+    Returns
+    -------
+    type
+
+    Raises
+    ------
+    DadbenchError
+        When ``path`` names no class, a class without fit/predict, or no regressor.
+    """
     obj = import_object(path)
     if not isinstance(obj, type):
         what = "a function" if callable(obj) else f"a {type(obj).__name__}"

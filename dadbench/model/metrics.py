@@ -29,7 +29,10 @@ def trajectory_nrmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
 
     Parameters
     ----------
-    pred, truth : (K, T, d)
+    pred : (K, T, d) array
+        Predicted trajectories.
+    truth : (K, T, d) array
+        True trajectories.
 
     Returns
     -------
@@ -41,19 +44,55 @@ def trajectory_nrmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
 
 
 def normalized_error_pct(pred: np.ndarray, truth: np.ndarray) -> float:
-    """The paper's mean normalized multi-step RMSE, in percent."""
+    """The paper's mean normalized multi-step RMSE, in percent.
+
+    Parameters
+    ----------
+    pred : (K, T, d) array
+        Predicted trajectories.
+    truth : (K, T, d) array
+        True trajectories.
+
+    Returns
+    -------
+    float
+    """
     return float(100.0 * np.mean(trajectory_nrmse(pred, truth)))
 
 
 def running_nrmse_pct(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Running normalized error (T,) of one trajectory (T, d), in %; 0 at t = 0."""
+    """Running normalized error of one trajectory, in %; 0 at t = 0.
+
+    Parameters
+    ----------
+    pred : (T, d) array
+        Predicted trajectory.
+    truth : (T, d) array
+        True trajectory.
+
+    Returns
+    -------
+    (T,) array
+    """
     err = np.cumsum(np.sum((pred - truth) ** 2, axis=-1)[1:])
     power = np.cumsum(np.sum(truth**2, axis=-1)[1:])
     return np.concatenate([[0.0], 100.0 * np.sqrt(err / np.maximum(power, 1e-24))])
 
 
 def channel_nrmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """Per-channel RMSE over all predicted steps, divided by the channel's std: (d,)."""
+    """Per-channel RMSE over all predicted steps, divided by the channel's std.
+
+    Parameters
+    ----------
+    pred : (K, T, d) array
+        Predicted trajectories.
+    truth : (K, T, d) array
+        True trajectories.
+
+    Returns
+    -------
+    (d,) array
+    """
     diff = (pred[:, 1:] - truth[:, 1:]).reshape(-1, truth.shape[-1])
     rmse = np.sqrt(np.mean(diff**2, axis=0))
     std = truth[:, 1:].reshape(-1, truth.shape[-1]).std(axis=0)
@@ -61,19 +100,43 @@ def channel_nrmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
 
 
 def horizon_rmse(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
-    """RMSE of the state vector at each horizon step t = 0..T-1, over trajectories: (T,)."""
+    """RMSE of the state vector at each horizon step t = 0..T-1, over trajectories.
+
+    Parameters
+    ----------
+    pred : (K, T, d) array
+        Predicted trajectories.
+    truth : (K, T, d) array
+        True trajectories.
+
+    Returns
+    -------
+    (T,) array
+    """
     return np.sqrt(np.mean(np.sum((pred - truth) ** 2, axis=2), axis=0))
 
 
 def evaluate(model, truth: np.ndarray, *, inputs: np.ndarray | None = None,
              channel_names: list[str] | None = None) -> dict:
-    """Score ``model`` on trajectories ``truth`` (K, T, d), rolled out from ``truth[:, 0]``.
+    """Score ``model`` on trajectories ``truth``, rolled out from ``truth[:, 0]``.
 
-    ``inputs`` (K, T-1, n_u) are a controlled task's recorded inputs, replayed along the
-    rollout (``None`` for an autonomous task).
+    Parameters
+    ----------
+    model : DynamicsModel or alike
+        Anything with ``simulate`` and ``predict``.
+    truth : (K, T, d) array
+        The test trajectories.
+    inputs : (K, T-1, n_u) array or None
+        A controlled task's recorded inputs, replayed along the rollout (``None`` for an
+        autonomous task).
+    channel_names : list of str or None
+        Names of the d channels (default ``x0, x1, ...``).
 
-    Returns a JSON-friendly dict: ``nrmse_pct`` (the headline), its per-trajectory values,
-    per-channel NRMSE and fit %, error against horizon, one-step RMSE and divergence.
+    Returns
+    -------
+    dict
+        JSON-friendly: ``nrmse_pct`` (the headline), its per-trajectory values,
+        per-channel NRMSE and fit %, error against horizon, one-step RMSE and divergence.
     """
     ro = model.simulate(truth, inputs)
     pred = ro.states

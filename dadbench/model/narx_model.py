@@ -42,8 +42,17 @@ SYSIDENTPY_INSTALL = "pip install --no-deps sysidentpy==0.9.0"
 
 
 def import_sysidentpy():
-    """sysidentpy's FROLS, Polynomial, LeastSquares and build_lagged_matrix, or one line
-    naming the install command."""
+    """Sysidentpy's FROLS, Polynomial, LeastSquares and build_lagged_matrix.
+
+    Returns
+    -------
+    tuple
+
+    Raises
+    ------
+    DadbenchError
+        When sysidentpy is not installed; the line names the install command.
+    """
     try:
         from sysidentpy.basis_function import Polynomial
         from sysidentpy.model_structure_selection import FROLS
@@ -58,9 +67,26 @@ def import_sysidentpy():
 
 def make_frols(*, lag: int, degree: int, n_exog: int, n_info_values: int,
                info_criteria: str = "aic"):
-    """An unfitted FROLS: polynomial basis of ``degree``, lags 1..``lag`` of the output
-    and of each of the ``n_exog`` inputs, least squares, the number of terms chosen by
-    ``info_criteria`` over ``n_info_values``."""
+    """An unfitted FROLS.
+
+    Parameters
+    ----------
+    lag : int
+        Lags 1..``lag`` of the output and of each input.
+    degree : int
+        Degree of the polynomial basis.
+    n_exog : int
+        Number of exogenous inputs.
+    n_info_values : int
+        Most terms the information criterion is evaluated over.
+    info_criteria : str
+        Sysidentpy's criterion choosing the number of terms (``"aic"``, ...).
+
+    Returns
+    -------
+    sysidentpy FROLS
+        Least squares, unfitted.
+    """
     FROLS, Polynomial, LeastSquares, _, _ = import_sysidentpy()
     lag = int(lag)
     xlag = lag if n_exog == 1 else [list(range(1, lag + 1))] * int(n_exog)
@@ -71,10 +97,29 @@ def make_frols(*, lag: int, degree: int, n_exog: int, n_info_values: int,
 
 
 def fit_frols(model, ys: list[np.ndarray], Xs: list[np.ndarray]):
-    """``FROLS.fit`` over several trajectories: y (T_k, 1) and X (T_k, p) each.
+    """``FROLS.fit`` over several trajectories.
 
     The regressor matrices of the trajectories are stacked (each drops its own first
     ``max_lag`` rows, as sysidentpy does for one), then FROLS's steps run on the stack.
+
+    Parameters
+    ----------
+    model : sysidentpy FROLS
+        From :func:`make_frols`; fitted in place.
+    ys : list of (T_k, 1) arrays
+        The output of each trajectory.
+    Xs : list of (T_k, p) arrays
+        The exogenous inputs of each trajectory.
+
+    Returns
+    -------
+    sysidentpy FROLS
+        ``model``, fitted.
+
+    Raises
+    ------
+    DadbenchError
+        When the estimate has non-finite parameters.
     """
     *_, build_lagged_matrix, get_min_info_value = import_sysidentpy()
     L = model.max_lag
@@ -105,9 +150,24 @@ def fit_frols(model, ys: list[np.ndarray], Xs: list[np.ndarray]):
 
 
 def info_values(model, psi_sel: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """sysidentpy's information criterion of the models with 1..n terms, from one ERR run:
-    the least-squares fit of the first n selected columns ``psi_sel`` and the criterion of
-    its residual variance, as ``FROLS.information_criterion`` computes it (tested equal)."""
+    """Sysidentpy's information criterion of the models with 1..n terms, from one ERR run.
+
+    The least-squares fit of the first n selected columns ``psi_sel`` and the criterion of
+    its residual variance, as ``FROLS.information_criterion`` computes it (tested equal).
+
+    Parameters
+    ----------
+    model : sysidentpy FROLS
+        Gives the criterion and its settings.
+    psi_sel : (rows, n) array
+        The selected regressor columns, in selection order.
+    target : (rows,) or (rows, 1) array
+        The output.
+
+    Returns
+    -------
+    (n,) array
+    """
     n_samples = target.shape[0]
     out = np.full(psi_sel.shape[1], np.nan)
     for i in range(psi_sel.shape[1]):
@@ -118,14 +178,39 @@ def info_values(model, psi_sel: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 
 def exponents(model) -> np.ndarray:
-    """(n_terms, max_lag * (1 + n_inputs)) exponent matrix of a fitted FROLS, by
-    sysidentpy's own ``_code2exponents`` (what its free-run predict evaluates)."""
+    """Exponent matrix of a fitted FROLS, by sysidentpy's own ``_code2exponents``.
+
+    It is what its free-run predict evaluates.
+
+    Parameters
+    ----------
+    model : sysidentpy FROLS
+        Fitted.
+
+    Returns
+    -------
+    (n_terms, max_lag * (1 + n_inputs)) array
+    """
     return np.vstack([model._code2exponents(code=c) for c in model.final_model])
 
 
 def lagged_inputs(inputs: np.ndarray | None, lag: int) -> np.ndarray | None:
-    """(N, S, n_u) -> (N, S, lag * n_u): at step t, ``[u_{t-lag+1}, ..., u_t]`` (oldest
-    first), the inputs before t = 0 being ``u_0``."""
+    """The lag window of the inputs at every step.
+
+    At step t it is ``[u_{t-lag+1}, ..., u_t]`` (oldest first), the inputs before t = 0
+    being ``u_0``.
+
+    Parameters
+    ----------
+    inputs : (N, S, n_u) array or None
+        The inputs.
+    lag : int
+        Window length.
+
+    Returns
+    -------
+    (N, S, lag * n_u) array or None
+    """
     if inputs is None or inputs.shape[-1] == 0:
         return None
     U = np.asarray(inputs, dtype=np.float64)
@@ -136,17 +221,21 @@ def lagged_inputs(inputs: np.ndarray | None, lag: int) -> np.ndarray | None:
 
 
 class NARXModel:
-    """d fitted FROLS models stepped together: the interface of
-    :class:`~dadbench.model.dynamics.DynamicsModel` (``predict``, ``rollout``,
-    ``simulate``, ``bounds``, ``n_inputs``).
+    """d fitted FROLS models stepped together.
+
+    It has the interface of :class:`~dadbench.model.dynamics.DynamicsModel` (``predict``,
+    ``rollout``, ``simulate``, ``bounds``, ``n_inputs``).
 
     Parameters
     ----------
-    models : list of d fitted FROLS, model j with exogenous columns ``order[j]`` (kept as
-        ``models``)
-    lag : int, every model's ``max_lag``
-    bounds : (lo, hi), the divergence bound box of the states
+    models : list of sysidentpy FROLS
+        d fitted models, model j with exogenous columns ``order[j]`` (kept as ``models``).
+    lag : int
+        Every model's ``max_lag``.
+    bounds : (lo, hi)
+        The divergence bound box of the states.
     n_inputs : int
+        Width n_u of the exogenous input.
     """
 
     def __init__(self, models, *, lag: int, bounds, n_inputs: int = 0):
@@ -181,7 +270,19 @@ class NARXModel:
         return np.concatenate([Z[:, d:], self._step(H)], axis=1)
 
     def predict(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
-        """One-step prediction from X (n, d) and U (n, n_u), the past held constant."""
+        """One-step prediction, the past held constant.
+
+        Parameters
+        ----------
+        X : (n, d) array
+            States.
+        U : (n, n_u) array or None
+            Inputs.
+
+        Returns
+        -------
+        (n, d) array
+        """
         X = np.asarray(X, dtype=np.float64)
         U = check_input_width(U, self.n_inputs, X.shape[:-1])
         H = np.repeat(X[:, None], self.lag, axis=1)
@@ -191,8 +292,25 @@ class NARXModel:
             return self._step(H)
 
     def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> RolloutResult:
-        """Joint free run from ``x0`` (N, d) alone (lags before t = 0 are ``x_0``),
-        replaying ``inputs`` (N, steps, n_u): the shared rollout on the lag window."""
+        """Joint free run from ``x0`` alone (lags before t = 0 are ``x_0``), replaying ``inputs``.
+
+        It is the shared rollout on the lag window.
+
+        Parameters
+        ----------
+        x0 : (N, d) array
+            Start states.
+        steps : int
+            Number of predicted steps.
+        inputs : (N, steps, n_u) array or None
+            Exogenous inputs.
+        out : (N, steps + 1, d) array or None
+            Preallocated output buffer.
+
+        Returns
+        -------
+        RolloutResult
+        """
         x0 = np.asarray(x0, dtype=np.float64)
         inputs = check_input_width(inputs, self.n_inputs, (x0.shape[0], steps))
         Uw = lagged_inputs(inputs, self.lag)
@@ -209,5 +327,17 @@ class NARXModel:
         return RolloutResult(states=states, diverged_at=res.diverged_at)
 
     def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> RolloutResult:
-        """Roll out from each trajectory's first state over its length (K, T, d)."""
+        """Roll out from each trajectory's first state over its length.
+
+        Parameters
+        ----------
+        trajs : (K, T, d) array
+            Trajectories.
+        inputs : (K, T-1, n_u) array or None
+            Their recorded inputs.
+
+        Returns
+        -------
+        RolloutResult
+        """
         return self.rollout(trajs[:, 0], trajs.shape[1] - 1, inputs=inputs)

@@ -126,7 +126,20 @@ class MLPBase(RegressorMixin, BaseEstimator):
             / self.y_scale_
 
     def fit(self, X, Y):
-        """Fit a fresh network on inputs X (n, d_in) and targets Y (n,) or (n, d_out)."""
+        """Fit a fresh network.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+        Y : (n,) or (n, d_out) array
+            Targets.
+
+        Returns
+        -------
+        MLPBase
+            self.
+        """
         self._check_params()
         X, Y = validate_data(self, X, Y, reset=True, multi_output=True, y_numeric=True,
                              dtype=np.float64)
@@ -147,8 +160,22 @@ class MLPBase(RegressorMixin, BaseEstimator):
         return self
 
     def partial_fit(self, X, Y):
-        """Continue training on rows (X, Y) only (``online_epochs`` passes); the first
-        call on an unfitted model is :meth:`fit`."""
+        """Continue training on rows (X, Y) only (``online_epochs`` passes).
+
+        The first call on an unfitted model is :meth:`fit`.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+        Y : (n,) or (n, d_out) array
+            Targets.
+
+        Returns
+        -------
+        MLPBase
+            self.
+        """
         if not hasattr(self, "net_"):
             return self.fit(X, Y)
         if not len(X):
@@ -171,14 +198,26 @@ class MLPBase(RegressorMixin, BaseEstimator):
         return float(np.mean(np.sum((P - Y2) ** 2, axis=1)))
 
     def training_loss(self) -> float:
-        """Mean ``||f(x) - y||^2`` over every row trained on, each batch scored right
-        after its own update (the online learner's average loss; no pass over old rows,
-        which an online learner does not keep)."""
+        """Mean ``||f(x) - y||^2`` over every row trained on.
+
+        Each batch is scored right after its own update (the online learner's average loss;
+        no pass over old rows, which an online learner does not keep).
+        """
         check_is_fitted(self, "net_")
         return self._loss_sum / max(self.n_samples_, 1)
 
     def predict(self, X):
-        """Predictions (n,) or (n, d_out) for inputs X (n, d_in)."""
+        """Predictions for inputs X.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+
+        Returns
+        -------
+        (n,) or (n, d_out) array
+        """
         check_is_fitted(self, "net_")
         X = validate_data(self, X, reset=False, dtype=np.float64)
         P = np.asarray(self.net_.predict(self._scaled(X)), dtype=np.float64)

@@ -1,5 +1,4 @@
-"""Base regressors: random-Fourier-feature ridge (the paper's eq. 7-9), linear ridge, or
-any scikit-learn regressor.
+"""Base regressors: RFF ridge (the paper's eq. 7-9), linear ridge, or any scikit-learn one.
 
 A base regressor is any object with ``fit(X, Y)`` and ``predict(X)``. The two built-in
 ones solve ridge regression through normal equations accumulated incrementally::
@@ -72,7 +71,17 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         self.scale_ = np.where(std > 1e-12, std, 1.0)
 
     def standardize(self, X) -> np.ndarray:
-        """``(X - mean_) / scale_`` in float64."""
+        """``(X - mean_) / scale_`` in float64.
+
+        Parameters
+        ----------
+        X : (n, n_features_in_) array
+            Inputs.
+
+        Returns
+        -------
+        (n, n_features_in_) array
+        """
         return (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
 
     def __sklearn_tags__(self):
@@ -86,11 +95,35 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
     gain = 1.0
 
     def raw_features(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """``gain`` times the feature matrix (n, p), into ``out`` if given."""
+        """``gain`` times the feature matrix, into ``out`` if given.
+
+        Parameters
+        ----------
+        X : (n, n_features_in_) array
+            Inputs.
+        out : (n, p) array or None
+            Preallocated output.
+
+        Returns
+        -------
+        (n, p) array
+        """
         raise NotImplementedError
 
     def features(self, X: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Feature matrix (n, p) with a trailing column of ones (into ``out`` if given)."""
+        """Feature matrix with a trailing column of ones (into ``out`` if given).
+
+        Parameters
+        ----------
+        X : (n, n_features_in_) array
+            Inputs.
+        out : (n, p) array or None
+            Preallocated output.
+
+        Returns
+        -------
+        (n, p) array
+        """
         out = self.raw_features(X, out)
         if self.gain != 1.0:
             out *= 1.0 / self.gain
@@ -99,12 +132,23 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 
     # -- accumulation ---------------------------------------------------------------
     def gram_block(self, blk: np.ndarray, A: np.ndarray | None = None) -> np.ndarray:
-        """Add the block ``blk = gain * [Phi | Y]`` (rows, q) to the upper triangle of the
-        augmented Gram matrix ``A`` (q, q), Fortran order, in place; returns ``A``.
+        """Add a block to the upper triangle of an augmented Gram matrix, in place.
 
         One symmetric rank-k update (syrk) per block gives Phi^T Phi and Phi^T Y together
         in place: no (p, p) temporary or add pass per block, and no separate thin Phi^T Y
         product re-reading the block from memory. ``gain`` is divided out by syrk's alpha.
+
+        Parameters
+        ----------
+        blk : (rows, q) array
+            The block ``gain * [Phi | Y]``.
+        A : (q, q) array or None
+            The augmented Gram matrix, Fortran order (``None``: a new zero one).
+
+        Returns
+        -------
+        (q, q) array
+            ``A``.
         """
         if A is None:
             A = np.zeros((blk.shape[1], blk.shape[1]), order="F")
@@ -112,14 +156,42 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
                       lower=0, overwrite_c=1)
 
     def split_gram(self, A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Phi^T Phi, Phi^T Y) from the upper triangle of an augmented Gram matrix."""
+        """(Phi^T Phi, Phi^T Y) from the upper triangle of an augmented Gram matrix.
+
+        Parameters
+        ----------
+        A : (q, q) array
+            From :meth:`gram_block`.
+
+        Returns
+        -------
+        G : (p, p) array
+        B : (p, d_out) array
+        """
         p = self.n_features_out_
         G = np.triu(A[:p, :p])
         G += np.triu(G, 1).T
         return G, np.array(A[:p, p:])
 
     def accumulate(self, X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-        """Normal-equation terms of a block: (Phi^T Phi, Phi^T Y, sum ||Y||^2)."""
+        """Normal-equation terms of a block.
+
+        Parameters
+        ----------
+        X : (n, n_features_in_) array
+            Inputs.
+        Y : (n, d_out) array
+            Targets.
+
+        Returns
+        -------
+        G : (p, p) array
+            Phi^T Phi.
+        B : (p, d_out) array
+            Phi^T Y.
+        yy : float
+            sum ||Y||^2.
+        """
         X = np.asarray(X, dtype=np.float64)
         Y = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
         p = self.n_features_out_
@@ -140,7 +212,20 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         return X, np.asarray(Y, dtype=np.float64)
 
     def fit(self, X, Y):
-        """Fit on inputs X (n, d_in) and targets Y (n,) or (n, d_out); returns self."""
+        """Fit on inputs X and targets Y.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+        Y : (n,) or (n, d_out) array
+            Targets.
+
+        Returns
+        -------
+        NormalEquationRidge
+            self.
+        """
         X, Y = self._check_xy(X, Y, reset=True)
         self._init_map(X)
         self._single_output_ = Y.ndim == 1
@@ -153,7 +238,20 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         return self.partial_fit(X, Y)
 
     def partial_fit(self, X, Y):
-        """Add rows (X, Y) to the normal equations and re-solve."""
+        """Add rows (X, Y) to the normal equations and re-solve.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+        Y : (n,) or (n, d_out) array
+            Targets.
+
+        Returns
+        -------
+        NormalEquationRidge
+            self.
+        """
         if not hasattr(self, "gram_"):
             return self.fit(X, Y)
         X, Y = self._check_xy(X, Y, reset=False)
@@ -163,8 +261,21 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         return self.add_terms(None, None, 0.0, 0)
 
     def add_terms(self, G, B, yy: float, n: int):
-        """Add normal-equation terms of ``n`` rows (``G``/``B`` None when n = 0) and
-        re-solve; what :meth:`partial_fit` does after :meth:`accumulate`."""
+        """Add normal-equation terms of ``n`` rows and re-solve.
+
+        It is what :meth:`partial_fit` does after :meth:`accumulate`.
+
+        Parameters
+        ----------
+        G : (p, p) array or None
+            Phi^T Phi of the rows (None when n = 0).
+        B : (p, d_out) array or None
+            Phi^T Y of the rows (None when n = 0).
+        yy : float
+            sum ||Y||^2 of the rows.
+        n : int
+            Number of rows.
+        """
         if n:
             self.gram_ += G
             self.moment_ += B
@@ -174,7 +285,24 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         return self
 
     def solve(self, G: np.ndarray, B: np.ndarray, n: int, alpha: float | None = None) -> np.ndarray:
-        """Solve ``(G + n * alpha * I') C = B`` by Cholesky (intercept unpenalised)."""
+        """Solve ``(G + n * alpha * I') C = B`` by Cholesky (intercept unpenalised).
+
+        Parameters
+        ----------
+        G : (p, p) array
+            Phi^T Phi.
+        B : (p, d_out) array
+            Phi^T Y.
+        n : int
+            Number of rows.
+        alpha : float or None
+            The penalty (default: ``self.alpha``).
+
+        Returns
+        -------
+        (p, d_out) array
+            C.
+        """
         lam = float(self.alpha if alpha is None else alpha)
         A = G.copy()
         idx = np.arange(A.shape[0] - 1)
@@ -187,11 +315,39 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
             return scipy.linalg.lstsq(A, B, check_finite=False)[0]
 
     def penalty(self, W: np.ndarray) -> float:
-        """``alpha * ||W'||^2``, W' = W (p, d_out) without the unpenalised intercept row."""
+        """``alpha * ||W'||^2``, W' = W without the unpenalised intercept row.
+
+        Parameters
+        ----------
+        W : (p, d_out) array
+            Weights.
+
+        Returns
+        -------
+        float
+        """
         return float(self.alpha) * float(np.sum(W[:-1] ** 2))
 
     def loss_from_terms(self, C, G, B, yy, n) -> float:
-        """Mean squared residual sum over outputs, from normal-equation terms only."""
+        """Mean squared residual sum over outputs, from normal-equation terms only.
+
+        Parameters
+        ----------
+        C : (p, d_out) array
+            Weights.
+        G : (p, p) array
+            Phi^T Phi.
+        B : (p, d_out) array
+            Phi^T Y.
+        yy : float
+            sum ||Y||^2.
+        n : int
+            Number of rows.
+
+        Returns
+        -------
+        float
+        """
         val = np.einsum("ij,ij->", C, G @ C) - 2.0 * np.einsum("ij,ij->", C, B) + yy
         return float(max(val, 0.0) / max(n, 1))
 
@@ -201,7 +357,17 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
                                     self.n_samples_)
 
     def predict(self, X):
-        """Predictions (n,) or (n, d_out) for inputs X (n, d_in)."""
+        """Predictions for inputs X.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+
+        Returns
+        -------
+        (n,) or (n, d_out) array
+        """
         check_is_fitted(self, "coef_")
         X = validate_data(self, X, reset=False, dtype=np.float64)
         n = len(X)
@@ -226,9 +392,10 @@ class RFFRidge(NormalEquationRidge):
 
     ``phi(x) = [cos(W^T z) / sqrt(m), sin(W^T z) / sqrt(m), 1]`` with ``z`` the
     standardized input and ``W ~ N(0, 1/sigma^2)``, ``m = n_features`` frequencies. The
-    projection is computed in float64, the trig in float32 (faster, ~1e-7 relative
-    difference; see tests/test_fastpaths.py), and the Gram matrix is accumulated in float64. The hot
-    paths use the raw features ``sqrt(m) * phi`` (:attr:`gain`).
+    projection is computed in float64, the trig in float32 (faster; its measured accuracy:
+    ``docs/measured.md``, checked by tests/test_fastpaths.py), and the Gram matrix is
+    accumulated in float64. The hot paths use the raw features ``sqrt(m) * phi``
+    (:attr:`gain`).
 
     Parameters
     ----------
@@ -262,10 +429,23 @@ class RFFRidge(NormalEquationRidge):
 
     @property
     def gain(self) -> float:
+        """``sqrt(m)``, the factor of the raw features over the features."""
         return float(np.sqrt(self.omega_.shape[1]))
 
     def raw_features(self, X, out=None):
-        """``[cos(W^T z), sin(W^T z), sqrt(m)]``: the features times ``gain = sqrt(m)``."""
+        """``[cos(W^T z), sin(W^T z), sqrt(m)]``: the features times ``gain = sqrt(m)``.
+
+        Parameters
+        ----------
+        X : (n, n_features_in_) array
+            Inputs.
+        out : (n, 2m + 1) array or None
+            Preallocated output.
+
+        Returns
+        -------
+        (n, 2m + 1) array
+        """
         Z = self.standardize(X)
         m = self.omega_.shape[1]
         if out is None:
@@ -284,7 +464,13 @@ class RFFRidge(NormalEquationRidge):
 
 
 class LinearRidge(NormalEquationRidge):
-    """Ridge regression on the raw (standardized) state plus an intercept."""
+    """Ridge regression on the raw (standardized) state plus an intercept.
+
+    Parameters
+    ----------
+    alpha : float
+        Ridge penalty.
+    """
 
     def __init__(self, *, alpha: float = 1e-6):
         self.alpha = alpha
@@ -294,6 +480,19 @@ class LinearRidge(NormalEquationRidge):
         self.n_features_out_ = X.shape[1] + 1
 
     def raw_features(self, X, out=None):
+        """The standardized inputs and a column of ones.
+
+        Parameters
+        ----------
+        X : (n, n_features_in_) array
+            Inputs.
+        out : (n, n_features_in_ + 1) array or None
+            Preallocated output.
+
+        Returns
+        -------
+        (n, n_features_in_ + 1) array
+        """
         Z = self.standardize(X)
         if out is None:
             return np.hstack([Z, np.ones((len(Z), 1))])
@@ -329,6 +528,17 @@ def make_regressor(base: Any = "rff", params: dict[str, Any] | None = None, *,
         Keyword arguments for the regressor's constructor.
     random_state : int, optional
         Passed when the regressor takes ``random_state`` and it is not in ``params``.
+
+    Returns
+    -------
+    estimator
+        Unfitted; a single-output scikit-learn estimator comes wrapped in
+        ``MultiOutputRegressor``.
+
+    Raises
+    ------
+    DadbenchError
+        An unknown name, parameters the class does not take, or no fit/predict.
     """
     params = dict(params or {})
     if not isinstance(base, str):
@@ -362,7 +572,17 @@ def make_regressor(base: Any = "rff", params: dict[str, Any] | None = None, *,
 
 
 def base_name(base: Any) -> str:
-    """The name of a base in run records: itself for a string, else ``module:Class``."""
+    """The name of a base in run records: itself for a string, else ``module:Class``.
+
+    Parameters
+    ----------
+    base : str or estimator
+        The base.
+
+    Returns
+    -------
+    str
+    """
     if isinstance(base, str):
         return base
     return f"{type(base).__module__}:{type(base).__name__}"

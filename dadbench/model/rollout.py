@@ -47,12 +47,25 @@ class RolloutResult:
 
     @property
     def diverged(self) -> np.ndarray:
+        """Which rollouts left the bound: (N,) bool."""
         return self.diverged_at >= 0
 
 
 def data_bounds(trajs: np.ndarray, factor: float = DIVERGENCE_FACTOR) -> tuple[np.ndarray,
                                                                             np.ndarray]:
-    """Bound box ``centre +/- factor * range`` of the data (..., d), per channel."""
+    """Bound box ``centre +/- factor * range`` of the data, per channel.
+
+    Parameters
+    ----------
+    trajs : (..., d) array
+        The data.
+    factor : float
+        Multiple of the range on each side of the centre.
+
+    Returns
+    -------
+    lo, hi : (d,) arrays
+    """
     flat = trajs.reshape(-1, trajs.shape[-1])
     lo, hi = flat.min(axis=0), flat.max(axis=0)
     centre, width = (lo + hi) / 2, np.maximum(hi - lo, 1e-6)
@@ -60,8 +73,21 @@ def data_bounds(trajs: np.ndarray, factor: float = DIVERGENCE_FACTOR) -> tuple[n
 
 
 def in_bounds(X: np.ndarray, bounds: tuple[np.ndarray, np.ndarray] | None) -> np.ndarray:
-    """Rows of predictions X (n, d) that have not diverged: finite and inside the bound box
-    (``bounds=None``: finite only). The one divergence rule of every rollout."""
+    """Rows of predictions X that have not diverged: finite and inside the bound box.
+
+    The one divergence rule of every rollout.
+
+    Parameters
+    ----------
+    X : (n, d) array
+        Predictions.
+    bounds : (lo, hi) or None
+        The bound box; ``None``: finite only.
+
+    Returns
+    -------
+    (n,) bool array
+    """
     ok = np.all(np.isfinite(X), axis=1)
     if bounds is not None:
         ok &= np.all((X >= bounds[0]) & (X <= bounds[1]), axis=1)
@@ -71,9 +97,19 @@ def in_bounds(X: np.ndarray, bounds: tuple[np.ndarray, np.ndarray] | None) -> np
 def held_steps(diverged_at: np.ndarray, steps: int) -> np.ndarray:
     """Which of steps 1..``steps`` of each rollout only hold its last in-bound state.
 
-    diverged_at : (...) int, from :class:`RolloutResult`.  Returns (..., steps) bool, True from
-    a diverged rollout's divergence step on: those steps are no predictions, and no
-    learner fits on them.
+    Those steps are no predictions, and no learner fits on them.
+
+    Parameters
+    ----------
+    diverged_at : (...) int array
+        From :class:`RolloutResult`.
+    steps : int
+        Steps of the rollouts.
+
+    Returns
+    -------
+    (..., steps) bool array
+        True from a diverged rollout's divergence step on.
     """
     div = np.asarray(diverged_at)[..., None]
     return (div >= 0) & (np.arange(1, steps + 1) >= div)
@@ -134,7 +170,25 @@ def rollout(predict: Callable[..., np.ndarray], x0: np.ndarray, steps: int, *,
 
 
 def rollout_plain(predict, x0, steps, *, inputs=None, bounds=None) -> RolloutResult:
-    """Reference implementation: one trajectory and one step at a time."""
+    """Reference implementation: one trajectory and one step at a time.
+
+    Parameters
+    ----------
+    predict : callable
+        As in :func:`rollout`.
+    x0 : (N, d) array
+        Start states.
+    steps : int
+        Number of predicted steps.
+    inputs : (N, steps, n_u) array or None
+        Exogenous inputs.
+    bounds : (lo, hi) or None
+        Per-channel bound box.
+
+    Returns
+    -------
+    RolloutResult
+    """
     x0 = np.asarray(x0, dtype=np.float64)
     N, d = x0.shape
     inputs = as_inputs(inputs, (N, steps))

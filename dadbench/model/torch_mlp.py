@@ -1,5 +1,6 @@
-"""An MLP trained on the k-step loss by gradient through the rollout (PyTorch), and the
-numpy regressor it becomes for evaluation.
+"""An MLP trained on the k-step loss by gradient through the rollout (PyTorch).
+
+Also the numpy regressor it becomes for evaluation.
 
 Training (:func:`train_epoch`) unrolls the network ``horizon`` steps from each window's
 start inside PyTorch, ``x_{h+1} = clip(x_h + f([x_h, u_h]))``, and backpropagates the mean
@@ -27,7 +28,18 @@ TORCH_INSTALL = "pip install torch==2.13.0"
 
 
 def import_torch():
-    """PyTorch, or one line naming the install command."""
+    """PyTorch.
+
+    Returns
+    -------
+    module
+        ``torch``.
+
+    Raises
+    ------
+    DadbenchError
+        When PyTorch is not installed; the line names the install command.
+    """
     try:
         import torch
     except ImportError as exc:
@@ -37,7 +49,17 @@ def import_torch():
 
 
 def silu(z: np.ndarray) -> np.ndarray:
-    """x * sigmoid(x), computed stably."""
+    """``x * sigmoid(x)``, computed stably.
+
+    Parameters
+    ----------
+    z : array
+        Input.
+
+    Returns
+    -------
+    array
+    """
     return z * (0.5 * (1.0 + np.tanh(0.5 * z)))
 
 
@@ -46,9 +68,16 @@ class MLPWeights:
 
     Parameters
     ----------
-    layers : list of (W (n_in, n_out), b (n_out,)), SiLU between layers
-    x_mean, x_scale : (d + n_u,)  input standardization
-    y_mean, y_scale : (d,)        residual standardization
+    layers : list of (W, b)
+        Weights W (n_in, n_out) and biases b (n_out,) per layer, SiLU between layers.
+    x_mean : (d + n_u,) array
+        Input standardization: mean.
+    x_scale : (d + n_u,) array
+        Input standardization: scale.
+    y_mean : (d,) array
+        Residual standardization: mean.
+    y_scale : (d,) array
+        Residual standardization: scale.
     """
 
     def __init__(self, layers, x_mean, x_scale, y_mean, y_scale):
@@ -58,6 +87,17 @@ class MLPWeights:
         self.y_mean, self.y_scale = np.asarray(y_mean, np.float64), np.asarray(y_scale, np.float64)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
+        """The residual ``x_{t+1} - x_t`` at rows ``[x, u]``.
+
+        Parameters
+        ----------
+        X : (n, d + n_u) array
+            Inputs.
+
+        Returns
+        -------
+        (n, d) array
+        """
         z = (np.asarray(X, np.float64) - self.x_mean) / self.x_scale
         for i, (W, b) in enumerate(self.layers):
             z = z @ W + b
@@ -67,7 +107,25 @@ class MLPWeights:
 
 
 def build_net(torch, n_in: int, n_out: int, width: int, depth: int):
-    """``depth`` hidden layers of ``width`` SiLU units (float32)."""
+    """``depth`` hidden layers of ``width`` SiLU units (float32).
+
+    Parameters
+    ----------
+    torch : module
+        PyTorch.
+    n_in : int
+        Input width.
+    n_out : int
+        Output width.
+    width : int
+        Units per hidden layer.
+    depth : int
+        Hidden layers.
+
+    Returns
+    -------
+    torch.nn.Sequential
+    """
     mods, k = [], n_in
     for _ in range(int(depth)):
         mods += [torch.nn.Linear(k, int(width)), torch.nn.SiLU()]
@@ -77,7 +135,19 @@ def build_net(torch, n_in: int, n_out: int, width: int, depth: int):
 
 
 def net_weights(net, stats) -> MLPWeights:
-    """The numpy copy of ``net`` (its Linear layers) with the standardization ``stats``."""
+    """The numpy copy of ``net`` (its Linear layers) with the standardization ``stats``.
+
+    Parameters
+    ----------
+    net : torch.nn.Module
+        From :func:`build_net`.
+    stats : tuple
+        From :func:`pair_stats`.
+
+    Returns
+    -------
+    MLPWeights
+    """
     lin = [m for m in net if hasattr(m, "weight")]
     layers = [(m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy())
               for m in lin]
@@ -85,7 +155,19 @@ def net_weights(net, stats) -> MLPWeights:
 
 
 def pair_stats(X: np.ndarray, D: np.ndarray):
-    """Standardization of the inputs X (n, d + n_u) and residuals D (n, d)."""
+    """Standardization of the inputs X and residuals D.
+
+    Parameters
+    ----------
+    X : (n, d + n_u) array
+        Inputs.
+    D : (n, d) array
+        Residuals.
+
+    Returns
+    -------
+    x_mean, x_scale, y_mean, y_scale : arrays
+    """
     def ms(a):
         return a.mean(axis=0), np.maximum(a.std(axis=0), 1e-8)
     return (*ms(X), *ms(D))
@@ -94,9 +176,24 @@ def pair_stats(X: np.ndarray, D: np.ndarray):
 class Unroll:
     """The k-step loss of a network on fixed windows, as torch tensors.
 
-    X0 (N, d), Y (N, H, d), mask (N, H), U (N, H, n_u) or None; ``stats`` from
-    :func:`pair_stats`; ``bounds`` (lo, hi) the clip box; ``state_scale`` (d,) the units of
-    the loss.
+    Parameters
+    ----------
+    torch : module
+        PyTorch.
+    X0 : (N, d) array
+        Window starts.
+    Y : (N, H, d) array
+        The true states after each start.
+    mask : (N, H) array
+        Which steps of a window count.
+    U : (N, H, n_u) array or None
+        Inputs.
+    stats : tuple
+        From :func:`pair_stats`.
+    bounds : (lo, hi)
+        The clip box.
+    state_scale : (d,) array
+        The units of the loss.
     """
 
     def __init__(self, torch, X0, Y, mask, U, stats, bounds, state_scale):
@@ -111,6 +208,19 @@ class Unroll:
         self.inv = 1.0 / t(state_scale, dtype=f)
 
     def loss(self, net, idx):
+        """Mean squared k-step error of ``net`` on the windows ``idx`` (a torch scalar).
+
+        Parameters
+        ----------
+        net : torch.nn.Module
+            The network.
+        idx : index
+            Windows of the minibatch.
+
+        Returns
+        -------
+        torch.Tensor
+        """
         torch = self.torch
         x = self.X0[idx]
         Y, mk = self.Y[idx], self.mask[idx]
@@ -125,7 +235,31 @@ class Unroll:
 
 
 def train_epoch(net, opt, unroll: Unroll, order: np.ndarray, batch_size: int) -> float:
-    """One pass over the windows in ``order``; returns the mean minibatch loss."""
+    """One pass over the windows in ``order``.
+
+    Parameters
+    ----------
+    net : torch.nn.Module
+        The network, trained in place.
+    opt : torch.optim.Optimizer
+        Its optimizer.
+    unroll : Unroll
+        The loss.
+    order : (N,) int array
+        Window order of the pass.
+    batch_size : int
+        Windows per minibatch.
+
+    Returns
+    -------
+    float
+        The mean minibatch loss.
+
+    Raises
+    ------
+    DadbenchError
+        When the loss becomes non-finite.
+    """
     torch = unroll.torch
     losses = []
     for a in range(0, len(order), int(batch_size)):

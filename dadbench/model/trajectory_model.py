@@ -1,5 +1,6 @@
-"""The trajectory model (Lambert, Wilcox, Zhang, Pister & Calandra 2021, "Learning
-Accurate Long-term Dynamics for Model-based Reinforcement Learning", CDC): a base
+"""The trajectory model of Lambert, Wilcox, Zhang, Pister & Calandra (CDC 2021).
+
+"Learning Accurate Long-term Dynamics for Model-based Reinforcement Learning": a base
 regressor maps the start state, the time index and the inputs so far directly to the
 state ``t`` steps later, with no feedback loop::
 
@@ -38,8 +39,20 @@ def trajectory_features(x0: np.ndarray, t: np.ndarray, U: np.ndarray | None,
                         horizon: int) -> np.ndarray:
     """Regressor inputs ``[x_0, t, u_<t zero-padded to horizon steps]``.
 
-    x0 : (n, d);  t : (n,) ints in 1..horizon;  U : (n, >= max t, n_u) the inputs from
-    ``x_0`` on (only ``U[i, :t[i]]`` is used), or None.  Returns (n, d + 1 + horizon * n_u).
+    Parameters
+    ----------
+    x0 : (n, d) array
+        Start states.
+    t : (n,) int array
+        Offsets in 1..horizon.
+    U : (n, >= max t, n_u) array or None
+        The inputs from ``x_0`` on (only ``U[i, :t[i]]`` is used).
+    horizon : int
+        The padded input length.
+
+    Returns
+    -------
+    (n, d + 1 + horizon * n_u) array
     """
     x0 = np.asarray(x0, dtype=np.float64)
     t = np.asarray(t)
@@ -55,7 +68,21 @@ def trajectory_features(x0: np.ndarray, t: np.ndarray, U: np.ndarray | None,
 
 
 def trajectory_targets(x0: np.ndarray, xt: np.ndarray, target: str) -> np.ndarray:
-    """``x_t`` (``target="next"``) or the displacement ``x_t - x_0`` (``"delta"``)."""
+    """``x_t`` (``target="next"``) or the displacement ``x_t - x_0`` (``"delta"``).
+
+    Parameters
+    ----------
+    x0 : (n, d) array
+        Start states.
+    xt : (n, d) array
+        States t steps later.
+    target : {"next", "delta"}
+        Which target.
+
+    Returns
+    -------
+    (n, d) array
+    """
     if target == "next":
         return xt
     if target == "delta":
@@ -65,10 +92,29 @@ def trajectory_targets(x0: np.ndarray, xt: np.ndarray, target: str) -> np.ndarra
 
 def trajectory_pairs(trajs: np.ndarray, inputs: np.ndarray | None, *, starts: np.ndarray,
                      horizon: int):
-    """Every (start s, offset t) pair of trajectories (K, T, d) with ``s + t <= T-1``.
+    """Every (start s, offset t) pair of trajectories with ``s + t <= T-1``.
 
-    Returns X (n, d + 1 + horizon * n_u), the states ``x_s`` (n, d) and ``x_{s+t}`` (n, d),
-    and the trajectory index of each row (n,) (for folds split by trajectory).
+    Parameters
+    ----------
+    trajs : (K, T, d) array
+        Trajectories.
+    inputs : (K, T-1, n_u) array or None
+        Their inputs.
+    starts : (S,) int array
+        The start indices s.
+    horizon : int
+        Largest offset t.
+
+    Returns
+    -------
+    X : (n, d + 1 + horizon * n_u) array
+        Regressor inputs.
+    x_s : (n, d) array
+        The start states.
+    x_st : (n, d) array
+        The states ``x_{s+t}``.
+    traj : (n,) int array
+        The trajectory index of each row (for folds split by trajectory).
     """
     K, T, d = trajs.shape
     ss, tt = [], []
@@ -95,11 +141,16 @@ class TrajectoryModel:
 
     Parameters
     ----------
-    regressor : fitted object with ``predict`` on :func:`trajectory_features` rows
-    horizon : int, the largest ``t`` it was fitted on (the padded input length)
-    target : {"next", "delta"}: the regressor predicts ``x_t`` or ``x_t - x_0``
-    bounds : (lo, hi), the divergence bound box
-    n_inputs : int, the width n_u of the exogenous input
+    regressor : object
+        Fitted, with ``predict`` on :func:`trajectory_features` rows.
+    horizon : int
+        The largest ``t`` it was fitted on (the padded input length).
+    target : {"next", "delta"}
+        The regressor predicts ``x_t`` or ``x_t - x_0``.
+    bounds : (lo, hi) or None
+        The divergence bound box.
+    n_inputs : int
+        The width n_u of the exogenous input.
     """
 
     def __init__(self, regressor, *, horizon: int, target: str = "next",
@@ -116,7 +167,19 @@ class TrajectoryModel:
         return x0 + Y if self.target == "delta" else Y
 
     def predict(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
-        """One-step prediction ``f(x, 1, u)``: X (n, d), U (n, n_u) -> (n, d)."""
+        """One-step prediction ``f(x, 1, u)``.
+
+        Parameters
+        ----------
+        X : (n, d) array
+            States.
+        U : (n, n_u) array or None
+            Inputs.
+
+        Returns
+        -------
+        (n, d) array
+        """
         X = np.asarray(X, dtype=np.float64)
         U = check_input_width(U, self.n_inputs, X.shape[:-1])
         return self._raw(X, np.ones(len(X), dtype=np.int64),
@@ -132,7 +195,23 @@ class TrajectoryModel:
             return self._raw(X0, t, UU).reshape(N, steps, d)
 
     def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> RolloutResult:
-        """Predictions from ``x0`` (N, d) at t = 0..steps, with ``inputs`` (N, steps, n_u)."""
+        """Predictions from ``x0`` at t = 0..steps.
+
+        Parameters
+        ----------
+        x0 : (N, d) array
+            Start states.
+        steps : int
+            Number of predicted steps.
+        inputs : (N, steps, n_u) array or None
+            Inputs.
+        out : (N, steps + 1, d) array or None
+            Preallocated output buffer.
+
+        Returns
+        -------
+        RolloutResult
+        """
         x0 = np.asarray(x0, dtype=np.float64)
         N, d = x0.shape
         inputs = check_input_width(inputs, self.n_inputs, (N, steps))
@@ -155,5 +234,17 @@ class TrajectoryModel:
         return RolloutResult(states=out, diverged_at=diverged_at.astype(np.int64))
 
     def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> RolloutResult:
-        """Predictions from each trajectory's first state over its length (K, T, d)."""
+        """Predictions from each trajectory's first state over its length.
+
+        Parameters
+        ----------
+        trajs : (K, T, d) array
+            Trajectories.
+        inputs : (K, T-1, n_u) array or None
+            Their inputs.
+
+        Returns
+        -------
+        RolloutResult
+        """
         return self.rollout(trajs[:, 0], trajs.shape[1] - 1, inputs=inputs)

@@ -36,7 +36,22 @@ TUNE_CRITERIA = ("one-step-cv", "multi-step-val", "none")
 
 
 def trajectory_folds(K: int, n_folds: int, rng: np.random.Generator) -> list[np.ndarray]:
-    """Split trajectory indices 0..K-1 into ``n_folds`` folds at random."""
+    """Split trajectory indices 0..K-1 into ``n_folds`` folds at random.
+
+    Parameters
+    ----------
+    K : int
+        Number of trajectories.
+    n_folds : int
+        Folds (clipped to 2..K).
+    rng : numpy.random.Generator
+        Draws the permutation.
+
+    Returns
+    -------
+    list of int arrays
+        Sorted indices of each fold.
+    """
     n_folds = max(2, min(n_folds, K))
     return [np.sort(f) for f in np.array_split(rng.permutation(K), n_folds)]
 
@@ -49,17 +64,43 @@ def tune_rff(train: np.ndarray, *, target: str = "next", criterion: str = "one-s
 
     Parameters
     ----------
-    train : (K, T, d) training trajectories (observations).
-    train_inputs, val_inputs : (K, T-1, n_u), optional
-        Exogenous inputs of a controlled task (the regressor input is then ``[x, u]``).
-    fixed : dict
+    train : (K, T, d) array
+        Training trajectories (observations).
+    target : {"next", "delta"}
+        The regression target.
+    criterion : {"one-step-cv", "multi-step-val"}
+        The selection criterion (module docstring).
+    val : (K_val, T, d) array or None
+        Validation trajectories (needed by ``"multi-step-val"``).
+    fixed : dict or None
         RFFRidge parameters given by the user; ``sigma`` / ``alpha`` found there are not
         searched.
+    n_folds : int
+        Folds of ``"one-step-cv"``, split by trajectory.
+    random_state : int
+        Seeds the features and the folds.
+    bounds : (lo, hi) or None
+        Divergence bound box of the validation rollouts.
+    sigmas : list of float or None
+        The sigma grid in units of ``sqrt(d)`` (default ``SIGMA_GRID``).
+    alphas : list of float or None
+        The alpha grid (default ``ALPHA_GRID``).
+    train_inputs : (K, T-1, n_u) array or None
+        Exogenous inputs of a controlled task (the regressor input is then ``[x, u]``).
+    val_inputs : (K_val, T-1, n_u) array or None
+        The validation trajectories' inputs.
 
     Returns
     -------
-    best : dict with ``sigma`` and ``alpha``
-    table : list of dicts, one per grid point, with its score
+    best : dict
+        ``sigma`` and ``alpha``.
+    table : list of dict
+        One per grid point, with its score.
+
+    Raises
+    ------
+    ValueError
+        An unknown criterion, or ``"multi-step-val"`` without validation trajectories.
     """
     fixed = dict(fixed or {})
     K, T = train.shape[:2]
@@ -111,7 +152,17 @@ def tune_rff(train: np.ndarray, *, target: str = "next", criterion: str = "one-s
 
 # -- any base that declares its grid -----------------------------------------------------
 def grid_points(grid: dict[str, list]) -> list[dict]:
-    """The grid's points, the last name varying fastest."""
+    """The grid's points, the last name varying fastest.
+
+    Parameters
+    ----------
+    grid : dict
+        Name -> list of values.
+
+    Returns
+    -------
+    list of dict
+    """
     names = list(grid)
     return [dict(zip(names, vals, strict=True)) for vals in itertools.product(
         *(grid[n] for n in names))]
@@ -121,9 +172,9 @@ def tune_grid(base: str, train: np.ndarray, *, target: str = "next",
               criterion: str = "one-step-cv", val: np.ndarray | None = None,
               fixed: dict | None = None, n_folds: int = 3, random_state: int = 0,
               bounds=None, grid: dict | None = None, train_inputs=None, val_inputs=None):
-    """Grid-search the parameters a base regressor declares (its ``tuning_grid``
-    classmethod, e.g. SINDy's threshold x degree), as :func:`tune_rff` does RFF's.
+    """Grid-search the parameters a base regressor declares, as :func:`tune_rff` does RFF's.
 
+    The grid is its ``tuning_grid`` classmethod, e.g. SINDy's threshold x degree.
     ``"one-step-cv"``: the one-step squared loss (summed over outputs, mean over rows)
     of a fit on the other folds, mean over ``n_folds`` folds split **by trajectory**
     (:func:`trajectory_folds`); ``"multi-step-val"``: a fit on all training pairs, rolled
@@ -132,15 +183,43 @@ def tune_grid(base: str, train: np.ndarray, *, target: str = "next",
 
     Parameters
     ----------
-    base : a registered base name whose class has ``tuning_grid``
-    fixed : the base parameters given by the user; names found there are not searched.
-    grid : optional, replaces the declared grid (name -> values).
+    base : str
+        A registered base name whose class has ``tuning_grid``.
+    train : (K, T, d) array
+        Training trajectories.
+    target : {"next", "delta"}
+        The regression target.
+    criterion : {"one-step-cv", "multi-step-val"}
+        The selection criterion.
+    val : (K_val, T, d) array or None
+        Validation trajectories (needed by ``"multi-step-val"``).
+    fixed : dict or None
+        The base parameters given by the user; names found there are not searched.
+    n_folds : int
+        Folds of ``"one-step-cv"``.
+    random_state : int
+        Seeds the base and the folds.
+    bounds : (lo, hi) or None
+        Divergence bound box of the validation rollouts.
+    grid : dict or None
+        Replaces the declared grid (name -> values).
+    train_inputs : (K, T-1, n_u) array or None
+        Exogenous inputs of a controlled task.
+    val_inputs : (K_val, T-1, n_u) array or None
+        The validation trajectories' inputs.
 
     Returns
     -------
-    best : dict, the chosen point (ties: the first in grid order); ``{}`` when
-        ``fixed`` holds every name of the grid
-    table : list of dicts, one per grid point, with its score (``[]`` then)
+    best : dict
+        The chosen point (ties: the first in grid order); ``{}`` when ``fixed`` holds
+        every name of the grid.
+    table : list of dict
+        One per grid point, with its score (``[]`` then).
+
+    Raises
+    ------
+    ValueError
+        An unknown criterion, or ``"multi-step-val"`` without validation trajectories.
     """
     fixed = dict(fixed or {})
     K, T = train.shape[:2]

@@ -1,5 +1,6 @@
-"""Work shared by the cells of one dataset, memoized on disk: the RFF tuning and the
-single-step (iterate 0) ridge fit.
+"""Work shared by the cells of one dataset, memoized on disk.
+
+That is the RFF tuning and the single-step (iterate 0) ridge fit.
 
 Every RFF learner of a sweep starts the same way on a dataset: the same sigma / lambda
 search (:func:`~dadbench.model.tuning.tune_rff`) and the same single-step fit.
@@ -71,8 +72,13 @@ _CODE_HASH: list[str] = []
 
 @contextlib.contextmanager
 def sharing(folder: str | os.PathLike | None):
-    """Memoize tunings and single-step fits in ``folder`` inside the ``with`` block
-    (``None``: no memo)."""
+    """Memoize tunings and single-step fits in ``folder`` inside the ``with`` block.
+
+    Parameters
+    ----------
+    folder : str, os.PathLike or None
+        The memo's folder; ``None``: no memo.
+    """
     token = _FOLDER.set(None if folder is None else Path(folder))
     try:
         yield
@@ -96,7 +102,21 @@ def code_hash() -> str:
 
 
 def memo_key(kind: str, arrays: dict[str, np.ndarray | None], params: dict) -> str:
-    """The entry name of a result of ``kind`` computed from ``arrays`` and ``params``."""
+    """The entry name of a result of ``kind`` computed from ``arrays`` and ``params``.
+
+    Parameters
+    ----------
+    kind : str
+        The result's kind (its name's prefix).
+    arrays : dict
+        Name -> array (or None) the result depends on.
+    params : dict
+        The other arguments, JSON-serialized into the key.
+
+    Returns
+    -------
+    str
+    """
     h = hashlib.sha256(f"{kind}|memo={MEMO_VERSION}|code={code_hash()}".encode())
     for name in sorted(arrays):
         a = arrays[name]
@@ -112,8 +132,11 @@ def memo_key(kind: str, arrays: dict[str, np.ndarray | None], params: dict) -> s
 
 @contextlib.contextmanager
 def _locked(folder: Path, key: str):
-    """Hold the entry's lock for the ``with`` block (none where the folder cannot be
-    written: the memo is an optimisation, never a reason for a cell to fail)."""
+    """Hold the entry's lock for the ``with`` block.
+
+    None where the folder cannot be written: the memo is an optimisation, never a reason
+    for a cell to fail.
+    """
     try:
         folder.mkdir(parents=True, exist_ok=True)
         fh = None if fcntl is None else open(folder / f".{key}.lock", "a+b")  # noqa: SIM115
@@ -151,13 +174,31 @@ def _bounds_arrays(bounds) -> dict:
 
 def shared_tune(train: np.ndarray, *, val=None, train_inputs=None, val_inputs=None,
                 bounds=None, **kw) -> tuple[dict, list, bool]:
-    """:func:`~dadbench.model.tuning.tune_rff` through the memo of the enclosing
-    :func:`sharing` block.
+    """:func:`~dadbench.model.tuning.tune_rff` through the memo of the enclosing block.
+
+    The block is :func:`sharing`'s.
+
+    Parameters
+    ----------
+    train : (K, T, d) array
+        Training trajectories.
+    val : (K_val, T, d) array or None
+        Validation trajectories.
+    train_inputs : (K, T-1, n_u) array or None
+        Inputs of the training trajectories.
+    val_inputs : (K_val, T-1, n_u) array or None
+        Inputs of the validation trajectories.
+    bounds : (lo, hi) or None
+        Divergence bound box.
+    **kw
+        The other arguments of ``tune_rff``.
 
     Returns
     -------
-    best, table : as ``tune_rff``
-    hit : bool, whether they came from the memo
+    best, table
+        As ``tune_rff``.
+    hit : bool
+        Whether they came from the memo.
     """
     args = dict(val=val, train_inputs=train_inputs, val_inputs=val_inputs, bounds=bounds, **kw)
     folder = active_folder()
@@ -169,8 +210,10 @@ def shared_tune(train: np.ndarray, *, val=None, train_inputs=None, val_inputs=No
 
 
 def _memo_tuning(folder: Path, key: str, compute) -> tuple[dict, list, bool]:
-    """A tuning's (best, table) from the sealed entry ``key``, or ``compute()``d and
-    stored; the flag says whether it came from the memo."""
+    """A tuning's (best, table) from the sealed entry ``key``, or ``compute()``d and stored.
+
+    The flag says whether it came from the memo.
+    """
     path = folder / f"{key}.json"
     with _locked(folder, key):
         try:
@@ -186,8 +229,10 @@ def _memo_tuning(folder: Path, key: str, compute) -> tuple[dict, list, bool]:
 
 
 def _state(reg) -> dict | None:
-    """The fitted state of a :class:`NormalEquationRidge` as npz arrays, or ``None``
-    where an attribute is not an array or a plain scalar."""
+    """The fitted state of a :class:`NormalEquationRidge` as npz arrays, or ``None``.
+
+    ``None`` where an attribute is not an array or a plain scalar.
+    """
     out = {"__meta__": {}}
     for k, v in vars(reg).items():
         if isinstance(v, np.ndarray) and v.dtype != object:
@@ -217,7 +262,21 @@ def shared_fit(reg, X: np.ndarray, Y: np.ndarray):
     """``reg.fit(X, Y)`` through the memo of the enclosing :func:`sharing` block.
 
     Only a :class:`NormalEquationRidge` (RFF, linear ridge) is memoized (its fitted state is
-    arrays and scalars); any other regressor is fit. Returns the fitted ``reg``.
+    arrays and scalars); any other regressor is fit.
+
+    Parameters
+    ----------
+    reg : estimator
+        The regressor.
+    X : (n, d_in) array
+        Inputs.
+    Y : (n, d_out) array
+        Targets.
+
+    Returns
+    -------
+    estimator
+        The fitted ``reg``.
     """
     folder = active_folder()
     if folder is None or not isinstance(reg, NormalEquationRidge):
@@ -246,10 +305,36 @@ def shared_fit(reg, X: np.ndarray, Y: np.ndarray):
 
 def shared_tune_grid(base: str, train: np.ndarray, *, val=None, train_inputs=None,
                      val_inputs=None, bounds=None, **kw) -> tuple[dict, list, bool]:
-    """:func:`~dadbench.model.tuning.tune_grid` (a base that declares its grid, e.g.
-    ``sindy``) through the memo of the enclosing :func:`sharing` block, as
-    :func:`shared_tune` for RFF. The key holds the base's name and the source of its
-    module (besides the modules of :data:`_CODE_MODULES`)."""
+    """:func:`~dadbench.model.tuning.tune_grid` through the memo of the enclosing block.
+
+    For a base that declares its grid (e.g. ``sindy``), as :func:`shared_tune` for RFF;
+    the block is :func:`sharing`'s. The key holds the base's name and the source of its
+    module (besides the modules of :data:`_CODE_MODULES`).
+
+    Parameters
+    ----------
+    base : str
+        The base's registered name.
+    train : (K, T, d) array
+        Training trajectories.
+    val : (K_val, T, d) array or None
+        Validation trajectories.
+    train_inputs : (K, T-1, n_u) array or None
+        Inputs of the training trajectories.
+    val_inputs : (K_val, T-1, n_u) array or None
+        Inputs of the validation trajectories.
+    bounds : (lo, hi) or None
+        Divergence bound box.
+    **kw
+        The other arguments of ``tune_grid``.
+
+    Returns
+    -------
+    best, table
+        As ``tune_grid``.
+    hit : bool
+        Whether they came from the memo.
+    """
     args = dict(val=val, train_inputs=train_inputs, val_inputs=val_inputs, bounds=bounds, **kw)
     folder = active_folder()
     if folder is None:

@@ -40,7 +40,14 @@ MIN_STD = 1e-3
 def ensemble_of(model):
     """The :class:`BootstrapEnsemble` regressor of a fitted model or learner, or ``None``.
 
-    Accepts a :class:`DynamicsModel`, or anything with a ``model_`` that is one.
+    Parameters
+    ----------
+    model : DynamicsModel or learner
+        A :class:`DynamicsModel`, or anything with a ``model_`` that is one.
+
+    Returns
+    -------
+    BootstrapEnsemble or None
     """
     model = getattr(model, "model_", model)
     reg = getattr(model, "regressor", None)
@@ -48,8 +55,24 @@ def ensemble_of(model):
 
 
 def member_models(model: DynamicsModel) -> list[DynamicsModel]:
-    """One :class:`DynamicsModel` per ensemble member, with ``model``'s target, bounds and
-    input width."""
+    """One :class:`DynamicsModel` per ensemble member.
+
+    Each has ``model``'s target, bounds and input width.
+
+    Parameters
+    ----------
+    model : DynamicsModel
+        Over a bootstrap ensemble.
+
+    Returns
+    -------
+    list of DynamicsModel
+
+    Raises
+    ------
+    ValueError
+        When the model's regressor is no bootstrap ensemble.
+    """
     ens = ensemble_of(model)
     if ens is None:
         raise ValueError("the model's regressor is not a bootstrap ensemble")
@@ -64,13 +87,19 @@ def member_rollouts(model, trajs: np.ndarray, inputs: np.ndarray | None = None
 
     Parameters
     ----------
-    model : a fitted :class:`DynamicsModel` (or learner) over a bootstrap ensemble
-    trajs : (K, T, d);  inputs : (K, T-1, n_u) of a controlled task, or None
+    model : DynamicsModel or learner
+        Fitted, over a bootstrap ensemble.
+    trajs : (K, T, d) array
+        Trajectories.
+    inputs : (K, T-1, n_u) array or None
+        Inputs of a controlled task.
 
     Returns
     -------
-    states : (M, K, T, d) member trajectories
-    diverged_at : (M, K) int, each rollout's divergence step (-1: none)
+    states : (M, K, T, d) array
+        Member trajectories.
+    diverged_at : (M, K) int array
+        Each rollout's divergence step (-1: none).
     """
     results = [m.simulate(trajs, inputs) for m in member_models(model)]
     return (np.stack([r.states for r in results]),
@@ -78,17 +107,42 @@ def member_rollouts(model, trajs: np.ndarray, inputs: np.ndarray | None = None
 
 
 def gaussian_nll(y: np.ndarray, mu: np.ndarray, std: np.ndarray) -> np.ndarray:
-    """Elementwise ``-log N(y; mu, std^2)``."""
+    """Elementwise ``-log N(y; mu, std^2)``.
+
+    Parameters
+    ----------
+    y : array
+        Values.
+    mu : array
+        Means.
+    std : array
+        Standard deviations.
+
+    Returns
+    -------
+    array
+    """
     z = (y - mu) / std
     return 0.5 * z * z + np.log(std) + 0.5 * np.log(2.0 * np.pi)
 
 
 def ensemble_crps(members: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Elementwise CRPS of the empirical distribution of ``members`` (M, ...) at ``y``
-    (...): ``mean_i |x_i - y| - 1/(2 M^2) sum_ij |x_i - x_j|``.
+    """Elementwise CRPS of the empirical distribution of ``members`` at ``y``.
 
-    The pair term is computed from the sorted members in O(M log M):
+    It is ``mean_i |x_i - y| - 1/(2 M^2) sum_ij |x_i - x_j|``. The pair term is computed
+    from the sorted members in O(M log M):
     ``sum_ij |x_i - x_j| = 2 sum_k (2k - M + 1) x_(k)`` (k = 0..M-1).
+
+    Parameters
+    ----------
+    members : (M, ...) array
+        Member values.
+    y : (...) array
+        The truth.
+
+    Returns
+    -------
+    (...) array
     """
     M = members.shape[0]
     spread = np.abs(members - y[None]).mean(axis=0)
@@ -100,11 +154,28 @@ def ensemble_crps(members: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def probabilistic_scores(members: np.ndarray, truth: np.ndarray, *,
                          min_std: float = MIN_STD) -> dict:
-    """NLL and CRPS of ``truth`` (K, T, d) under member trajectories (M, K, T, d).
+    """NLL and CRPS of ``truth`` under member trajectories.
 
-    Returns a JSON-friendly dict: ``nll`` and ``crps`` (averaged over steps 1..T-1),
-    ``nll_per_step`` and ``crps_per_step`` (T-1,), ``spread_per_step`` (the members'
-    mean std, in channel stds) and the channel scales used.
+    Parameters
+    ----------
+    members : (M, K, T, d) array
+        Member trajectories.
+    truth : (K, T, d) array
+        The true trajectories.
+    min_std : float
+        Floor of the spread, in channel stds (for the NLL).
+
+    Returns
+    -------
+    dict
+        JSON-friendly: ``nll`` and ``crps`` (averaged over steps 1..T-1),
+        ``nll_per_step`` and ``crps_per_step`` (T-1,), ``spread_per_step`` (the members'
+        mean std, in channel stds) and the channel scales used.
+
+    Raises
+    ------
+    ValueError
+        Shapes that do not match, or fewer than 2 members.
     """
     members = np.asarray(members, dtype=np.float64)
     truth = np.asarray(truth, dtype=np.float64)
