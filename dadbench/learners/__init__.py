@@ -49,9 +49,17 @@ def _registry() -> Registry:
 
 
 def available_learners() -> dict[str, type[Learner]]:
-    """Built-in learners plus those registered through entry points. A plugin that fails
-    to load is a placeholder class whose ``description`` is ``"(failed to load: ...)"``
-    and whose construction raises; :func:`broken_learners` lists those."""
+    """Built-in learners plus those registered through entry points.
+
+    A plugin that fails to load is a placeholder class whose ``description`` is
+    ``"(failed to load: ...)"`` and whose construction raises; :func:`broken_learners`
+    lists those.
+
+    Returns
+    -------
+    dict
+        Name -> learner class.
+    """
     reg = _registry()
     out = {n: reg.get(n) for n in reg.names()}
     out.update({n: _broken(n, err) for n, err in reg.broken().items()})
@@ -59,7 +67,12 @@ def available_learners() -> dict[str, type[Learner]]:
 
 
 def broken_learners() -> dict[str, str]:
-    """Entry-point learners that failed to load: name to error."""
+    """Entry-point learners that failed to load: name to error.
+
+    Returns
+    -------
+    dict
+    """
     return _registry().broken()
 
 
@@ -75,12 +88,44 @@ def _broken(name: str, err: str) -> type[Learner]:
 
 
 def get_learner_class(name: str) -> type[Learner]:
-    """The class of learner ``name``; an unknown or broken name is a one-line error."""
+    """The class of learner ``name``; an unknown or broken name is a one-line error.
+
+    Parameters
+    ----------
+    name : str
+        A registered or entry-point learner name.
+
+    Returns
+    -------
+    type
+
+    Raises
+    ------
+    DadbenchError
+        For an unknown or broken name.
+    """
     return _registry().get(name)
 
 
 def make_learner(name: str, **params) -> Learner:
-    """Instantiate learner ``name`` with keyword parameters (unknown ones are an error)."""
+    """Instantiate learner ``name`` with keyword parameters (unknown ones are an error).
+
+    Parameters
+    ----------
+    name : str
+        The learner's name.
+    **params
+        Its constructor parameters.
+
+    Returns
+    -------
+    Learner
+
+    Raises
+    ------
+    DadbenchError
+        A parameter the learner does not have (or an unknown name).
+    """
     cls = get_learner_class(name)
     valid = cls._get_param_names()
     bad = sorted(set(params) - set(valid))

@@ -1,5 +1,7 @@
-"""The capped aggregate of DaD pairs for base regressors that refit from scratch, and the
-refit itself (:func:`refit`, with the rolling forest of ``refresh < 1``)."""
+"""The capped aggregate of DaD pairs for base regressors that refit from scratch.
+
+Also the refit itself (:func:`refit`, with the rolling forest of ``refresh < 1``).
+"""
 
 from __future__ import annotations
 
@@ -12,10 +14,21 @@ from dadbench.errors import DadbenchError
 
 
 class Reservoir:
-    """A uniform random subset, without replacement, of at most ``room`` rows out of all
-    rows ever added (bottom-k sampling: each row gets a U(0, 1) key on arrival and the
-    ``room`` smallest keys are kept). Unlike re-subsampling the previous subset, this keeps
-    every iteration's pairs in proportion to their number."""
+    """A uniform random subset, without replacement, of at most ``room`` rows of all added.
+
+    Bottom-k sampling: each row gets a U(0, 1) key on arrival and the ``room`` smallest
+    keys are kept. Unlike re-subsampling the previous subset, this keeps every iteration's
+    pairs in proportion to their number.
+
+    Parameters
+    ----------
+    room : int
+        Most rows kept.
+    d_in : int
+        Width of the inputs X.
+    d_out : int
+        Width of the targets Y.
+    """
 
     def __init__(self, room: int, d_in: int, d_out: int):
         self.room = int(room)
@@ -25,6 +38,17 @@ class Reservoir:
         self.seen = 0
 
     def add(self, X, Y, rng: np.random.Generator) -> None:
+        """Offer rows (X, Y); the kept subset stays uniform over every row ever added.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+        Y : (n, d_out) array
+            Targets.
+        rng : numpy.random.Generator
+            Draws the rows' keys.
+        """
         self.seen += len(X)
         keys = np.concatenate([self.keys, rng.random(len(X))])
         AX = np.concatenate([self.X, X])
@@ -37,7 +61,20 @@ class Reservoir:
 
 
 def check_refresh(learner, reg) -> None:
-    """``refresh < 1`` needs a forest base (iterate 0 ``reg`` has ``estimators_``)."""
+    """``refresh < 1`` needs a forest base (iterate 0 ``reg`` has ``estimators_``).
+
+    Parameters
+    ----------
+    learner : Learner
+        Has ``refresh`` and ``base``.
+    reg : estimator
+        The fitted iterate 0.
+
+    Raises
+    ------
+    DadbenchError
+        When ``refresh < 1`` and ``reg`` is no forest.
+    """
     refresh = float(getattr(learner, "refresh", 1.0))
     if refresh < 1.0 and not (hasattr(reg, "estimators_") and hasattr(reg, "get_params")
                               and "n_estimators" in reg.get_params()):
@@ -55,6 +92,24 @@ def refit(learner, reg, X: np.ndarray, Y: np.ndarray, *, iteration: int):
     aggregate (seeded by the iteration) and replace the oldest trees of the current
     forest ``reg``, so every tree is at most ``ceil(1 / refresh)`` iterations old and an
     iteration costs that share of a full refit.
+
+    Parameters
+    ----------
+    learner : Learner
+        Gives ``refresh``, the base and its parameters.
+    reg : estimator
+        The current regressor.
+    X : (n, d_in) array
+        Aggregate inputs.
+    Y : (n, d_out) array
+        Aggregate targets.
+    iteration : int
+        The DaD iteration (seeds the new trees).
+
+    Returns
+    -------
+    estimator
+        Fitted.
     """
     refresh = float(getattr(learner, "refresh", 1.0))
     new = learner._new_regressor(learner.base_params_)

@@ -59,6 +59,13 @@ class Constraint:
 
     Numbers are read with ``int()`` / ``float()``, as the learners read them; a value that
     cannot be read fails the constraint.
+
+    Parameters
+    ----------
+    text : str
+        The words, used in error messages.
+    test : callable
+        ``test(value) -> bool``.
     """
 
     def __init__(self, text: str, test: Callable[[Any], bool]):
@@ -66,6 +73,17 @@ class Constraint:
         self.test = test
 
     def is_satisfied_by(self, value) -> bool:
+        """Whether ``value`` (not None) passes the test.
+
+        Parameters
+        ----------
+        value : object
+            The parameter's value.
+
+        Returns
+        -------
+        bool
+        """
         return value is not None and bool(self.test(value))
 
     def __str__(self) -> str:
@@ -73,7 +91,19 @@ class Constraint:
 
 
 def one_of(*options: str, text: str | None = None) -> Constraint:
-    """A string among ``options``."""
+    """A string among ``options``.
+
+    Parameters
+    ----------
+    *options : str
+        The allowed strings.
+    text : str or None
+        The words for it (default: the options listed).
+
+    Returns
+    -------
+    Constraint
+    """
     return Constraint(text or " or ".join(repr(o) for o in options),
                       lambda v: isinstance(v, str) and v in options)
 
@@ -110,6 +140,36 @@ def tune_base(base, params: dict, train, val, bounds, U_train=None, U_val=None, 
     * ``ensemble``: its member base, tuned once on all training pairs as if it were the
       base itself; the members share the result (``base_params``);
     * any other base, or ``criterion="none"``: ``params`` as given (record ``None``).
+
+    Parameters
+    ----------
+    base : str or estimator
+        The base regressor.
+    params : dict
+        Its parameters given by the user.
+    train : (K, T, d) array
+        Training trajectories.
+    val : (K_val, T, d) array or None
+        Validation trajectories.
+    bounds : (lo, hi)
+        Divergence bound box.
+    U_train : (K, T-1, n_u) array or None
+        Inputs of ``train``.
+    U_val : (K_val, T-1, n_u) array or None
+        Inputs of ``val``.
+    target : {"next", "delta"}
+        The regression target.
+    criterion : {"one-step-cv", "multi-step-val", "none"}
+        The tuning criterion.
+    random_state : int
+        Seeds the search.
+
+    Returns
+    -------
+    params : dict
+        The tuned parameters.
+    record : dict or None
+        The search (best point, table, seconds, whether shared).
     """
     params = dict(params)
     if criterion == "none" or not isinstance(base, str):
@@ -178,10 +238,22 @@ class Learner(BaseEstimator):
 
     @classmethod
     def trial_params(cls, params: dict) -> dict:
-        """Parameters of the preflight trial fit (:func:`~dadbench.learners.trial.check_learner`),
-        given the run's: no tuning grid (``tune`` is validated on its own) and a small RFF
+        """Parameters of the preflight trial fit (:func:`~dadbench.learners.trial.check_learner`).
+
+        Given the run's: no tuning grid (``tune`` is validated on its own) and a small RFF
         base (its parameters are checked by ``check_base``). Iterative learners also run
-        one iteration."""
+        one iteration.
+
+        Parameters
+        ----------
+        params : dict
+            The run's parameters.
+
+        Returns
+        -------
+        dict
+            The parameters to override.
+        """
         fast = {}
         if "tune" in params:
             fast["tune"] = "none"
@@ -194,12 +266,13 @@ class Learner(BaseEstimator):
         return self.base, dict(self.base_params or {})
 
     def _tuned_base_params(self, train, val, bounds, U_train=None, U_val=None) -> dict:
-        """Base parameters after tuning (:func:`tune_base`; ``tuning_`` records it, or is
-        ``None`` for a base used as given).
+        """Base parameters after tuning (:func:`tune_base`).
 
-        Inside a :func:`dadbench.model.tuning_cache.sharing` block (a sweep cell) the
-        search is shared with the other cells of the dataset (``tuning_["shared"]``
-        says whether this one reused it); the result is bit-identical either way."""
+        ``tuning_`` records it, or is ``None`` for a base used as given. Inside a
+        :func:`dadbench.model.tuning_cache.sharing` block (a sweep cell) the search is shared
+        with the other cells of the dataset (``tuning_["shared"]`` says whether this one
+        reused it); the result is bit-identical either way.
+        """
         base, params = self._base_spec()
         params, self.tuning_ = tune_base(base, params, train, val, bounds, U_train, U_val,
                                          target=self.target, criterion=self.tune,
@@ -210,8 +283,10 @@ class Learner(BaseEstimator):
         return make_regressor(self.base, params, random_state=self.random_state)
 
     def _check_data(self, train, val, train_inputs, val_inputs, *, need_val=False):
-        """Validate the parameters, the splits and their inputs; returns
-        (train, val, U_train, U_val)."""
+        """Validate the parameters, the splits and their inputs.
+
+        Returns (train, val, U_train, U_val).
+        """
         self._validate_params()
         train = check_trajectories(train, "train")
         if val is None and need_val:
@@ -264,13 +339,53 @@ class Learner(BaseEstimator):
         return self.model_.bounds
 
     def predict(self, X: np.ndarray, U: np.ndarray | None = None) -> np.ndarray:
-        """One-step prediction: X (n, d), U (n, n_u) or None -> (n, d)."""
+        """One-step prediction.
+
+        Parameters
+        ----------
+        X : (n, d) array
+            States.
+        U : (n, n_u) array or None
+            Inputs.
+
+        Returns
+        -------
+        (n, d) array
+        """
         return self.model_.predict(X, U)
 
     def rollout(self, x0: np.ndarray, steps: int, **kw):
+        """The fitted model's batched rollout (:meth:`DynamicsModel.rollout`).
+
+        Parameters
+        ----------
+        x0 : (N, d) array
+            Start states.
+        steps : int
+            Number of predicted steps.
+        **kw
+            ``inputs`` and ``out``, as the model's.
+
+        Returns
+        -------
+        RolloutResult
+        """
         return self.model_.rollout(x0, steps, **kw)
 
     def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None):
+        """The fitted model's rollout from each trajectory's first state.
+
+        Parameters
+        ----------
+        trajs : (K, T, d) array
+            Trajectories.
+        inputs : (K, T-1, n_u) array or None
+            Their recorded inputs.
+
+        Returns
+        -------
+        RolloutResult
+        """
         return self.model_.simulate(trajs, inputs)
 
     def __sklearn_is_fitted__(self):
@@ -282,7 +397,23 @@ LEARNERS: Registry = Registry("learner")
 
 
 def register(cls: type[Learner]) -> type[Learner]:
-    """Class decorator (or function) adding a learner class under ``cls.name``."""
+    """Class decorator (or function) adding a learner class under ``cls.name``.
+
+    Parameters
+    ----------
+    cls : type
+        A :class:`Learner` subclass with a ``name``.
+
+    Returns
+    -------
+    type
+        ``cls``.
+
+    Raises
+    ------
+    ValueError
+        When ``cls`` has no name.
+    """
     if not cls.name:
         raise ValueError(f"{cls.__name__} has no name")
     LEARNERS.register(cls.name, cls)
@@ -290,9 +421,9 @@ def register(cls: type[Learner]) -> type[Learner]:
 
 
 class IterativeLearner(Learner):
-    """A learner that improves the single-step model over iterations and returns the
-    iterate with the lowest validation multi-step error, iterate 0 included.
+    """A learner that improves the single-step model over iterations.
 
+    It returns the iterate with the lowest validation multi-step error, iterate 0 included.
     A subclass's ``fit`` calls :meth:`_start` with iterate 0 (after the single-step
     fit), :meth:`_offer` with every later iterate it scores, and :meth:`finish`.
     Without validation trajectories the last iterate offered is returned.
@@ -309,6 +440,18 @@ class IterativeLearner(Learner):
 
     @classmethod
     def trial_params(cls, params: dict) -> dict:
+        """As :meth:`Learner.trial_params`, and one iteration (``iterations`` / ``max_iter``).
+
+        Parameters
+        ----------
+        params : dict
+            The run's parameters.
+
+        Returns
+        -------
+        dict
+            The parameters to override.
+        """
         fast = super().trial_params(params)
         for k in ("iterations", "max_iter"):
             if isinstance(params.get(k), int | np.integer) and params[k] > 1:
@@ -339,17 +482,30 @@ class IterativeLearner(Learner):
         return sel["val"]
 
     def take_selection(self) -> dict:
-        """The selection of the iterations just run (the best iterate on validation, its
-        error and iteration, the last iterate), handed over and no longer held: a
-        candidate's result, to compare with others' (as ``GridSearchCV`` scores each
-        candidate) and to make the fit's with :meth:`finish`."""
+        """The selection of the iterations just run, handed over and no longer held.
+
+        It holds the best iterate on validation, its error and iteration, and the last
+        iterate: a candidate's result, to compare with others' (as ``GridSearchCV`` scores
+        each candidate) and to make the fit's with :meth:`finish`.
+
+        Returns
+        -------
+        dict
+        """
         sel = self._selection
         del self._selection
         return sel
 
     def finish(self, t0: float, selection: dict | None = None) -> None:
-        """Set ``model_`` and ``best_iteration_`` from ``selection`` (default: this fit's
-        own, see :meth:`take_selection`) and ``fit_seconds_`` (since ``t0``)."""
+        """Set ``model_``, ``best_iteration_`` and ``fit_seconds_``.
+
+        Parameters
+        ----------
+        t0 : float
+            ``time.perf_counter()`` at the start of the fit.
+        selection : dict or None
+            From :meth:`take_selection` (default: this fit's own).
+        """
         sel = self.take_selection() if selection is None else selection
         if sel["val"] is None:  # no validation trajectories: the last iterate
             self.model_, self.best_iteration_ = sel["last"]

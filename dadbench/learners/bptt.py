@@ -52,11 +52,7 @@ from dadbench.model.regressors import RFFRidge
 _CHUNK = 2048
 #: Rows per block of the fast path: its H blocks of cos/sin features (H * 64 * 2m
 #: float64, 2.5 MB at H = 5, m = 500) stay in cache between the forward and backward
-#: passes. Measured (issue 19; 3 alternated runs, 1 BLAS thread, load 9-13), CPU seconds
-#: of one objective + gradient at K = 1000, blocks of 32 / 64 / 128 / 256 rows:
-#: pendulum 1.1-1.6 / 1.2-1.4 / 1.1-1.8 / 2.1-2.7; helicopter 3.5-4.4 / 3.8-4.1 /
-#: 3.8-4.6 / -; gym double pendulum 0.8-1.2 / 1.0-1.1 / 1.2-1.6 / -. 64 has the best
-#: worst case. The plain loop (2048-row blocks): 4.9-7.6, 8.1-8.8, 3.9-4.6.
+#: passes. 64 has the best worst case of the block sizes measured (docs/measured.md).
 _FAST_CHUNK = 64
 
 
@@ -106,21 +102,34 @@ class RFFRollout:
                   U=None, fast: bool = True):
         """Sum of ``weight * mask * ||x_hat_h - y_h||^2`` and its gradient in ``W``.
 
+        Without ``diagnostics`` and with ``fast`` this is :meth:`_loss_grad_fast` (the
+        same sums in another order, equal to 1e-12 relative: ``tests/test_fastpaths.py``);
+        otherwise the plain step-by-step loop below, the fast path's reference.
+
         Parameters
         ----------
-        W : (p, d)
-        X0 : (N, d) starts;  Y : (N, H, d) truths;  mask : (N, H) bool
-        U : (N, H, n_u), optional: the windows' recorded inputs (not differentiated)
-        weight : float, the factor of each squared error (1/n for a mean)
-        diagnostics : also return per-step gradient norms (see module doc)
+        W : (p, d) array
+            Weights.
+        X0 : (N, d) array
+            Window starts.
+        Y : (N, H, d) array
+            True states.
+        mask : (N, H) bool array
+            Steps that count.
+        weight : float
+            The factor of each squared error (1/n for a mean).
+        diagnostics : bool
+            Also return per-step gradient norms (see the module docstring).
+        U : (N, H, n_u) array or None
+            The windows' recorded inputs (not differentiated).
+        fast : bool
+            Use the fast path where it applies.
 
         Returns
         -------
-        loss : float;  grad : (p, d);  diag : dict or None
-
-        Without ``diagnostics`` and with ``fast`` this is :meth:`_loss_grad_fast` (the
-        same sums in another order, equal to ~1e-12 relative: ``tests/test_fastpaths.py``);
-        otherwise the plain step-by-step loop below, the fast path's reference.
+        loss : float
+        grad : (p, d) array
+        diag : dict or None
         """
         if fast and not diagnostics:
             return (*self._loss_grad_fast(W, X0, Y, mask, weight=weight, U=U), None)
@@ -259,23 +268,34 @@ class RFFRollout:
 
 @register
 class BPTT(IterativeLearner):
-    """Multi-step squared error of the RFF model, minimized by L-BFGS with analytic
-    gradients (backpropagation through time).
+    """Multi-step squared error of the RFF model, minimized by L-BFGS with analytic gradients.
+
+    That is backpropagation through time.
 
     Parameters
     ----------
-    base : "rff" (the only base with gradients here)
-    base_params, target, tune, random_state
-        As for :class:`~dadbench.learners.single_step.SingleStep`; the start is that
-        model and its tuned lambda is the penalty of the objective.
+    base : "rff"
+        The only base with gradients here.
+    base_params : dict, optional
+        Constructor arguments of the RFF base.
+    target : {"next", "delta"}
+        Predict the next state or the residual ``x_{t+1} - x_t``.
+    tune : {"one-step-cv", "multi-step-val", "none"}
+        How the start's sigma and lambda are chosen; as for
+        :class:`~dadbench.learners.single_step.SingleStep`, the start is that model and its
+        tuned lambda is the penalty of the objective.
     horizon : int
         Steps simulated from each start (H).
-    starts : {"every", "first"};  stride : int
+    starts : {"every", "first"}
         Window start points, as for lagged-error.
+    stride : int
+        Spacing of the window starts.
     max_iter : int
         L-BFGS iterations.
     float32_trig : bool
-        Evaluate cos/sin in float32 (faster; the gradient is then exact to ~1e-7).
+        Evaluate cos/sin in float32 (faster; its accuracy: ``docs/measured.md``).
+    random_state : int
+        Seed of the RFF frequencies and the tuning folds.
 
     Attributes
     ----------
@@ -316,7 +336,29 @@ class BPTT(IterativeLearner):
         self.random_state = random_state
 
     def objective(self, W, X0, Y, mask, *, diagnostics=False, U=None):
-        """Mean multi-step squared error + lam ||W'||^2, and its gradient (p, d)."""
+        """Mean multi-step squared error + lam ||W'||^2, and its gradient.
+
+        Parameters
+        ----------
+        W : (p, d) array
+            Weights.
+        X0 : (N, d) array
+            Window starts.
+        Y : (N, H, d) array
+            True states.
+        mask : (N, H) bool array
+            Steps that count.
+        diagnostics : bool
+            Also return per-step gradient norms.
+        U : (N, H, n_u) array or None
+            The windows' inputs.
+
+        Returns
+        -------
+        loss : float
+        grad : (p, d) array
+        diag : dict or None
+        """
         n = max(int(mask.sum()), 1)
         loss, grad, diag = self.forward_.loss_grad(W, X0, Y, mask, weight=1.0 / n,
                                                    diagnostics=diagnostics, U=U)
@@ -326,6 +368,31 @@ class BPTT(IterativeLearner):
         return loss, grad, diag
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
+        """Fit from the single-step start by L-BFGS on the multi-step objective.
+
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+
+        Returns
+        -------
+        BPTT
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            A base other than RFF.
+        """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
         reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)

@@ -81,16 +81,37 @@ def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
               truncate: float | None = None):
     """The corrections one DaD iteration aggregates.
 
-    Rolls ``model`` out from the chosen start points of ``train`` (K, T, d), replaying
-    the recorded ``inputs`` (K, T-1, n_u) of a controlled task, and pairs each prediction
-    ``x_hat_{s+j}`` (j >= 1), with its recorded input ``u_{s+j}``, with the true
-    ``x_{s+j+1}`` (the controlled DaD of Venkatraman et al. 2016).
+    Rolls ``model`` out from the chosen start points of ``train``, replaying the recorded
+    ``inputs`` of a controlled task, and pairs each prediction ``x_hat_{s+j}`` (j >= 1),
+    with its recorded input ``u_{s+j}``, with the true ``x_{s+j+1}`` (the controlled DaD
+    of Venkatraman et al. 2016).
+
+    Parameters
+    ----------
+    model : DynamicsModel
+        The current iterate.
+    train : (K, T, d) array
+        Training trajectories.
+    inputs : (K, T-1, n_u) array or None
+        Their recorded inputs.
+    starts : {"every", "first"}
+        Rollout starts (:func:`~dadbench.learners.windows.plan`).
+    stride : int
+        Spacing of the starts.
+    horizon : int or None
+        Most steps rolled out from each start.
+    truncate : float or None
+        Drop a rollout's pairs from the first step whose deviation exceeds this multiple
+        of the iteration's median deviation.
 
     Returns
     -------
-    X_hat : (n, d + n_u) predicted states and their inputs ``[x_hat, u]`` (regressor input)
-    X_next : (n, d) true next states
-    info : dict with counts (starts, kept, dropped by divergence / truncation)
+    X_hat : (n, d + n_u) array
+        Predicted states and their inputs ``[x_hat, u]`` (regressor input).
+    X_next : (n, d) array
+        True next states.
+    info : dict
+        Counts (starts, kept, dropped by divergence / truncation).
     """
     K, T, d = train.shape
     s_idx, H = plan(T, starts=starts, stride=stride, horizon=horizon, lag=1)
@@ -137,10 +158,10 @@ def dad_pairs(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
 
 def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
               starts: str = "every", stride: int = 1, horizon: int | None = None):
-    """The normal-equation terms of the pairs :func:`dad_pairs` returns, without building
-    the pairs: the fast path of one DaD iteration on a normal-equation base regressor
-    (:class:`~dadbench.model.regressors.NormalEquationRidge`, target ``next`` or ``delta``).
+    """The normal-equation terms of the pairs :func:`dad_pairs` returns, without the pairs.
 
+    The fast path of one DaD iteration on a normal-equation base regressor
+    (:class:`~dadbench.model.regressors.NormalEquationRidge`, target ``next`` or ``delta``).
     The rollout is done here, step by step over blocks of start rows, on the regressor's
     own feature map: the features of each predicted state ``[x_hat_{s+j}, u_{s+j}]`` are
     built once, and serve both as that pair's rows of the Gram update (one syrk per block)
@@ -149,10 +170,32 @@ def dad_terms(model, train: np.ndarray, *, inputs: np.ndarray | None = None,
     Gram). A row leaves the block when it diverges (the rollout's own rule) or has no
     true next state left. No truncation (use :func:`dad_pairs` for that).
 
+    Parameters
+    ----------
+    model : DynamicsModel
+        The current iterate, over a :class:`NormalEquationRidge`.
+    train : (K, T, d) array
+        Training trajectories.
+    inputs : (K, T-1, n_u) array or None
+        Their recorded inputs.
+    starts : {"every", "first"}
+        Rollout starts.
+    stride : int
+        Spacing of the starts.
+    horizon : int or None
+        Most steps rolled out from each start.
+
     Returns
     -------
-    G, B, yy, n : Phi^T Phi, Phi^T Y, sum ||Y||^2 and the number of pairs
-    info : dict, as :func:`dad_pairs`
+    G, B, yy, n
+        Phi^T Phi, Phi^T Y, sum ||Y||^2 and the number of pairs.
+    info : dict
+        As :func:`dad_pairs`.
+
+    Raises
+    ------
+    ValueError
+        A target other than ``next`` or ``delta``.
     """
     chunk = regressors.GRAM_CHUNK  # read at call time (tests change it)
     reg = model.regressor
@@ -213,9 +256,17 @@ class DaD(IterativeLearner):
 
     Parameters
     ----------
-    base, base_params, target, tune, random_state
-        As for :class:`~dadbench.learners.single_step.SingleStep` (iterate 0 is exactly
-        that model).
+    base : str or estimator
+        The base regressor, as for :class:`~dadbench.learners.single_step.SingleStep`
+        (iterate 0 is exactly that model).
+    base_params : dict, optional
+        Constructor arguments of the base regressor.
+    target : {"next", "delta"}
+        Predict the next state or the residual ``x_{t+1} - x_t``.
+    tune : {"one-step-cv", "multi-step-val", "none"}
+        How the base's hyperparameters are chosen (:mod:`dadbench.model.tuning`).
+    random_state : int
+        Seed of the base regressor, the tuning and the learner's own draws.
     iterations : int
         Most DaD iterations N (of each variant).
     variants : str or None
@@ -303,12 +354,29 @@ class DaD(IterativeLearner):
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None,
             on_iteration=None):
-        """Fit on ``train`` (K, T, d), select on ``val``; returns ``self``.
+        """Fit on ``train``, select on ``val``.
 
-        ``train_inputs`` / ``val_inputs`` (K, T-1, n_u) are a controlled task's recorded
-        inputs (``None`` for an autonomous task). ``on_iteration(iteration, model)``, if
-        given, is called after iterate 0 and after each DaD iteration with the current
-        model (for recordings; it may be updated in place later, so copy what you keep).
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+        on_iteration : callable or None
+            ``on_iteration(iteration, model)``, called after iterate 0 and after each DaD
+            iteration with the current model (for recordings; it may be updated in place
+            later, so copy what you keep).
+
+        Returns
+        -------
+        DaD
+            self.
         """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs,
                                                   need_val=True)
@@ -328,11 +396,41 @@ class DaD(IterativeLearner):
 
     def iterate(self, reg, X0, Y0, data, t0, *, starts, horizon, truncate, patience=None,
              floor=None, on_iteration=None, progress=None, start_scores=None):
-        """The restart iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0);
-        leaves ``history_`` and the selection for :meth:`finish`. Stops early once
-        ``patience`` iterations pass without a validation error below the best so far
-        (and below ``floor``, another variant's best, when given). ``start_scores``:
-        iterate 0's train / val errors, when another variant already scored it."""
+        """The restart iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0).
+
+        Leaves ``history_`` and the selection for :meth:`finish`. Stops early once
+        ``patience`` iterations pass without a validation error below the best so far (and
+        below ``floor``, another variant's best, when given).
+
+        Parameters
+        ----------
+        reg : estimator
+            The fitted iterate 0.
+        X0 : (n, d + n_u) array
+            Its training pairs' inputs.
+        Y0 : (n, d) array
+            Their targets.
+        data : tuple
+            ``(train, val, U_train, U_val)``, as checked by ``fit``.
+        t0 : float
+            ``time.perf_counter()`` at the start of the fit.
+        starts : {"every", "first"}
+            Rollout starts.
+        horizon : int or None
+            Most steps rolled out from each start.
+        truncate : float or None
+            Deviation threshold (:func:`dad_pairs`).
+        patience : int or None
+            Iterations without improvement before stopping (``None``: never early).
+        floor : float or None
+            Another variant's best validation error.
+        on_iteration : callable or None
+            As in :meth:`fit`.
+        progress : callable or None
+            Progress callback.
+        start_scores : dict or None
+            Iterate 0's train / val errors, when another variant already scored it.
+        """
         train, val, U_tr, U_va = data
         rng = seeding.rng(self.random_state, "dad", "aggregate")
         incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")

@@ -1,5 +1,7 @@
-"""``dad-paper``: DaD as the authors released it (github.com/arunvenk/DaD, ``DaDControl``,
-the ISER 2016 release of the AAAI 2015 algorithm), ported faithfully but for one bug.
+"""``dad-paper``: DaD as the authors released it, ported faithfully but for one bug.
+
+The release is github.com/arunvenk/DaD, ``DaDControl``, the ISER 2016 release of the
+AAAI 2015 algorithm.
 
 The released loop, iteration ``i = 1..N``:
 
@@ -75,15 +77,36 @@ from dadbench.model.rollout import held_steps
 
 
 def traj_power(trajs: np.ndarray) -> float:
-    """The release's ``mean_traj_pwr``: ``mean_k sqrt(mean_t ||x_t||^2)`` over (K, T, d)."""
+    """The release's ``mean_traj_pwr``: ``mean_k sqrt(mean_t ||x_t||^2)``.
+
+    Parameters
+    ----------
+    trajs : (K, T, d) array
+        Trajectories.
+
+    Returns
+    -------
+    float
+    """
     return float(np.mean(np.sqrt(np.mean(np.sum(trajs**2, axis=-1), axis=1))))
 
 
 def rollout_error(pred: np.ndarray, truth: np.ndarray, offset: int = 0) -> float:
-    """Mean over trajectories of the RMS rollout error (K, T, d) -> float.
+    """Mean over trajectories of the RMS rollout error.
 
-    ``offset=0``: prediction at ``t`` against truth at ``t``, ``t = 1..T-1``;
-    ``offset=1``: the release's ``rms(Xpred[:-1] - Xs[1:])``.
+    Parameters
+    ----------
+    pred : (K, T, d) array
+        Rollouts.
+    truth : (K, T, d) array
+        True trajectories.
+    offset : int
+        0: prediction at ``t`` against truth at ``t``, ``t = 1..T-1``; 1: the release's
+        ``rms(Xpred[:-1] - Xs[1:])``.
+
+    Returns
+    -------
+    float
     """
     T = pred.shape[1]
     a = pred[:, 1:] if offset == 0 else pred[:, : T - 1]
@@ -98,15 +121,26 @@ def paper_pairs(pred: np.ndarray, diverged_at: np.ndarray, train: np.ndarray, *,
 
     Parameters
     ----------
-    pred : (K, T, d) full-horizon rollouts from ``x_0``; diverged_at : (K,)
-    train : (K, T, d) the true trajectories
-    power : the trajectories' mean state norm (:func:`traj_power`)
-    pwr_filter, err_filter : the two threshold scales (``None``: that filter off)
+    pred : (K, T, d) array
+        Full-horizon rollouts from ``x_0``.
+    diverged_at : (K,) int array
+        Their divergence steps (-1: none).
+    train : (K, T, d) array
+        The true trajectories.
+    power : float
+        The trajectories' mean state norm (:func:`traj_power`).
+    pwr_filter : float or None
+        Threshold scale of the state norm (``None``: that filter off).
+    err_filter : float or None
+        Threshold scale of the mean rollout error (``None``: that filter off).
+    offset : int
+        As :func:`rollout_error`.
 
     Returns
     -------
-    keep : (K, T-1) bool
-    info : dict (``rollout_error``, ``kept``, ``candidates``)
+    keep : (K, T-1) bool array
+    info : dict
+        ``rollout_error``, ``kept``, ``candidates``.
     """
     K, T, d = train.shape
     hat = pred[:, : T - 1]
@@ -129,9 +163,17 @@ class DaDPaper(IterativeLearner):
 
     Parameters
     ----------
-    base, base_params, target, tune, random_state
-        As for :class:`~dadbench.learners.single_step.SingleStep` (iterate 0 is exactly
-        that model).
+    base : str or estimator
+        The base regressor, as for :class:`~dadbench.learners.single_step.SingleStep`
+        (iterate 0 is exactly that model).
+    base_params : dict, optional
+        Constructor arguments of the base regressor.
+    target : {"next", "delta"}
+        Predict the next state or the residual ``x_{t+1} - x_t``.
+    tune : {"one-step-cv", "multi-step-val", "none"}
+        How the base's hyperparameters are chosen (:mod:`dadbench.model.tuning`).
+    random_state : int
+        Seed of the base regressor, the tuning and the learner's own draws.
     iterations : int
         DaD iterations (the release's ``dagger_iters = 20``).
     traj_pwr_filter : float or None
@@ -182,8 +224,28 @@ class DaDPaper(IterativeLearner):
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None,
             on_iteration=None):
-        """Fit on ``train`` (K, T, d), select on ``val``; returns ``self`` (as
-        :meth:`DaD.fit <dadbench.learners.dad.DaD.fit>`)."""
+        """Fit on ``train``, select on ``val`` (as :meth:`DaD.fit <dadbench.learners.dad.DaD.fit>`).
+
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+        on_iteration : callable or None
+            ``on_iteration(iteration, model)``, called after every iterate.
+
+        Returns
+        -------
+        DaDPaper
+            self.
+        """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs,
                                                   need_val=True)
         t0 = time.perf_counter()
@@ -196,10 +258,33 @@ class DaDPaper(IterativeLearner):
 
     def iterate(self, reg, X0, Y0, data, t0, *, on_iteration=None, progress=None,
              patience=None, floor=None):
-        """The DaD iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0); leaves
-        ``history_`` and the selection (:meth:`_offer`) for :meth:`finish`. Stops early
-        once ``patience`` iterations pass without a validation error below the best so
-        far (and below ``floor``, another variant's best, when given)."""
+        """The DaD iterations from the fitted iterate 0 ``reg`` (on pairs X0, Y0).
+
+        Leaves ``history_`` and the selection (:meth:`_offer`) for :meth:`finish`. Stops
+        early once ``patience`` iterations pass without a validation error below the best so
+        far (and below ``floor``, another variant's best, when given).
+
+        Parameters
+        ----------
+        reg : estimator
+            The fitted iterate 0.
+        X0 : (n, d + n_u) array
+            Its training pairs' inputs.
+        Y0 : (n, d) array
+            Their targets.
+        data : tuple
+            ``(train, val, U_train, U_val)``, as checked by ``fit``.
+        t0 : float
+            ``time.perf_counter()`` at the start of the fit.
+        on_iteration : callable or None
+            As in :meth:`fit`.
+        progress : callable or None
+            Progress callback.
+        patience : int or None
+            Iterations without improvement before stopping (``None``: never early).
+        floor : float or None
+            Another variant's best validation error.
+        """
         train, val, U_tr, U_va = data
         off = int(self._released_offset)
         rng = seeding.rng(self.random_state, "dad-paper", "aggregate")

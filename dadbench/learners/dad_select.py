@@ -32,6 +32,15 @@ class Variant:
     ``loop="restart"`` restarts from every step with rollouts of ``horizon`` steps
     (:meth:`DaD.iterate <dadbench.learners.dad.DaD.iterate>`); ``loop="paper"`` is
     :class:`DaDPaper`'s loop (x_0, full horizon, the two-threshold filter).
+
+    Parameters
+    ----------
+    name : str
+        The family name.
+    loop : {"restart", "paper"}
+        Which loop.
+    horizon : int or None
+        Rollout horizon of a restart variant.
     """
 
     name: str
@@ -39,9 +48,22 @@ class Variant:
     horizon: int | None = None
 
     def runner(self, est, reg):
-        """The learner that runs this variant for ``est`` (fitted up to iterate 0 ``reg``):
-        ``est`` itself for a restart variant, else a :class:`DaDPaper` made from ``est``'s
-        parameters that shares its iterate 0 and fitted attributes."""
+        """The learner that runs this variant for ``est`` (fitted up to iterate 0 ``reg``).
+
+        That is ``est`` itself for a restart variant, else a :class:`DaDPaper` made from
+        ``est``'s parameters that shares its iterate 0 and fitted attributes.
+
+        Parameters
+        ----------
+        est : DaD
+            The learner being fit.
+        reg : estimator
+            Its fitted iterate 0.
+
+        Returns
+        -------
+        DaD or DaDPaper
+        """
         if self.loop == "restart":
             return est
         incremental = bool(getattr(reg, "incremental", False)) and hasattr(reg, "partial_fit")
@@ -55,8 +77,17 @@ class Variant:
         return run
 
     def options(self, start_scores: dict | None) -> dict:
-        """The runner's ``iterate`` options of this variant (``start_scores``: iterate 0's
-        train / val errors where an earlier variant scored them)."""
+        """The runner's ``iterate`` options of this variant.
+
+        Parameters
+        ----------
+        start_scores : dict or None
+            Iterate 0's train / val errors where an earlier variant scored them.
+
+        Returns
+        -------
+        dict
+        """
         if self.loop == "restart":
             return {"starts": "every", "horizon": self.horizon, "truncate": None,
                     "start_scores": start_scores}
@@ -70,7 +101,22 @@ FAMILY: dict[str, Variant] = {v.name: v for v in (
 
 
 def variant_names(spec) -> list[str]:
-    """The family members named by ``spec``: ``"auto"`` (all) or ``"a,b"``."""
+    """The family members named by ``spec``: ``"auto"`` (all) or ``"a,b"``.
+
+    Parameters
+    ----------
+    spec : str
+        The ``variants`` parameter.
+
+    Returns
+    -------
+    list of str
+
+    Raises
+    ------
+    ValueError
+        An unknown name.
+    """
     if spec == "auto":
         return list(FAMILY)
     names = [n.strip() for n in str(spec).split(",") if n.strip()]
@@ -91,17 +137,38 @@ VARIANTS_CONSTRAINT = Constraint(
 
 
 def select_variant(est, reg, X0, Y0, data, t0, *, on_iteration=None, progress=None) -> None:
-    """Run each variant of ``est.variants`` from iterate 0 ``reg``, in family order, and
-    keep the best on validation; sets ``est``'s ``history_`` (the winner's), ``variant_``,
-    ``variants_``, ``model_``, ``best_iteration_``, ``single_step_model_`` and
-    ``fit_seconds_``.
+    """Run each variant of ``est.variants`` from iterate 0 ``reg`` and keep the best.
+
+    Variants run in family order and the best is chosen on validation; sets ``est``'s
+    ``history_`` (the winner's), ``variant_``, ``variants_``, ``model_``,
+    ``best_iteration_``, ``single_step_model_`` and ``fit_seconds_``.
 
     Early stopping is on the family's best: a variant stops once ``est.patience``
     iterations pass without an iterate better than every iterate seen so far, its own
     and the earlier variants' (the slow, cheap ``paper`` loop runs first). The choice is
     the same as running every variant to its own early stop and taking the best, except
     where a later variant would have overtaken the best only after ``patience`` iterations
-    behind it; it costs less where one variant leads (``docs/measured.md``)."""
+    behind it; it costs less where one variant leads (``docs/measured.md``).
+
+    Parameters
+    ----------
+    est : DaD
+        The learner being fit.
+    reg : estimator
+        The fitted iterate 0.
+    X0 : (n, d + n_u) array
+        Its training pairs' inputs.
+    Y0 : (n, d) array
+        Their targets.
+    data : tuple
+        ``(train, val, U_train, U_val)``, as checked by ``fit``.
+    t0 : float
+        ``time.perf_counter()`` at the start of the fit.
+    on_iteration : callable or None
+        As in :meth:`DaD.fit <dadbench.learners.dad.DaD.fit>`.
+    progress : callable or None
+        Progress callback.
+    """
     best = None  # (val, name, selection)
     runs = {}
     start = None  # iterate 0's train / val errors, scored by the first variant only

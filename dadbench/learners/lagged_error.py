@@ -80,9 +80,31 @@ _ROW_CHUNK = 8192
 
 
 def lagged_objective(model, X0, Y, mask, H, U=None) -> tuple[float, float, object]:
-    """Simulated lagged error of ``model`` on windows: (J, mean squared error, rollout).
+    """Simulated lagged error of ``model`` on windows.
 
-    ``U`` (N, H, n_u): the windows' recorded inputs, for a controlled task."""
+    Parameters
+    ----------
+    model : DynamicsModel
+        The model simulated.
+    X0 : (N, d) array
+        Window starts.
+    Y : (N, H, d) array
+        True states after each start.
+    mask : (N, H) bool array
+        Which steps fall inside the trajectory.
+    H : int
+        The horizon.
+    U : (N, H, n_u) array or None
+        The windows' recorded inputs, for a controlled task.
+
+    Returns
+    -------
+    J : float
+        The objective (with the ridge penalty).
+    mse : float
+        The mean squared error.
+    rollout : RolloutResult
+    """
     ro = model.rollout(X0, H, inputs=U)
     err = np.sum((ro.states[:, 1:] - Y) ** 2, axis=2)
     mse = float(np.sum(err[mask]) / max(int(mask.sum()), 1))
@@ -92,7 +114,28 @@ def lagged_objective(model, X0, Y, mask, H, U=None) -> tuple[float, float, objec
 def linearised_solve(reg, ro, X0, Y, mask, *, target: str, U=None) -> np.ndarray:
     """Step 3: ridge solution in W with the simulated states of ``ro`` held fixed.
 
-    ``U`` (N, H, n_u): the windows' inputs (features are taken at ``[x_hat, u]``)."""
+    Parameters
+    ----------
+    reg : NormalEquationRidge
+        Gives the feature map and the penalty.
+    ro : RolloutResult
+        The simulated windows.
+    X0 : (N, d) array
+        Window starts.
+    Y : (N, H, d) array
+        True states.
+    mask : (N, H) bool array
+        Steps inside the trajectory.
+    target : {"delta", "next"}
+        The model's target.
+    U : (N, H, n_u) array or None
+        The windows' inputs (features are taken at ``[x_hat, u]``).
+
+    Returns
+    -------
+    (p, d) array
+        W_lin.
+    """
     N, H1, d = ro.states.shape
     H = H1 - 1
     keep = mask & ~held_steps(ro.diverged_at, H)
@@ -135,9 +178,13 @@ class LaggedError(IterativeLearner):
     ----------
     base : {"rff", "linear"} or a NormalEquationRidge
         Needs a fixed feature map (the objective is linear in its weights).
-    base_params, tune, random_state
-        As for :class:`~dadbench.learners.single_step.SingleStep`; the tuned sigma/lambda
-        of the single-step start are kept.
+    base_params : dict, optional
+        Constructor arguments of the base regressor.
+    tune : {"one-step-cv", "multi-step-val", "none"}
+        How the single-step start's sigma / lambda are chosen, as for
+        :class:`~dadbench.learners.single_step.SingleStep`; they are kept.
+    random_state : int
+        Seed of the base regressor and the tuning.
     target : {"delta", "next"}
         Residual model (the default) or next-state model.
     horizon : int
@@ -145,6 +192,7 @@ class LaggedError(IterativeLearner):
     starts : {"every", "first"}
         Window starts: every ``stride``-th step, or ``x_0`` only.
     stride : int
+        Spacing of the window starts.
     iterations : int
         Maximum number of linearise / solve / line-search steps.
     max_halvings : int
@@ -193,6 +241,31 @@ class LaggedError(IterativeLearner):
         self.random_state = random_state
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
+        """Fit from the single-step start by the linearise / solve / line-search scheme.
+
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+
+        Returns
+        -------
+        LaggedError
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            A base without a fixed feature map.
+        """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
         reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)

@@ -53,8 +53,10 @@ class MultiStepNN(Learner):
     ----------
     horizon : int
         k, the steps unrolled from each window start in the loss.
-    width : int;  depth : int
-        Hidden units per layer (SiLU) and hidden layers.
+    width : int
+        Hidden units per layer (SiLU).
+    depth : int
+        Hidden layers.
     learning_rate : float
         Adam's step size.
     batch_size : int
@@ -63,17 +65,21 @@ class MultiStepNN(Learner):
         Most passes over the windows.
     patience : int
         Stop after this many epochs without a better validation multi-step error.
-    starts : {"every", "first"};  stride : int
+    starts : {"every", "first"}
         Window starts along each training trajectory (as for bptt).
+    stride : int
+        Spacing of the window starts.
     target : "delta"
         The network predicts the residual ``x_{t+1} - x_t``; "next" is refused.
     tune : str
         The criterion of the runner's single-step RFF baseline (this learner's own
         settings are its parameters; the grid that chose the defaults is in
         ``docs/multistep_nn.md``).
-    base, base_params
+    base : str or estimator
         The regressor of the runner's single-step baseline (this learner's regressor is
         its own MLP).
+    base_params : dict, optional
+        That baseline regressor's parameters.
     random_state : int
         Seeds the initial weights (``torch.manual_seed``) and the minibatch order.
 
@@ -122,9 +128,46 @@ class MultiStepNN(Learner):
 
     @classmethod
     def trial_params(cls, params: dict) -> dict:
+        """One epoch of a small network over horizon 2.
+
+        Parameters
+        ----------
+        params : dict
+            The run's parameters.
+
+        Returns
+        -------
+        dict
+            The parameters to override.
+        """
         return {**super().trial_params(params), "epochs": 1, "width": 8, "horizon": 2}
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
+        """Train the network, choosing the epoch on the validation multi-step error.
+
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+
+        Returns
+        -------
+        MultiStepNN
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            A target other than ``"delta"``.
+        """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         if self.target != "delta":
             raise DadbenchError("multistep-nn predicts the residual x_{t+1} - x_t: use "

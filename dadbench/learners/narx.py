@@ -19,12 +19,13 @@ regressor matrix is n_rows x candidates; the helicopter's 21 channels at degree 
 
 Why the information criterion, not a fixed ``n_terms``: it is what sysidentpy does when
 called directly (``order_selection=True``, AIC over 15 values), it sizes each output on
-its own (3 to 30 terms on cartpole), and a term count on validation would be a third grid
-axis of d fits each. Its cost is one ERR run per output, not one per candidate count:
-FROLS selects greedily, so :func:`~dadbench.model.narx_model.fit_frols` scores the
-prefixes of one run (sysidentpy's ``information_criterion`` reruns the selection for
-every count, 9.0 of 11.2 s of one cartpole-sized fit in a profile); tests check the
-values equal sysidentpy's.
+its own (the term counts it chose: ``docs/measured.md``), and a term count on
+validation would be a third grid axis of d fits each. Its cost is one ERR run per
+output, not one per candidate count: FROLS selects greedily, so
+:func:`~dadbench.model.narx_model.fit_frols` scores the prefixes of one run
+(sysidentpy's ``information_criterion`` reruns the selection for every count, most of
+the time of a fit in a profile: ``docs/measured.md``); tests check the values equal
+sysidentpy's.
 
 The first steps of a rollout: lags before t = 0 are ``x_0`` (and ``u_0``) repeated, so a
 scored rollout starts from ``x_0`` alone, as every other learner's; lag 1 needs no past.
@@ -48,16 +49,45 @@ INT_TUPLE = Constraint("a non-empty list of positive integers",
 
 
 def n_candidates(n_vars: int, degree: int) -> int:
-    """Candidate terms of a polynomial of ``degree`` in ``n_vars`` lagged variables
-    (constant included): C(n_vars + degree, degree)."""
+    """Candidate terms of a polynomial of ``degree`` in ``n_vars`` lagged variables.
+
+    Constant included: C(n_vars + degree, degree).
+
+    Parameters
+    ----------
+    n_vars : int
+        Lagged variables.
+    degree : int
+        Polynomial degree.
+
+    Returns
+    -------
+    int
+    """
     from math import comb
     return comb(n_vars + degree, degree)
 
 
 def channel_data(trajs, inputs, j: int):
-    """Output j's sysidentpy series per trajectory: y (T, 1) = x_j, X (T, p) = the other
-    channels and the inputs (the input row t drives t -> t+1; the last row, never read by
-    a lag >= 1, repeats the one before)."""
+    """Output j's sysidentpy series per trajectory.
+
+    y (T, 1) = x_j, X (T, p) = the other channels and the inputs (the input row t drives
+    t -> t+1; the last row, never read by a lag >= 1, repeats the one before).
+
+    Parameters
+    ----------
+    trajs : (K, T, d) array
+        Trajectories.
+    inputs : (K, T-1, n_u) array or None
+        Their inputs.
+    j : int
+        The output channel.
+
+    Returns
+    -------
+    ys : list of (T, 1) arrays
+    Xs : list of (T, p) arrays
+    """
     K, T, d = trajs.shape
     others = [i for i in range(d) if i != j]
     ys, Xs = [], []
@@ -92,8 +122,10 @@ class NARX(Learner):
     tune : str
         The criterion of the runner's single-step RFF baseline; narx's own lags and degree
         are always chosen on the validation multi-step error.
-    base, base_params
+    base : str or estimator
         The regressor of the runner's single-step baseline (narx has no base regressor).
+    base_params : dict, optional
+        That baseline regressor's parameters.
     random_state : int
         Unused (FROLS is deterministic); kept for the learner contract.
 
@@ -135,6 +167,18 @@ class NARX(Learner):
 
     @classmethod
     def trial_params(cls, params: dict) -> dict:
+        """Lag 1, degree 1 and 3 information values: the smallest grid.
+
+        Parameters
+        ----------
+        params : dict
+            The run's parameters.
+
+        Returns
+        -------
+        dict
+            The parameters to override.
+        """
         return {**super().trial_params(params), "lags": [1], "degrees": [1], "n_info_values": 3}
 
     def _fit_point(self, train, U, lag: int, degree: int) -> NARXModel:
@@ -151,6 +195,32 @@ class NARX(Learner):
         return NARXModel(models, lag=lag, bounds=self.bounds_, n_inputs=self.n_inputs_)
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
+        """Fit every grid point and keep the one with the lowest validation free-run error.
+
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+
+        Returns
+        -------
+        NARX
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            A target other than ``"next"``, a single channel without inputs (no exogenous
+            regressor), or no grid point within ``max_candidates``.
+        """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         if self.target != "next":
             raise DadbenchError("narx models the state itself (sysidentpy's output y): "

@@ -1,5 +1,6 @@
-"""Scheduled sampling (Bengio, Vinyals, Jaitly & Shazeer 2015, "Scheduled Sampling for
-Sequence Prediction with Recurrent Neural Networks", NeurIPS), over any base regressor.
+"""Scheduled sampling (Bengio, Vinyals, Jaitly & Shazeer 2015), over any base regressor.
+
+"Scheduled Sampling for Sequence Prediction with Recurrent Neural Networks", NeurIPS.
 
 Training inputs along each training trajectory mix the true state with the model's own
 previous prediction. At iteration ``i`` (``1..N``, ``N = iterations``), along every
@@ -35,9 +36,9 @@ Training set
 ------------
 As published, scheduled sampling trains on the current mixture: ``aggregate=False``
 refits the base on the iteration's mixed pairs only. ``aggregate=True`` (the default,
-measured below) keeps every iteration's pairs, as DaD does (an incremental base adds the new rows to its
-normal equations; any other base is refit on a capped aggregate, the single-step pairs
-always kept: :class:`~dadbench.learners.aggregate.Reservoir`).
+measured below) keeps every iteration's pairs, as DaD does (an incremental base adds the
+new rows to its normal equations; any other base is refit on a capped aggregate, the
+single-step pairs always kept: :class:`~dadbench.learners.aggregate.Reservoir`).
 
 Selection and defaults
 ----------------------
@@ -47,9 +48,8 @@ error (:class:`~dadbench.learners.base.IterativeLearner`), exactly as DaD's. The
 defaults, ``schedule="exponential"``, ``final_rate=1``, ``iterations=5``,
 ``aggregate=True``, are the row of ``results/scheduled_sampling.md``
 (``benchmarks/scheduled_sampling.py``: pendulum and cartpole, seeds 0 and 1, default K)
-with the lowest mean validation change against iterate 0 (-14.5 %), never the test
-error. The top rows are close (within about 3 points of each other, less than the
-spread over seeds): the schedule matters less than mixing predictions in at all.
+with the lowest mean validation change against iterate 0, never the test error (the
+numbers: ``docs/measured.md``).
 
 A prediction that leaves the model's bound box holds (the rollout's rule); from that
 step on, pairs whose input would be a prediction of that trajectory are dropped (those
@@ -79,8 +79,30 @@ SCHEDULES = ("linear", "exponential", "inverse-sigmoid")
 
 
 def sampling_rate(schedule: str, i: int, n: int, final_rate: float) -> float:
-    """``p_i``: the probability that iteration ``i`` of ``n`` feeds the model its own
-    prediction (``p_0 = 0``, ``p_n = final_rate``; see the module docstring)."""
+    """``p_i``: the probability that iteration ``i`` of ``n`` feeds the model its own prediction.
+
+    ``p_0 = 0``, ``p_n = final_rate``; see the module docstring.
+
+    Parameters
+    ----------
+    schedule : {"exponential", "linear", "inverse-sigmoid"}
+        The shape.
+    i : int
+        The iteration.
+    n : int
+        Iterations in all.
+    final_rate : float
+        ``p_n``.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError
+        An unknown schedule.
+    """
     if n <= 0 or i <= 0:
         return 0.0
     r = min(float(i) / float(n), 1.0)
@@ -99,17 +121,29 @@ def sampling_rate(schedule: str, i: int, n: int, final_rate: float) -> float:
 
 def mixed_inputs(model, trajs: np.ndarray, use_pred: np.ndarray,
                  inputs: np.ndarray | None = None):
-    """The scheduled-sampling inputs ``z_t`` along trajectories ``trajs`` (K, T, d).
+    """The scheduled-sampling inputs ``z_t`` along trajectories ``trajs``.
 
-    ``use_pred`` (K, T-1) bool: where ``z_t`` is the model's prediction ``x_hat_t =
-    model(z_{t-1}, u_{t-1})`` instead of the true ``x_t`` (column 0 is ignored: ``z_0 =
-    x_0``). One shared batched rollout over all trajectories: its one-step function
-    replaces its input by the true state where ``use_pred`` is False.
+    One shared batched rollout over all trajectories: its one-step function replaces its
+    input by the true state where ``use_pred`` is False.
+
+    Parameters
+    ----------
+    model : DynamicsModel
+        The previous iterate.
+    trajs : (K, T, d) array
+        Training trajectories.
+    use_pred : (K, T-1) bool array
+        Where ``z_t`` is the model's prediction ``x_hat_t = model(z_{t-1}, u_{t-1})``
+        instead of the true ``x_t`` (column 0 is ignored: ``z_0 = x_0``).
+    inputs : (K, T-1, n_u) array or None
+        The recorded inputs.
 
     Returns
     -------
-    Z : (K, T-1, d) the inputs ``z_0 .. z_{T-2}``
-    valid : (K, T-1) bool, False where ``z_t`` would be a held (diverged) prediction
+    Z : (K, T-1, d) array
+        The inputs ``z_0 .. z_{T-2}``.
+    valid : (K, T-1) bool array
+        False where ``z_t`` would be a held (diverged) prediction.
     """
     K, T, d = trajs.shape
     steps = T - 2  # predictions x_hat_1 .. x_hat_{T-2} are inputs; x_{T-1} is only a target
@@ -138,8 +172,26 @@ def mixed_inputs(model, trajs: np.ndarray, use_pred: np.ndarray,
 
 
 def mixed_pairs(model, trajs, use_pred, inputs=None):
-    """Training pairs of one iteration: regressor inputs ``[z_t, u_t]`` (n, d + n_u) and
-    true next states ``x_{t+1}`` (n, d), the valid and finite ones only."""
+    """Training pairs of one iteration, the valid and finite ones only.
+
+    Parameters
+    ----------
+    model : DynamicsModel
+        The previous iterate.
+    trajs : (K, T, d) array
+        Training trajectories.
+    use_pred : (K, T-1) bool array
+        As :func:`mixed_inputs`.
+    inputs : (K, T-1, n_u) array or None
+        The recorded inputs.
+
+    Returns
+    -------
+    X : (n, d + n_u) array
+        Regressor inputs ``[z_t, u_t]``.
+    Y : (n, d) array
+        True next states ``x_{t+1}``.
+    """
     Z, valid = mixed_inputs(model, trajs, use_pred, inputs)
     d = trajs.shape[-1]
     X = Z[valid]
@@ -156,9 +208,17 @@ class ScheduledSampling(IterativeLearner):
 
     Parameters
     ----------
-    base, base_params, target, tune, random_state
-        As for :class:`~dadbench.learners.single_step.SingleStep` (iterate 0 is exactly
-        that model).
+    base : str or estimator
+        The base regressor, as for :class:`~dadbench.learners.single_step.SingleStep`
+        (iterate 0 is exactly that model).
+    base_params : dict, optional
+        Constructor arguments of the base regressor.
+    target : {"next", "delta"}
+        Predict the next state or the residual ``x_{t+1} - x_t``.
+    tune : {"one-step-cv", "multi-step-val", "none"}
+        How the base's hyperparameters are chosen (:mod:`dadbench.model.tuning`).
+    random_state : int
+        Seed of the base regressor, the tuning and the learner's own draws.
     iterations : int
         Iterations N (default 5); iteration ``i`` samples the model's predictions with probability
         ``p_i`` (:func:`sampling_rate`).
@@ -209,9 +269,28 @@ class ScheduledSampling(IterativeLearner):
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None,
             on_iteration=None):
-        """Fit on ``train`` (K, T, d), select on ``val``; returns ``self``.
+        """Fit on ``train``, select on ``val``.
 
-        ``on_iteration(iteration, model)``, if given, is called after every iterate."""
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+        on_iteration : callable or None
+            ``on_iteration(iteration, model)``, called after every iterate.
+
+        Returns
+        -------
+        ScheduledSampling
+            self.
+        """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs,
                                                   need_val=True)
         t0 = time.perf_counter()

@@ -22,6 +22,7 @@ class SingleStep(Learner):
     tune : {"one-step-cv", "multi-step-val", "none"}
         How RFF's sigma and lambda are chosen (see :mod:`dadbench.model.tuning`).
     random_state : int
+        Seed of the base regressor and of the tuning folds.
 
     Attributes
     ----------
@@ -43,6 +44,26 @@ class SingleStep(Learner):
         self.random_state = random_state
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
+        """Fit the single-step model on every one-step pair of ``train``.
+
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+
+        Returns
+        -------
+        SingleStep
+            self.
+        """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
         reg, _, _ = self._fit_single_step(train, val, U_tr, U_va)

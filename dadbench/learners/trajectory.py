@@ -1,6 +1,6 @@
-"""The trajectory-based model (Lambert et al. 2021, "Learning Accurate Long-term Dynamics
-for Model-based Reinforcement Learning", CDC) as a learner, over any base regressor.
+"""The trajectory-based model (Lambert et al. 2021) as a learner, over any base regressor.
 
+"Learning Accurate Long-term Dynamics for Model-based Reinforcement Learning", CDC.
 The base maps ``(x_s, t, u_s .. u_{s+t-1})`` directly to ``x_{s+t}``
 (:class:`~dadbench.model.trajectory_model.TrajectoryModel`; the inputs zero-padded to
 ``T-1`` steps on a controlled task), trained on the pairs of every (training trajectory,
@@ -9,13 +9,11 @@ The base maps ``(x_s, t, u_s .. u_{s+t-1})`` directly to ``x_{s+t}``
 restarts). A prediction for a test trajectory is ``x_hat_t = f(x_0, t, u_<t)`` for all
 ``t`` at once: no feedback loop, so no compounding of one-step errors.
 
-``starts="every"`` was measured on validation, seed 0, default K (``dadbench run --task T
---learner trajectory --seed 0 --param starts=first|every``): pendulum-v0 16.33 -> 16.18 %,
-cartpole-v0 49.55 -> 49.62 %, helicopter-v0 44.53 -> 46.72 % (200,000 pairs instead of 23,200, up to 1.9x the fit time on
-a loaded machine), so restarts do not help and ``"first"`` is the default. On cartpole the
-model underfits (its training error, 49.6 %, equals its validation error): one map from
-``(x_0, t)`` to 6 s ahead is a harder regression for 500 random features than one step.
-More than ``max_pairs`` pairs are subsampled uniformly
+``starts="every"`` was measured on validation against ``"first"`` (the numbers and
+the command: ``docs/measured.md``): restarts do not help, so ``"first"`` is the
+default. On cartpole the model underfits (its training error equals its validation
+error): one map from ``(x_0, t)`` to 6 s ahead is a harder regression for 500 random
+features than one step. More than ``max_pairs`` pairs are subsampled uniformly
 (``dadbench.seeding.rng(random_state, "trajectory", "pairs")``).
 
 Tuning
@@ -58,9 +56,31 @@ SIGMAS = (0.125, *SIGMA_GRID)
 
 def tune_pairs(X, Y, groups, *, criterion: str, fixed: dict, random_state: int,
                score_val=None):
-    """Grid-search RFF's sigma and alpha on pairs (X, Y) whose rows belong to trajectories
-    ``groups``. ``score_val(regressor)``: the validation multi-step error (%) of a fitted
-    regressor, for ``criterion="multi-step-val"``. Returns (best, table)."""
+    """Grid-search RFF's sigma and alpha on pairs (X, Y) whose rows belong to trajectories.
+
+    Parameters
+    ----------
+    X : (n, p) array
+        Regressor inputs.
+    Y : (n, d) array
+        Targets.
+    groups : (n,) int array
+        The trajectory of each row (the folds split by it).
+    criterion : {"one-step-cv", "multi-step-val"}
+        The tuning criterion.
+    fixed : dict
+        Base parameters given by the user (not searched).
+    random_state : int
+        Seeds the features and the folds.
+    score_val : callable or None
+        ``score_val(regressor)``: the validation multi-step error (%) of a fitted
+        regressor, for ``criterion="multi-step-val"``.
+
+    Returns
+    -------
+    best : dict
+    table : list of dict
+    """
     w = X.shape[1]
     sig_grid = [fixed["sigma"]] if "sigma" in fixed else [s * np.sqrt(w) for s in SIGMAS]
     alp_grid = [fixed["alpha"]] if "alpha" in fixed else list(ALPHA_GRID)
@@ -96,8 +116,10 @@ class Trajectory(Learner):
 
     Parameters
     ----------
-    base, base_params, random_state
-        As for :class:`~dadbench.learners.single_step.SingleStep`.
+    base : str or estimator
+        The base regressor, as for :class:`~dadbench.learners.single_step.SingleStep`.
+    base_params : dict, optional
+        Constructor arguments of the base regressor.
     target : {"next", "delta"}
         The base predicts ``x_t`` or the displacement ``x_t - x_0``.
     tune : {"one-step-cv", "multi-step-val", "none"}
@@ -105,8 +127,11 @@ class Trajectory(Learner):
     starts : {"first", "every"}
         Pairs from ``x_0`` only, or from every ``stride``-th state along each trajectory.
     stride : int
+        Spacing of the start points.
     max_pairs : int
         Most training pairs (a uniform subsample beyond).
+    random_state : int
+        Seed of the base regressor, the tuning and the pair subsample.
 
     Attributes
     ----------
@@ -142,8 +167,31 @@ class Trajectory(Learner):
                                bounds=self.bounds_, n_inputs=self.n_inputs_)
 
     def fit(self, train, val=None, *, train_inputs=None, val_inputs=None, progress=None):
-        """Fit on ``train`` (K, T, d) (``val`` for the ``multi-step-val`` tuning and the
-        record); returns ``self``."""
+        """Fit the trajectory model on the pairs of ``train``.
+
+        Parameters
+        ----------
+        train : (K, T, d) array
+            Training trajectories.
+        val : (K_val, T, d) array or None
+            Validation trajectories (the model choice; scored into ``history_``).
+        train_inputs : (K, T-1, n_u) array or None
+            A controlled task's recorded inputs of ``train`` (``None``: autonomous).
+        val_inputs : (K_val, T-1, n_u) array or None
+            The recorded inputs of ``val``.
+        progress : callable or None
+            Progress callback.
+
+        Returns
+        -------
+        Trajectory
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            ``tune="multi-step-val"`` without validation trajectories.
+        """
         train, val, U_tr, U_va = self._check_data(train, val, train_inputs, val_inputs)
         t0 = time.perf_counter()
         K, T, _ = train.shape

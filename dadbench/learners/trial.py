@@ -1,5 +1,8 @@
-"""Trial fits: check a learner and its base regressor on tiny synthetic data before the
-long work (dataset generation, fitting), so that a bad option fails in about a second."""
+"""Trial fits: a learner and its base regressor on tiny synthetic data before the long work.
+
+The long work is dataset generation and fitting, so that a bad option fails at once
+(how fast: ``docs/measured.md``).
+"""
 
 from __future__ import annotations
 
@@ -15,9 +18,23 @@ from dadbench.model.regressors import base_name, make_regressor
 
 
 def validate_learner(est, learner: str) -> None:
-    """Check the learner's declared parameter constraints (:meth:`Learner._validate_params`)
-    with one line naming the learner and the fix. A plugin that does not subclass
-    :class:`Learner` is checked by its trial fit only."""
+    """Check the learner's declared parameter constraints (:meth:`Learner._validate_params`).
+
+    The error is one line naming the learner and the fix. A plugin that does not subclass
+    :class:`Learner` is checked by its trial fit only.
+
+    Parameters
+    ----------
+    est : Learner
+        The learner instance.
+    learner : str
+        Its name, for the message.
+
+    Raises
+    ------
+    DadbenchError
+        A parameter outside its constraints.
+    """
     if not isinstance(est, Learner):
         return
     try:
@@ -35,8 +52,22 @@ PREDICT_ROWS = (1, 4, 7, TRIAL_ROWS)
 
 def check_base(base: Any, params: dict | None, *, state_dim: int, n_inputs: int = 0,
                seed: int = 0) -> None:
-    """Build the base regressor and fit it on a small synthetic problem, in well under a
-    second, so that a bad ``--base`` / ``--base-param`` fails *before* the long work.
+    """Build the base regressor and fit it on a small synthetic problem.
+
+    A bad ``--base`` / ``--base-param`` then fails *before* the long work.
+
+    Parameters
+    ----------
+    base : str or estimator
+        The base regressor.
+    params : dict or None
+        Its parameters.
+    state_dim : int
+        State width d of the task.
+    n_inputs : int
+        Input width n_u of the task.
+    seed : int
+        The regressor's ``random_state``.
 
     Raises
     ------
@@ -74,8 +105,25 @@ def check_base(base: Any, params: dict | None, *, state_dim: int, n_inputs: int 
 
 
 def trial_trajectories(K: int, T: int, d: int, *, seed: int = 0) -> np.ndarray:
-    """Smooth, stable synthetic trajectories (K, T, d) for trial fits: a damped rotation
-    of each pair of channels plus a little noise."""
+    """Smooth, stable synthetic trajectories for trial fits.
+
+    A damped rotation of each pair of channels plus a little noise.
+
+    Parameters
+    ----------
+    K : int
+        Trajectories.
+    T : int
+        Length.
+    d : int
+        State width.
+    seed : int
+        Seeds the start states and the noise.
+
+    Returns
+    -------
+    (K, T, d) array
+    """
     rng = np.random.default_rng(seed)
     A = 0.95 * np.eye(d)
     for i in range(0, d - 1, 2):
@@ -89,17 +137,53 @@ def trial_trajectories(K: int, T: int, d: int, *, seed: int = 0) -> np.ndarray:
 
 
 def trial_inputs(K: int, T: int, n_u: int, *, seed: int = 0) -> np.ndarray | None:
-    """Random synthetic inputs (K, T-1, n_u) for trial fits, or None when n_u = 0."""
+    """Random synthetic inputs for trial fits, or None when n_u = 0.
+
+    Parameters
+    ----------
+    K : int
+        Trajectories.
+    T : int
+        Length of the trajectories (the inputs have T-1 steps).
+    n_u : int
+        Input width.
+    seed : int
+        Seeds the draw.
+
+    Returns
+    -------
+    (K, T-1, n_u) array or None
+    """
     if n_u == 0:
         return None
     return np.random.default_rng(seed).uniform(-1.0, 1.0, size=(K, T - 1, n_u))
 
 
 def check_learner(est, name: str, *, steps: int, state_dim: int, n_inputs: int = 0) -> None:
-    """Fit a copy of the learner, with its :meth:`~Learner.trial_params` (one iteration,
-    no tuning, a small base), on small synthetic trajectories (:func:`trial_trajectories`),
-    so that a parameter only the fit reads fails before the long work. Well under a
-    second for the built-in learners."""
+    """Fit a copy of the learner, with its :meth:`~Learner.trial_params`, on small data.
+
+    One iteration, no tuning, a small base, on small synthetic trajectories
+    (:func:`trial_trajectories`), so that a parameter only the fit reads fails before the
+    long work.
+
+    Parameters
+    ----------
+    est : Learner
+        The learner (not changed; a clone is fit).
+    name : str
+        Its name, for messages.
+    steps : int
+        The task's trajectory length (the trial data's is clipped to 3..30).
+    state_dim : int
+        State width d.
+    n_inputs : int
+        Input width n_u.
+
+    Raises
+    ------
+    DadbenchError
+        The fit fails, or its model predicts the wrong shape.
+    """
     trial = clone(est)
     if isinstance(trial, Learner):
         trial.set_params(**trial.trial_params(trial.get_params(deep=False)))
@@ -127,9 +211,27 @@ def check_learner(est, name: str, *, steps: int, state_dim: int, n_inputs: int =
 
 def check_prediction_shape(model, name: str, trajs: np.ndarray,
                            inputs: np.ndarray | None = None) -> None:
-    """Straight after a trial fit: ``model.predict`` of n states (n, d) must give (n, d),
-    for several n, so that a model predicting another shape fails here, before the data
-    are made, not in the scoring after the long fit."""
+    """Straight after a trial fit: ``model.predict`` of n states (n, d) must give (n, d).
+
+    Checked for several n, so that a model predicting another shape fails here, before the
+    data are made, not in the scoring after the long fit.
+
+    Parameters
+    ----------
+    model : DynamicsModel or alike
+        The trial fit's model.
+    name : str
+        The learner's name, for messages.
+    trajs : (K, T, d) array
+        Trial trajectories (their states are predicted).
+    inputs : (K, T-1, n_u) array or None
+        Their inputs.
+
+    Raises
+    ------
+    DadbenchError
+        A prediction that fails or has another shape.
+    """
     d = trajs.shape[-1]
     X = trajs[:, :-1].reshape(-1, d)
     U = None if inputs is None else inputs.reshape(-1, inputs.shape[-1])

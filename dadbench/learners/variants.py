@@ -27,10 +27,24 @@ def make_variant(parent: type[Learner], name: str, description: str, *, qualname
     Parameters
     ----------
     parent : Learner subclass
-    name : registry name of the variant
-    description : one line for ``dadbench list``
-    qualname : Python class name (the class is made a global of this module so it pickles)
-    **defaults : new default values; each must be a parameter of ``parent``
+        The learner it varies.
+    name : str
+        Registry name of the variant.
+    description : str
+        One line for ``dadbench list``.
+    qualname : str
+        Python class name (the class is made a global of this module so it pickles).
+    **defaults
+        New default values; each must be a parameter of ``parent``.
+
+    Returns
+    -------
+    type
+
+    Raises
+    ------
+    TypeError
+        A default that is no parameter of ``parent``.
     """
     sig = inspect.signature(parent.__init__)
     bad = set(defaults) - set(sig.parameters)

@@ -18,8 +18,12 @@ def plan(T: int, *, starts: str = "every", stride: int = 1, horizon: int | None 
 
     Parameters
     ----------
+    T : int
+        Trajectory length.
     starts : {"every", "first"}
         Every ``stride``-th step, or ``x_0`` only.
+    stride : int
+        Spacing of the starts.
     horizon : int or None
         Steps rolled out from each start (``None``: as many as the trajectory allows).
     lag : int
@@ -28,8 +32,13 @@ def plan(T: int, *, starts: str = "every", stride: int = 1, horizon: int | None 
 
     Returns
     -------
-    starts : (S,) int
+    starts : (S,) int array
     H : int
+
+    Raises
+    ------
+    DadbenchError
+        An unknown ``starts``.
     """
     reach = T - 1 - lag  # the most steps a rollout from x_0 can be compared with truth
     if starts == "first":
@@ -43,14 +52,29 @@ def plan(T: int, *, starts: str = "every", stride: int = 1, horizon: int | None 
 
 def windows(trajs: np.ndarray, *, starts: str = "every", stride: int = 1,
             horizon: int | None = None):
-    """Multi-step windows of ``trajs`` (K, T, d).
+    """Multi-step windows of ``trajs``.
+
+    Parameters
+    ----------
+    trajs : (K, T, d) array
+        Trajectories.
+    starts : {"every", "first"}
+        Window starts, as :func:`plan`.
+    stride : int
+        Spacing of the starts.
+    horizon : int or None
+        Window length (``None``: as long as the trajectory allows).
 
     Returns
     -------
-    X0 : (N, d)        start states ``x_s``, N = K * len(start indices)
-    Y : (N, H, d)      true ``x_{s+1} .. x_{s+H}`` (padded with the last state past T-1)
-    mask : (N, H) bool  whether ``s + h <= T - 1``
-    H : int             the horizon, ``min(horizon, T - 1)``
+    X0 : (N, d) array
+        Start states ``x_s``, N = K * len(start indices).
+    Y : (N, H, d) array
+        True ``x_{s+1} .. x_{s+H}`` (padded with the last state past T-1).
+    mask : (N, H) bool array
+        Whether ``s + h <= T - 1``.
+    H : int
+        The horizon, ``min(horizon, T - 1)``.
     """
     K, T, d = trajs.shape
     s_idx, H = plan(T, starts=starts, stride=stride, horizon=horizon)
@@ -65,8 +89,22 @@ def window_inputs(inputs: np.ndarray | None, *, starts: str = "every", stride: i
                   horizon: int | None = None) -> np.ndarray | None:
     """The recorded inputs of the :func:`windows` of the same arguments.
 
-    inputs : (K, T-1, n_u) or None.  Returns (N, H, n_u): ``u_s .. u_{s+H-1}``, which drive
-    the window's steps (padded with the last input past T-2), or ``None``.
+    Parameters
+    ----------
+    inputs : (K, T-1, n_u) array or None
+        The trajectories' inputs.
+    starts : {"every", "first"}
+        Window starts.
+    stride : int
+        Spacing of the starts.
+    horizon : int or None
+        Window length.
+
+    Returns
+    -------
+    (N, H, n_u) array or None
+        ``u_s .. u_{s+H-1}``, which drive the window's steps (padded with the last input
+        past T-2).
     """
     if inputs is None:
         return None
