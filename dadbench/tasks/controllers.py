@@ -59,15 +59,53 @@ class Controller(Protocol):
         """The range (lo, hi) of an additive offset to the commands (an env's action)."""
 
     def reset_state(self, n: int) -> np.ndarray:
-        """The controller state (n, state_dim) at the start of a trajectory."""
+        """The controller state at the start of a trajectory.
+
+        Parameters
+        ----------
+        n : int
+            Trajectories.
+
+        Returns
+        -------
+        (n, state_dim) array
+        """
 
     def law(self, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray, z: np.ndarray,
             offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Commands (n, n_c) for the coming period and the controller state after it."""
+        """Commands for the coming period and the controller state after it.
+
+        Parameters
+        ----------
+        qpos : (n, nq) array
+            Joint positions.
+        qvel : (n, nv) array
+            Joint velocities.
+        act : (n, na) array
+            Activations.
+        z : (n, state_dim) array
+            The controller state.
+        offset : (n, n_c) array or None
+            An additive offset to the commands (an excitation or an env's action).
+
+        Returns
+        -------
+        ctrl : (n, n_c) array
+        z_next : (n, state_dim) array
+        """
 
     def converged(self, final: dict[str, np.ndarray]) -> np.ndarray:
-        """(n,) bool: which final states (``qpos``, ``qvel``, ``act``, ``z``) count as
-        converged."""
+        """Which final states (``qpos``, ``qvel``, ``act``, ``z``) count as converged.
+
+        Parameters
+        ----------
+        final : dict
+            Name -> (n, ...) array of the final states.
+
+        Returns
+        -------
+        (n,) bool array
+        """
 
     def criterion(self) -> str:
         """The convergence check in words (dataset metadata)."""
@@ -81,11 +119,37 @@ class NoController(NoneKind):
     state_dim = 0
 
     def reset_state(self, n: int) -> np.ndarray:
+        """No state: (n, 0).
+
+        Parameters
+        ----------
+        n : int
+            Trajectories.
+
+        Returns
+        -------
+        (n, 0) array
+        """
         return np.zeros((n, 0))
 
 
 def build_controller(task: Task) -> Controller:
-    """The controller of ``task``'s ``[controller]`` table."""
+    """The controller of ``task``'s ``[controller]`` table.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+
+    Returns
+    -------
+    Controller
+
+    Raises
+    ------
+    DadbenchError
+        An unknown controller type.
+    """
     params = dict(task.spec.controller)
     ctype = str(params.pop("type", "none"))
     if ctype not in CONTROLLERS:  # the message names the file and the key

@@ -15,7 +15,23 @@ ID_RE = re.compile(r"^(?P<name>[a-z0-9][a-z0-9_.-]*)-v(?P<version>\d+)$")
 
 
 def parse_task_id(task_id: str) -> tuple[str, int]:
-    """``"cartpole-clean-v0"`` -> ``("cartpole-clean", 0)``; a malformed id is an error."""
+    """``"cartpole-clean-v0"`` -> ``("cartpole-clean", 0)``; a malformed id is an error.
+
+    Parameters
+    ----------
+    task_id : str
+        The id.
+
+    Returns
+    -------
+    name : str
+    version : int
+
+    Raises
+    ------
+    DadbenchError
+        A malformed id.
+    """
     m = ID_RE.match(str(task_id))
     if m is None:
         raise DadbenchError(f"task id {task_id!r} must look like 'name-v0' (lowercase, with "
@@ -24,12 +40,32 @@ def parse_task_id(task_id: str) -> tuple[str, int]:
 
 
 def task_name(task_id: str) -> str:
-    """The name part of a task id (the id itself when it has no version suffix)."""
+    """The name part of a task id (the id itself when it has no version suffix).
+
+    Parameters
+    ----------
+    task_id : str
+        The id.
+
+    Returns
+    -------
+    str
+    """
     m = ID_RE.match(str(task_id))
     return m.group("name") if m else str(task_id)
 
 
 def task_version(task_id: str) -> int:
-    """The version of a task id (0 when it has no version suffix)."""
+    """The version of a task id (0 when it has no version suffix).
+
+    Parameters
+    ----------
+    task_id : str
+        The id.
+
+    Returns
+    -------
+    int
+    """
     m = ID_RE.match(str(task_id))
     return int(m.group("version")) if m else 0

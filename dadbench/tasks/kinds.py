@@ -44,7 +44,17 @@ TASK_KINDS: Registry[TaskKind] = Registry("task kind")
 
 
 def task_kind(path: str | Path) -> TaskKind:
-    """The kind of the task file ``path`` (its ``kind`` key), read without loading it."""
+    """The kind of the task file ``path`` (its ``kind`` key), read without loading it.
+
+    Parameters
+    ----------
+    path : str or Path
+        The task file.
+
+    Returns
+    -------
+    TaskKind
+    """
     try:
         kind = tomllib.loads(Path(path).read_text(encoding="utf-8")).get("kind", "dynamics")
     except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError):

@@ -71,7 +71,19 @@ class LQRSpec(BaseModel):
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions (w, x, y, z), broadcast over leading axes."""
+    """Hamilton product of quaternions (w, x, y, z), broadcast over leading axes.
+
+    Parameters
+    ----------
+    a : (..., 4) array
+        Left factor.
+    b : (..., 4) array
+        Right factor.
+
+    Returns
+    -------
+    (..., 4) array
+    """
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack([aw * bw - ax * bx - ay * by - az * bz,
@@ -81,9 +93,20 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def quat_error(q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
-    """``2 sign(w) vec(q_ref^-1 q)``: the body-frame attitude error (N, 3).
+    """``2 sign(w) vec(q_ref^-1 q)``: the body-frame attitude error.
 
     Equal to the rotation vector ``mj_differentiatePos`` gives, to first order.
+
+    Parameters
+    ----------
+    q : (N, 4) array
+        Orientations.
+    q_ref : (4,) or (N, 4) array
+        The reference orientation.
+
+    Returns
+    -------
+    (N, 3) array
     """
     conj = q_ref * np.array([1.0, -1.0, -1.0, -1.0])
     rel = quat_mul(np.broadcast_to(conj, q.shape), q)
@@ -98,8 +121,15 @@ def quat_error(q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
 class LQRController:
     """``type = "lqr"``: discrete LQR with integral action around a trim (see module doc).
 
-    ``key`` is the table it is read from: ``"controller"``, or ``"policy"`` when an
-    ``lqr`` policy drives the data collection.
+    Parameters
+    ----------
+    task : Task
+        The task.
+    params : dict
+        Its ``[controller]`` (or ``[policy]``) table, checked against :class:`LQRSpec`.
+    key : str
+        The table it is read from: ``"controller"``, or ``"policy"`` when an ``lqr``
+        policy drives the data collection.
     """
 
     type = "lqr"
@@ -265,7 +295,21 @@ class LQRController:
 
     # ---- the law -------------------------------------------------------------------
     def error(self, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray) -> np.ndarray:
-        """Tangent-space error from the trim, (N, 2*nv + na)."""
+        """Tangent-space error from the trim.
+
+        Parameters
+        ----------
+        qpos : (N, nq) array
+            Joint positions.
+        qvel : (N, nv) array
+            Joint velocities.
+        act : (N, na) array
+            Activations.
+
+        Returns
+        -------
+        (N, 2*nv + na) array
+        """
         t = self.trim
         m = self.task.model
         n = qpos.shape[0]
@@ -283,8 +327,21 @@ class LQRController:
 
     def command(self, e: np.ndarray, z: np.ndarray,
                 offset: np.ndarray | None = None) -> np.ndarray:
-        """Saturated commands ``clip(u_trim - K [e; z] + offset)`` (N, nu), a fixed-order
-        sum; ``offset`` (N, nu) is an excitation or an env's action, or None."""
+        """Saturated commands ``clip(u_trim - K [e; z] + offset)``, a fixed-order sum.
+
+        Parameters
+        ----------
+        e : (N, 2*nv + na) array
+            Tangent error (:meth:`error`).
+        z : (N, state_dim) array
+            Integrators.
+        offset : (N, nu) array or None
+            An excitation or an env's action.
+
+        Returns
+        -------
+        (N, nu) array
+        """
         K = self.design["K"]
         s = np.concatenate([e, z], axis=1)
         u = np.broadcast_to(self.trim["ctrl"], (s.shape[0], K.shape[0])).copy()
@@ -296,18 +353,51 @@ class LQRController:
 
     @property
     def check_periods(self) -> int:
-        """Control periods a start is simulated, noise-free, before the convergence check:
-        the record's length or ``check_horizon``, whichever is longer."""
+        """Control periods a start is simulated, noise-free, before the convergence check.
+
+        The record's length or ``check_horizon``, whichever is longer.
+        """
         nrec = (self.task.spec.simulation.steps - 1) * self.record_every
         return max(nrec, int(np.ceil(self.spec.check_horizon / self.spec.period)))
 
     def integrate(self, z: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """The integrators after one period: ``z + period * e[:, integrate]``."""
+        """The integrators after one period: ``z + period * e[:, integrate]``.
+
+        Parameters
+        ----------
+        z : (N, state_dim) array
+            Integrators.
+        e : (N, 2*nv + na) array
+            Tangent error.
+
+        Returns
+        -------
+        (N, state_dim) array
+        """
         return z + self.spec.period * e[:, self.spec.integrate]
 
     def law(self, qpos: np.ndarray, qvel: np.ndarray, act: np.ndarray, z: np.ndarray,
             offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Commands (N, nu) for the coming period and the integrators after it."""
+        """Commands for the coming period and the integrators after it.
+
+        Parameters
+        ----------
+        qpos : (N, nq) array
+            Joint positions.
+        qvel : (N, nv) array
+            Joint velocities.
+        act : (N, na) array
+            Activations.
+        z : (N, state_dim) array
+            Integrators.
+        offset : (N, nu) array or None
+            An additive command offset.
+
+        Returns
+        -------
+        ctrl : (N, nu) array
+        z_next : (N, state_dim) array
+        """
         e = self.error(qpos, qvel, act)
         return self.command(e, z, offset), self.integrate(z, e)
 
@@ -317,15 +407,27 @@ class LQRController:
         return -half, half
 
     def reset_state(self, n: int) -> np.ndarray:
-        """Integrators at the start of a trajectory: zero, (n, state_dim)."""
+        """Integrators at the start of a trajectory: zero.
+
+        Parameters
+        ----------
+        n : int
+            Trajectories.
+
+        Returns
+        -------
+        (n, state_dim) array
+        """
         return np.zeros((n, self.state_dim))
 
     @property
     def max_rounds(self) -> int:
+        """Redraw rounds for starts that do not converge (``max_rounds`` of the table)."""
         return self.spec.max_rounds
 
     @property
     def check_horizon(self) -> float:
+        """The shortest convergence check, in seconds (``check_horizon`` of the table)."""
         return self.spec.check_horizon
 
     def criterion(self) -> str:
@@ -358,7 +460,17 @@ class LQRController:
         }
 
     def converged(self, final: dict[str, np.ndarray]) -> np.ndarray:
-        """(n,) bool: finite, and the tangent error norm below ``check_tol``."""
+        """Finite, and the tangent error norm below ``check_tol``.
+
+        Parameters
+        ----------
+        final : dict
+            ``qpos``, ``qvel``, ``act``, ``z`` of the final states.
+
+        Returns
+        -------
+        (n,) bool array
+        """
         e = self.error(final["qpos"], final["qvel"], final["act"])
         fin = np.all(np.isfinite(e), axis=1) & np.all(np.isfinite(final["z"]), axis=1)
         with np.errstate(invalid="ignore"):

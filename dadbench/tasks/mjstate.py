@@ -45,7 +45,20 @@ class SimBatch:
 
 
 def state_offsets(model: mujoco.MjModel, spec: int = STATE_SPEC) -> dict[int, slice]:
-    """Slices of each ``mjtState`` component inside a state vector of layout ``spec``."""
+    """Slices of each ``mjtState`` component inside a state vector of layout ``spec``.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model.
+    spec : int
+        The ``mjtState`` layout.
+
+    Returns
+    -------
+    dict
+        Component -> slice.
+    """
     out, off = {}, 0
     for bit in _BITS:
         if spec & bit:
@@ -57,7 +70,19 @@ def state_offsets(model: mujoco.MjModel, spec: int = STATE_SPEC) -> dict[int, sl
 
 def state_parts(model: mujoco.MjModel,
                 states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(qpos, qvel, act)`` views of full-physics state vectors (..., nstate)."""
+    """``(qpos, qvel, act)`` views of full-physics state vectors.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model.
+    states : (..., nstate) array
+        Full-physics states.
+
+    Returns
+    -------
+    qpos, qvel, act : arrays
+    """
     off = state_offsets(model)
     S = mujoco.mjtState
     return (states[..., off[S.mjSTATE_QPOS]], states[..., off[S.mjSTATE_QVEL]],
@@ -65,20 +90,58 @@ def state_parts(model: mujoco.MjModel,
 
 
 def split_state(model: mujoco.MjModel, states: np.ndarray) -> SimBatch:
-    """Split full-physics state vectors (..., nstate) into a :class:`SimBatch` (flattened)."""
+    """Split full-physics state vectors into a :class:`SimBatch` (flattened).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model.
+    states : (..., nstate) array
+        Full-physics states.
+
+    Returns
+    -------
+    SimBatch
+    """
     flat = states.reshape(-1, states.shape[-1])
     q, v, a = state_parts(model, flat)
     return SimBatch(qpos=q, qvel=v, act=a, controller=np.zeros((flat.shape[0], 0)))
 
 
 def data_batch(data: mujoco.MjData, controller: np.ndarray) -> SimBatch:
-    """One ``MjData`` as a :class:`SimBatch` of one row (copies)."""
+    """One ``MjData`` as a :class:`SimBatch` of one row (copies).
+
+    Parameters
+    ----------
+    data : mujoco.MjData
+        The simulation.
+    controller : array
+        The controller state.
+
+    Returns
+    -------
+    SimBatch
+    """
     return SimBatch(qpos=data.qpos[None].copy(), qvel=data.qvel[None].copy(),
                     act=data.act[None].copy(), controller=np.array(controller, copy=True))
 
 
 def init_width(m: mujoco.MjModel, jid: int, part: str) -> int:
-    """Components of joint ``jid`` that an ``initial_state.<part>`` range covers (0: none)."""
+    """Components of joint ``jid`` that an ``initial_state.<part>`` range covers (0: none).
+
+    Parameters
+    ----------
+    m : mujoco.MjModel
+        The model.
+    jid : int
+        The joint.
+    part : {"qpos", "qvel", "attitude"}
+        The table.
+
+    Returns
+    -------
+    int
+    """
     jt = int(m.jnt_type[jid])
     if part == "qpos":
         return {FREE: 3, BALL: 0}.get(jt, 1)

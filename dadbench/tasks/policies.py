@@ -81,6 +81,8 @@ class _AmpSpec(_Spec):
 
 
 class FilteredSpec(_AmpSpec):
+    """The ``[policy]`` table of ``type = "filtered"``."""
+
     amplitude: float = Field(0.5, gt=0, le=1.0)
     cutoff: float = Field(gt=0, description="low-pass cutoff frequency [Hz]")
     order: int = Field(2, ge=1, le=8)
@@ -88,6 +90,8 @@ class FilteredSpec(_AmpSpec):
 
 
 class ChirpSpec(_AmpSpec):
+    """The ``[policy]`` table of ``type = "chirp"``."""
+
     f0: float = Field(gt=0, description="start frequency [Hz]")
     f1: float = Field(gt=0, description="end frequency [Hz]")
 
@@ -102,7 +106,20 @@ class NoPolicy(NoneKind):
 
 
 class OpenLoopPolicy:
-    """Base of the policies whose inputs do not depend on the state."""
+    """Base of the policies whose inputs do not depend on the state.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    params : dict
+        Its ``[policy]`` table, checked against the type's ``Spec``.
+
+    Raises
+    ------
+    DadbenchError
+        Bad actuators, or an actuator without the ctrlrange the type scales to.
+    """
 
     closed_loop = False
     Spec: type[_Spec] = _Spec
@@ -143,10 +160,12 @@ class OpenLoopPolicy:
 
     @property
     def centre(self) -> np.ndarray:
+        """The centre of each driven actuator's ctrlrange (0 where it has none), (n_u,)."""
         return np.where(np.isfinite(self.lo), (self.lo + self.hi) / 2, 0.0)
 
     @property
     def half(self) -> np.ndarray:
+        """Half of each driven actuator's ctrlrange (0 where it has none), (n_u,)."""
         return np.where(np.isfinite(self.lo), (self.hi - self.lo) / 2, 0.0)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
@@ -154,7 +173,21 @@ class OpenLoopPolicy:
         return self.lo.copy(), self.hi.copy()
 
     def sample(self, rng: np.random.Generator, n: int, steps: int) -> np.ndarray:
-        """Inputs (n, steps, n_u) for ``n`` trajectories, clipped to the ctrlrange."""
+        """Inputs for ``n`` trajectories, clipped to the ctrlrange.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The policy stream.
+        n : int
+            Trajectories.
+        steps : int
+            Intervals per trajectory.
+
+        Returns
+        -------
+        (n, steps, n_u) array
+        """
         u = self._draw(rng, n, steps)
         return np.clip(u, self.lo, self.hi)
 
@@ -162,12 +195,15 @@ class OpenLoopPolicy:
         raise NotImplementedError
 
     def metadata(self) -> dict[str, Any]:
+        """Type, parameters, driven inputs and their ctrlrange as plain values."""
         return {"type": self.type, **self.spec.model_dump(), "inputs": list(self.input_names),
                 "ctrlrange": [self.lo.tolist(), self.hi.tolist()]}
 
 
 @POLICIES.register("zero", description="every input 0, recorded")
 class ZeroPolicy(OpenLoopPolicy):
+    """``zero``: every input 0, recorded."""
+
     type = "zero"
 
     def _draw(self, rng, n, steps):
@@ -176,6 +212,8 @@ class ZeroPolicy(OpenLoopPolicy):
 
 @POLICIES.register("uniform", description="independent uniform draws in the ctrlrange")
 class UniformPolicy(OpenLoopPolicy):
+    """``uniform``: independent uniform draws in the ctrlrange, a new draw every interval."""
+
     type = "uniform"
     Spec = _AmpSpec
 
@@ -186,6 +224,8 @@ class UniformPolicy(OpenLoopPolicy):
 
 @POLICIES.register("filtered", description="band-limited (Butterworth-filtered) noise")
 class FilteredPolicy(OpenLoopPolicy):
+    """``filtered``: band-limited (Butterworth-filtered) Gaussian noise."""
+
     type = "filtered"
     Spec = FilteredSpec
 
@@ -216,6 +256,8 @@ class FilteredPolicy(OpenLoopPolicy):
 
 @POLICIES.register("chirp", description="a sine sweep from f0 to f1 Hz")
 class ChirpPolicy(OpenLoopPolicy):
+    """``chirp``: a sine sweep from ``f0`` to ``f1`` Hz with a random phase."""
+
     type = "chirp"
     Spec = ChirpSpec
 
@@ -231,7 +273,21 @@ class ChirpPolicy(OpenLoopPolicy):
 
 @POLICIES.register("lqr", description="the lqr controller with excitation, commands recorded")
 class LQRPolicy:
-    """An LQR (:class:`~dadbench.tasks.lqr.LQRController`) with excitation, its commands recorded."""
+    """An LQR (:class:`~dadbench.tasks.lqr.LQRController`) with excitation, commands recorded.
+
+    Parameters
+    ----------
+    task : Task
+        The task (it has no ``[controller]``).
+    params : dict
+        Its ``[policy]`` table: the LQR's parameters and ``excitation``.
+
+    Raises
+    ------
+    DadbenchError
+        A bad excitation, a task with a ``[controller]`` too, or a period other than
+        ``simulation.dt``.
+    """
 
     type = "lqr"
     closed_loop = True
@@ -257,19 +313,51 @@ class LQRPolicy:
         self.actuator_ids = np.asarray(self.ctrl.ctrl_ids, dtype=np.int64)
 
     def bounds(self):
+        """The inputs' range (lo, hi): the controlled actuators' ctrlrange."""
         return self.ctrl.u_lo.copy(), self.ctrl.u_hi.copy()
 
     def dither(self, rng: np.random.Generator, n: int, steps: int) -> np.ndarray:
+        """The Gaussian excitation added to the commands.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The policy stream.
+        n : int
+            Trajectories.
+        steps : int
+            Intervals per trajectory.
+
+        Returns
+        -------
+        (n, steps, n_u) array
+        """
         half = (self.ctrl.u_hi - self.ctrl.u_lo) / 2
         return rng.normal(0.0, 1.0, size=(n, steps, self.n_inputs)) * (self.excitation * half)
 
     def metadata(self) -> dict[str, Any]:
+        """The LQR design, the excitation and the inputs as plain values."""
         return {**self.ctrl.metadata(), "type": "lqr", "excitation": self.excitation,
                 "inputs": list(self.input_names)}
 
 
 def build_policy(task: Task) -> Policy:
-    """The data-collection policy of ``task``'s ``[policy]`` table."""
+    """The data-collection policy of ``task``'s ``[policy]`` table.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+
+    Returns
+    -------
+    Policy
+
+    Raises
+    ------
+    DadbenchError
+        An unknown policy type.
+    """
     params = dict(task.spec.policy)
     ptype = str(params.pop("type", "none"))
     if ptype not in POLICIES:
@@ -279,7 +367,19 @@ def build_policy(task: Task) -> Policy:
 
 
 def full_ctrl(task: Task, U: np.ndarray) -> np.ndarray:
-    """Expand inputs (..., n_u) to MuJoCo's whole ``ctrl`` vector (..., nu), others 0."""
+    """Expand inputs to MuJoCo's whole ``ctrl`` vector, the other actuators 0.
+
+    Parameters
+    ----------
+    task : Task
+        The task (its policy names the driven actuators).
+    U : (..., n_u) array
+        Inputs.
+
+    Returns
+    -------
+    (..., nu) array
+    """
     pol = task.policy
     out = np.zeros((*U.shape[:-1], task.model.nu))
     out[..., pol.actuator_ids] = U

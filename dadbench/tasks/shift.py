@@ -30,12 +30,31 @@ __all__ = ["MODEL_ELEMENTS", "apply_model_changes", "shift_seed", "shifted_task"
 MODEL_ELEMENTS = ("body", "joint", "geom", "site", "actuator", "tendon")
 
 def shift_seed(seed: int) -> int:
-    """The seed the shifted split is simulated with (independent of ``seed``'s streams)."""
+    """The seed the shifted split is simulated with (independent of ``seed``'s streams).
+
+    Parameters
+    ----------
+    seed : int
+        The dataset's seed.
+
+    Returns
+    -------
+    int
+    """
     return seeding.derived_seed(seed, "shift")
 
 
 def shifted_task(task: Task) -> Task:
     """``task`` with its ``[shift]`` applied (start ranges, policy, model attributes).
+
+    Parameters
+    ----------
+    task : Task
+        A task with a ``[shift]`` table.
+
+    Returns
+    -------
+    Task
 
     Raises
     ------
@@ -73,9 +92,21 @@ def shifted_task(task: Task) -> Task:
 def apply_model_changes(model: mujoco.MjModel, changes: dict[str, Any], *, where: str) -> None:
     """Set compiled-model attributes in place: ``{"joint.hinge.damping": 0.2, ...}``.
 
-    A key is ``"<element>.<name>.<attribute>"`` (element one of :data:`MODEL_ELEMENTS`)
-    or ``"opt.<attribute>"``; the value is a number (broadcast over the attribute) or a
-    list of the attribute's size. ``where`` starts every error (``"<file>: key 'shift.model"``).
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        Changed in place.
+    changes : dict
+        A key is ``"<element>.<name>.<attribute>"`` (element one of :data:`MODEL_ELEMENTS`)
+        or ``"opt.<attribute>"``; the value is a number (broadcast over the attribute) or a
+        list of the attribute's size.
+    where : str
+        Starts every error (``"<file>: key 'shift.model"``).
+
+    Raises
+    ------
+    DadbenchError
+        An unknown element, name or attribute, or a value of the wrong size or range.
     """
     for key, value in changes.items():
         here = f"{where}.{key}'"

@@ -35,12 +35,38 @@ SOURCES: Registry = Registry("source kind")
 
 @dataclass(frozen=True)
 class Source:
+    """Where a task's physics comes from: a kind and a name.
+
+    Attributes
+    ----------
+    kind : {"mjcf", "dm_control", "gymnasium"}
+    name : str
+        The file path, domain or env id.
+    """
+
     kind: str  # "mjcf", "dm_control" or "gymnasium"
     name: str  # file path, domain or env id
 
 
 def parse_source(text: str, *, where: str) -> Source:
-    """Parse ``"dm_control:cartpole"`` / ``"gymnasium:InvertedDoublePendulum-v5"``."""
+    """Parse ``"dm_control:cartpole"`` / ``"gymnasium:InvertedDoublePendulum-v5"``.
+
+    Parameters
+    ----------
+    text : str
+        The ``source`` key.
+    where : str
+        The task file, the start of every error.
+
+    Returns
+    -------
+    Source
+
+    Raises
+    ------
+    DadbenchError
+        Not ``kind:name``, or an unknown kind.
+    """
     kind, sep, name = text.partition(":")
     if not sep or not name:
         raise DadbenchError(f"{where}: key 'source' = {text!r} must look like "
@@ -58,7 +84,25 @@ def _suite():
 
 
 def dm_control_xml(domain: str, *, where: str) -> tuple[str, dict]:
-    """The domain's MJCF text and assets, through dm_control's own loader."""
+    """The domain's MJCF text and assets, through dm_control's own loader.
+
+    Parameters
+    ----------
+    domain : str
+        A ``dm_control.suite`` domain.
+    where : str
+        The task file, the start of every error.
+
+    Returns
+    -------
+    xml : str
+    assets : dict
+
+    Raises
+    ------
+    DadbenchError
+        An unknown domain, or dm_control missing.
+    """
     suite = _suite()
     domains = sorted(suite.TASKS_BY_DOMAIN)
     if domain not in domains:
@@ -69,7 +113,24 @@ def dm_control_xml(domain: str, *, where: str) -> tuple[str, dict]:
 
 
 def make_gym_env(env_id: str, *, where: str):
-    """``gymnasium.make(env_id)``, with a one-line error for an unknown id."""
+    """``gymnasium.make(env_id)``, with a one-line error for an unknown id.
+
+    Parameters
+    ----------
+    env_id : str
+        The Gymnasium env id.
+    where : str
+        The task file, the start of every error.
+
+    Returns
+    -------
+    gymnasium.Env
+
+    Raises
+    ------
+    DadbenchError
+        An unknown id, a failing ``make``, or an env that is not MuJoCo.
+    """
     import gymnasium  # loaded only for gymnasium sources
 
     try:
@@ -115,11 +176,35 @@ def _gymnasium_fingerprint(name: str, *, where: str) -> bytes:
 
 
 def source_fingerprint(src: Source, *, where: str) -> bytes:
-    """Bytes that identify the source's model, for the task's spec hash."""
+    """Bytes that identify the source's model, for the task's spec hash.
+
+    Parameters
+    ----------
+    src : Source
+        The source.
+    where : str
+        The task file, for errors.
+
+    Returns
+    -------
+    bytes
+    """
     return SOURCES.get(src.kind)(src.name, where=where)
 
 
 def build_model(src: Source, *, where: str) -> mujoco.MjModel:
-    """The MjModel of a dm_control source (Gymnasium tasks use their env's own model)."""
+    """The MjModel of a dm_control source (Gymnasium tasks use their env's own model).
+
+    Parameters
+    ----------
+    src : Source
+        The source.
+    where : str
+        The task file, for errors.
+
+    Returns
+    -------
+    mujoco.MjModel
+    """
     xml, assets = dm_control_xml(src.name, where=where)
     return mujoco.MjModel.from_xml_string(xml, assets)

@@ -35,17 +35,23 @@ MAX_START = 1e4
 
 
 class Strict(BaseModel):
+    """Base of every table: unknown keys refused, strict types, frozen, finite floats."""
+
     # every float of a task file must be finite: inf / nan fail here, where they are read
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
 
 
 class SimulationSpec(Strict):
+    """``[simulation]``: time between recorded states, trajectory count and length."""
+
     dt: float = Field(gt=0, description="seconds between recorded states")
     trajectories: int = Field(1000, gt=0)
     steps: int = Field(30, ge=3, description="recorded states per trajectory (T)")
 
 
 class SplitSpec(Strict):
+    """``[split]``: the train / val / test fractions."""
+
     train: float = Field(0.8, gt=0, lt=1)
     val: float = Field(0.1, gt=0, lt=1)
     test: float = Field(0.1, gt=0, lt=1)
@@ -101,11 +107,15 @@ class InitialStateSpec(Strict):
 
 
 class ChannelSpec(Strict):
+    """One ``[[observation]]`` table: a channel kind and its joint."""
+
     kind: str
     joint: str | None = None
 
 
 class NoiseSpec(Strict):
+    """``[noise]``: sensor and process noise."""
+
     sensor: float = Field(
         0.0, ge=0, le=10, description="observation noise std, as a fraction of each channel's std"
     )
@@ -132,6 +142,17 @@ def model_value_problem(key: str, value: Any) -> str | None:
     Every number must be finite; masses and inertias positive; dampings, armatures,
     friction, stiffness, sizes and margins >= 0; a range's low end at most its high end;
     a colour's ``rgba`` within [0, 1].
+
+    Parameters
+    ----------
+    key : str
+        The entry's key.
+    value : object
+        Its value.
+
+    Returns
+    -------
+    str or None
     """
     vals = value if isinstance(value, list) else [value]
     if not vals or not all(isinstance(v, int | float) and not isinstance(v, bool)
@@ -194,6 +215,8 @@ class CostSpec(Strict):
 
 
 class TaskSpec(Strict):
+    """A dynamics task file: every table above."""
+
     id: str
     model: str | None = None
     source: str | None = None
@@ -222,7 +245,31 @@ class TaskSpec(Strict):
 
 def validate_table(schema: type[M], params: dict[str, Any], *, task: Task, key: str,
                    owner: str) -> M:
-    """``schema.model_validate(params)``, a failure as one line naming ``key.<field>``."""
+    """``schema.model_validate(params)``, a failure as one line naming ``key.<field>``.
+
+    Parameters
+    ----------
+    schema : type
+        The pydantic model of the table.
+    params : dict
+        The table.
+    task : Task
+        The task (its path starts the error).
+    key : str
+        The table's key (``"controller"``, ``"policy"``).
+    owner : str
+        Who reads the table, for the message.
+
+    Returns
+    -------
+    pydantic.BaseModel
+        The validated table.
+
+    Raises
+    ------
+    DadbenchError
+        A bad table.
+    """
     try:
         return schema.model_validate(params)
     except ValidationError as exc:
@@ -234,6 +281,18 @@ class NoneKind:
     """``type = "none"``: nothing to build; any parameter in its table is an error.
 
     Subclasses set :attr:`key`, the table (``"controller"`` or ``"policy"``).
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    params : dict
+        The table, less its ``type``.
+
+    Raises
+    ------
+    DadbenchError
+        Any key in the table.
     """
 
     type = "none"
@@ -247,4 +306,5 @@ class NoneKind:
         self.task = task
 
     def metadata(self) -> dict[str, Any]:
+        """``{"type": "none"}``."""
         return {"type": "none"}

@@ -76,10 +76,12 @@ class Task:
 
     @property
     def id(self) -> str:
+        """The task id (``pendulum-v0``)."""
         return self.spec.id
 
     @property
     def name(self) -> str:
+        """The name part of the id (``pendulum``)."""
         return task_name(self.spec.id)
 
     @cached_property
@@ -110,11 +112,24 @@ class Task:
 
     @property
     def state_dim(self) -> int:
+        """Width d of the state vector."""
         return len(self.channel_names)
 
     def channels_of(self, d: int) -> list[str] | None:
-        """The channel names of this task's states of dimension ``d``: ``channel_names``,
-        their first ``d`` where the data decide the dimension, ``None`` if ``d`` cannot be."""
+        """The channel names of this task's states of dimension ``d``.
+
+        ``channel_names``, their first ``d`` where the data decide the dimension, ``None`` if
+        ``d`` cannot be.
+
+        Parameters
+        ----------
+        d : int
+            A dataset's state dimension.
+
+        Returns
+        -------
+        list of str or None
+        """
         if d == self.state_dim or (not self.fixed_dim and 1 <= d <= self.state_dim):
             return list(self.channel_names)[:d]
         return None
@@ -141,6 +156,7 @@ class Task:
 
     @property
     def source_text(self) -> str:
+        """Where the physics comes from, in words (``mjcf:pendulum.xml``, ``dm_control:cartpole``)."""
         return (f"mjcf:{self.model_path.name}" if self.source.kind == "mjcf"
                 else f"{self.source.kind}:{self.source.name}")
 
@@ -163,8 +179,11 @@ class Task:
 
 
 class DynamicsTask(Task):
-    """A dynamics task: a simulated system observed through state channels, with an
-    optional controller (closed loop) or data-collection policy (exogenous inputs)."""
+    """A dynamics task: a simulated system observed through state channels.
+
+    It has an optional controller (closed loop) or data-collection policy (exogenous
+    inputs).
+    """
 
     spec: TaskSpec
     kind = "dynamics"
@@ -188,6 +207,7 @@ class DynamicsTask(Task):
 
     @property
     def input_names(self) -> list[str]:
+        """The driven actuators' names."""
         return list(self.policy.input_names)
 
     @cached_property
@@ -197,6 +217,7 @@ class DynamicsTask(Task):
 
     @cached_property
     def channels(self) -> list[Channel]:
+        """The observation channels (``[[observation]]``), built on the model."""
         out = []
         nc = self.controller.state_dim
         for i, ch in enumerate(self.spec.observation):
@@ -209,6 +230,7 @@ class DynamicsTask(Task):
 
     @cached_property
     def channel_names(self) -> list[str]:
+        """The names of the state vector's components."""
         return [n for c in self.channels for n in c.names()]
 
     @cached_property
@@ -231,11 +253,32 @@ class DynamicsTask(Task):
         return int(round(n))
 
     def observe(self, batch: SimBatch) -> np.ndarray:
-        """Map a :class:`~dadbench.tasks.mjstate.SimBatch` to state vectors (N, state_dim)."""
+        """Map a :class:`~dadbench.tasks.mjstate.SimBatch` to state vectors.
+
+        Parameters
+        ----------
+        batch : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, state_dim) array
+        """
         return np.concatenate([c.extract(batch) for c in self.channels], axis=1)
 
     def validate(self) -> Task:
-        """Build everything that can fail (model, channels, substeps) now."""
+        """Build everything that can fail (model, channels, substeps) now.
+
+        Returns
+        -------
+        Task
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            The first problem found, as one line naming the file and key.
+        """
         _ = self.model, self.channels, self.substeps, self.policy
         m = self.model
         if self.source.kind == "gymnasium":
@@ -296,8 +339,11 @@ class DynamicsTask(Task):
         return self
 
     def _check_variety(self, m: mujoco.MjModel) -> None:
-        """Warn about a task whose trajectories are all the same, and about joints that
-        the initial-state table leaves at rest (a legitimate choice, but often a slip)."""
+        """Warn about a task whose trajectories are all the same, and about joints left at rest.
+
+        The initial-state table leaving a joint at rest is a legitimate choice, but often a
+        slip.
+        """
         init = self.spec.initial_state
         drawn = set(init.qpos) | set(init.qvel) | set(init.attitude)
         if not (drawn or init.act or self.spec.noise.process > 0 or self.n_inputs):
@@ -313,13 +359,29 @@ class DynamicsTask(Task):
                           stacklevel=3)
 
     def describe(self) -> dict[str, Any]:
+        """As :meth:`Task.describe`, with the policy type."""
         out = super().describe()
         out["policy"] = self.policy.type
         return out
 
 
 def load_task(path: str | Path) -> Task:
-    """Load and validate a task TOML file."""
+    """Load and validate a task TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    Task
+
+    Raises
+    ------
+    DadbenchError
+        A missing or invalid file, an unknown kind, or a bad table.
+    """
     path = Path(path)
     if not path.is_file():
         what = ("is a folder" if path.is_dir() else "is not a regular file" if path.exists()
@@ -361,9 +423,19 @@ TASK_KINDS.register("dynamics", Kind("dynamics", TaskSpec, DynamicsTask, environ
 
 
 def discover_tasks(folder: Path | None = None) -> dict[str, Path]:
-    """Map every task id in ``folder`` (default: :func:`dadbench.paths.task_dirs`, i.e.
-    ``$DADBENCH_TASKS``, ``./tasks`` and the bundled tasks; the first file of an id wins)
-    to its file."""
+    """Map every task id in ``folder`` to its file.
+
+    Parameters
+    ----------
+    folder : Path or None
+        Default: :func:`dadbench.paths.task_dirs`, i.e. ``$DADBENCH_TASKS``, ``./tasks``
+        and the bundled tasks; the first file of an id wins.
+
+    Returns
+    -------
+    dict
+        Id -> Path.
+    """
     out: dict[str, Path] = {}
     for d in [folder] if folder else task_dirs():
         for p in sorted(d.glob("*.toml")):
@@ -377,7 +449,22 @@ def discover_tasks(folder: Path | None = None) -> dict[str, Path]:
 
 
 def resolve_task_id(ref: str) -> Path:
-    """Resolve ``ref`` (id, bare name or path) to a task file."""
+    """Resolve ``ref`` (id, bare name or path) to a task file.
+
+    Parameters
+    ----------
+    ref : str
+        A task id, a bare name (its newest version) or a path.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    DadbenchError
+        An unknown task.
+    """
     if ref.endswith(".toml") or "/" in ref or "\\" in ref:
         return Path(ref)
     known = discover_tasks()
@@ -390,7 +477,17 @@ def resolve_task_id(ref: str) -> Path:
 
 
 def get_task(ref: str | Task) -> Task:
-    """Load a task by id, bare name or TOML path, validated."""
+    """Load a task by id, bare name or TOML path, validated.
+
+    Parameters
+    ----------
+    ref : str or Task
+        As :func:`resolve_task_id`, or a task (returned as it is).
+
+    Returns
+    -------
+    Task
+    """
     if isinstance(ref, Task):
         return ref
     return load_task(resolve_task_id(ref)).validate()

@@ -57,6 +57,8 @@ MAX_WINDOW = 26
 
 
 class RenderSpec(Strict):
+    """``[render]``: camera, image size and colour."""
+
     camera: str
     width: int = Field(32, gt=0, le=4096)
     height: int = Field(32, gt=0, le=4096)
@@ -64,22 +66,30 @@ class RenderSpec(Strict):
 
 
 class FramesSpec(Strict):
+    """``[frames]``: the rendered frame rate and which frames are kept."""
+
     fps: float = Field(25.0, gt=0, description="rendered frames per second of the video")
     keep: int = Field(5, ge=1, description="keep every n-th frame (the paper: 5)")
 
 
 class EpisodesSpec(Strict):
+    """``[episodes]``: the continuous runs, their length and warm-up."""
+
     count: int = Field(20, ge=4, description="continuous runs; the split is drawn over them")
     seconds: float = Field(40.0, gt=0, description="recorded length of each run")
     warmup: float = Field(2.0, ge=0, description="seconds simulated before recording")
 
 
 class WindowsSpec(Strict):
+    """``[windows]``: steps per training trajectory and their stride."""
+
     steps: int = Field(20, ge=3, le=MAX_WINDOW)
     stride: int | None = Field(None, ge=1, description="default: steps (no overlap)")
 
 
 class PCASpec(Strict):
+    """``[pca]``: the state dimension, or the share of variance it keeps."""
+
     components: int = Field(16, ge=1, description="the state dimension (with variance: "
                             "the most)")
     variance: float | None = Field(None, gt=0, le=1, allow_inf_nan=False,
@@ -88,6 +98,8 @@ class PCASpec(Strict):
 
 
 class DriveSpec(Strict):
+    """One ``[[drive]]`` table: an Ornstein-Uhlenbeck signal fed to its target."""
+
     target: str | list[str]
     mean: float | list[float] = 0.0
     std: float | list[float] = Field(0.0)
@@ -102,14 +114,18 @@ class DriveSpec(Strict):
 
     @property
     def targets(self) -> list[str]:
+        """The targets as a list."""
         return [self.target] if isinstance(self.target, str) else list(self.target)
 
     @property
     def width(self) -> int:
+        """Components of the signal: 3 for ``wind``, else 1."""
         return 3 if self.targets == ["wind"] else 1
 
 
 class VideoTaskSpec(Strict):
+    """A video task file (``kind = "video"``): every table above."""
+
     id: str
     kind: str = Field(pattern="^video$")
     model: str
@@ -133,23 +149,28 @@ class VideoTaskSpec(Strict):
     # --- the sampling, derived from the frames, episodes and windows ---------------------
     @property
     def dt(self) -> float:
+        """Seconds between recorded (kept) frames: ``keep / fps``."""
         return self.frames.keep / self.frames.fps
 
     @property
     def stride(self) -> int:
+        """Frames between window starts (default: the window length)."""
         return self.windows.stride or self.windows.steps
 
     @property
     def frames_per_episode(self) -> int:
+        """Kept frames of one full episode."""
         return int(round(self.episodes.seconds / self.dt))
 
     @property
     def windows_per_episode(self) -> int:
+        """Windows that fit in one full episode."""
         n = self.frames_per_episode - self.windows.steps
         return 0 if n < 0 else n // self.stride + 1
 
     @property
     def simulation(self) -> SimulationSpec:
+        """The sampling as a :class:`SimulationSpec`."""
         return SimulationSpec(dt=self.dt, steps=self.windows.steps,
                               trajectories=max(3, self.episodes.count * self.windows_per_episode))
 
@@ -166,14 +187,17 @@ class VideoTask(Task):
 
     @property
     def channel_names(self) -> list[str]:
+        """``pc1`` .. ``pc<components>``."""
         return [f"pc{i + 1}" for i in range(self.spec.pca.components)]
 
     @property
     def state_dim(self) -> int:
+        """``components`` (the most, with ``[pca] variance``)."""
         return self.spec.pca.components
 
     @property
     def frame_shape(self) -> tuple[int, ...]:
+        """``(height, width)``, or ``(height, width, 3)`` in colour."""
         r = self.spec.render
         return (r.height, r.width) + ((3,) if r.color == "rgb" else ())
 
@@ -195,6 +219,15 @@ class VideoTask(Task):
         The default is the task's ``episodes.count`` runs of ``episodes.seconds``. Fewer
         (or more) windows take ``E = max(4, ceil(K / w))`` episodes (``w`` windows fit in
         one), each only as long as its windows need, so that a small test dataset is cheap.
+
+        Parameters
+        ----------
+        trajectories : int or None
+            Windows wanted (default: the task's).
+
+        Returns
+        -------
+        tuple of int
         """
         s = self.spec
         w, T, stride = s.windows_per_episode, s.windows.steps, s.stride
@@ -206,6 +239,18 @@ class VideoTask(Task):
         return E, (per - 1) * stride + T, K
 
     def validate(self) -> VideoTask:
+        """Check the camera, the drives and the PCA size against the model.
+
+        Returns
+        -------
+        VideoTask
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            The first problem found, as one line naming the file and key.
+        """
         s, m, where = self.spec, self.model, self.path
         _ = self.substeps
         if mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, s.render.camera) < 0:
@@ -253,6 +298,7 @@ class VideoTask(Task):
         return self
 
     def describe(self) -> dict[str, Any]:
+        """As :meth:`Task.describe`, with the frame, the episodes and the PCA share."""
         out = super().describe()
         r = self.spec.render
         out.update(kind="video", source=f"video:{self.model_path.name}",
