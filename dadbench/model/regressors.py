@@ -75,12 +75,12 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : (n, n_features_in_) array
+        X : (n, d_in) array
             Inputs.
 
         Returns
         -------
-        (n, n_features_in_) array
+        (n, d_in) array
         """
         return (np.asarray(X, dtype=np.float64) - self.mean_) / self.scale_
 
@@ -99,7 +99,7 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : (n, n_features_in_) array
+        X : (n, d_in) array
             Inputs.
         out : (n, p) array or None
             Preallocated output.
@@ -115,7 +115,7 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : (n, n_features_in_) array
+        X : (n, d_in) array
             Inputs.
         out : (n, p) array or None
             Preallocated output.
@@ -178,7 +178,7 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
 
         Parameters
         ----------
-        X : (n, n_features_in_) array
+        X : (n, d_in) array
             Inputs.
         Y : (n, d_out) array
             Targets.
@@ -437,7 +437,7 @@ class RFFRidge(NormalEquationRidge):
 
         Parameters
         ----------
-        X : (n, n_features_in_) array
+        X : (n, d_in) array
             Inputs.
         out : (n, 2m + 1) array or None
             Preallocated output.
@@ -484,14 +484,14 @@ class LinearRidge(NormalEquationRidge):
 
         Parameters
         ----------
-        X : (n, n_features_in_) array
+        X : (n, d_in) array
             Inputs.
-        out : (n, n_features_in_ + 1) array or None
+        out : (n, d_in + 1) array or None
             Preallocated output.
 
         Returns
         -------
-        (n, n_features_in_ + 1) array
+        (n, d_in + 1) array
         """
         Z = self.standardize(X)
         if out is None:
