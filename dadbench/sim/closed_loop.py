@@ -42,18 +42,29 @@ def closed_loop(ctrl: Controller, initial_state: np.ndarray, nctrl: int, *,
 
     Parameters
     ----------
-    initial_state : (n, nstate) full-physics states.
-    nctrl : control periods to simulate.
-    forces : (n, nctrl, nv) generalized forces held over each period, or None.
-    record_until : record the states at control steps 0, r, 2r, ... up to this one
-        (default ``nctrl``), r = periods per recorded interval.
-    offsets : (n, nctrl, n_c) added to the commands before saturation, or None.
+    ctrl : Controller
+        The closed loop's controller.
+    initial_state : (n, nstate) array
+        Full-physics states.
+    nctrl : int
+        Control periods to simulate.
+    forces : (n, nctrl, nv) array or None
+        Generalized forces held over each period.
+    threads : int or None
+        MuJoCo threads (default: the machine's share).
+    record_until : int or None
+        Record the states at control steps 0, r, 2r, ... up to this one (default
+        ``nctrl``), r = periods per recorded interval.
+    offsets : (n, nctrl, n_c) array or None
+        Added to the commands before saturation.
 
     Returns
     -------
-    rec : dict of (n, T, ...) arrays ``qpos``, ``qvel``, ``act``, ``z`` (controller
-        state), and ``u`` (n, record_until, n_c): the applied command of each period.
-    final : dict of (n, ...) arrays, the state after ``nctrl`` periods.
+    rec : dict
+        (n, T, ...) arrays ``qpos``, ``qvel``, ``act``, ``z`` (controller state), and ``u``
+        (n, record_until, n_c): the applied command of each period.
+    final : dict
+        (n, ...) arrays, the state after ``nctrl`` periods.
     """
     # mujoco.batch is a submodule `import mujoco` does not load; only this fast path needs it
     from mujoco import batch as mj_batch
@@ -97,7 +108,28 @@ def closed_loop(ctrl: Controller, initial_state: np.ndarray, nctrl: int, *,
 def closed_loop_plain(ctrl: Controller, initial_state: np.ndarray, nctrl: int, *,
                       forces: np.ndarray | None = None, record_until: int | None = None,
                       offsets: np.ndarray | None = None):
-    """Reference for :func:`closed_loop`: one trajectory and one period at a time."""
+    """Reference for :func:`closed_loop`: one trajectory and one period at a time.
+
+    Parameters
+    ----------
+    ctrl : Controller
+        The controller.
+    initial_state : (n, nstate) array
+        Full-physics states.
+    nctrl : int
+        Control periods.
+    forces : (n, nctrl, nv) array or None
+        Generalized forces.
+    record_until : int or None
+        As :func:`closed_loop`.
+    offsets : (n, nctrl, n_c) array or None
+        Command offsets.
+
+    Returns
+    -------
+    rec, final : dict
+        As :func:`closed_loop`.
+    """
     m = ctrl.task.model
     d = mujoco.MjData(m)
     n = initial_state.shape[0]
@@ -134,17 +166,37 @@ def draw_converged(ctrl: Controller, states: np.ndarray,
 
     Parameters
     ----------
-    states : (K, nstate) first draws (not modified).
-    resample : ``n -> (n, nstate)`` fresh draws, or None (a non-converging start is then
-        an error).
-    where : names the task in errors.
-    record_until : control periods recorded of the check run (see :func:`closed_loop`).
+    ctrl : Controller
+        The controller.
+    states : (K, nstate) array
+        First draws (not modified).
+    resample : callable or None
+        ``n -> (n, nstate)`` fresh draws, or None (a non-converging start is then an
+        error).
+    where : str
+        Names the task in errors.
+    record_until : int
+        Control periods recorded of the check run (see :func:`closed_loop`).
+    threads : int or None
+        MuJoCo threads.
+    progress : callable or None
+        Progress callback.
 
     Returns
     -------
-    states : (K, nstate) the accepted starts.
-    rec : the check run's records of the accepted starts (see :func:`closed_loop`).
-    drawn, rejected : how many starts were drawn and rejected in all.
+    states : (K, nstate) array
+        The accepted starts.
+    rec : dict
+        The check run's records of the accepted starts (see :func:`closed_loop`).
+    drawn : int
+        Starts drawn in all.
+    rejected : int
+        Starts rejected in all.
+
+    Raises
+    ------
+    DivergenceError
+        A start that does not converge without ``resample``, or too many redraw rounds.
     """
     states = states.copy()
     K = states.shape[0]
@@ -192,18 +244,32 @@ def simulate_closed_loop(task: Task, ctrl: Controller, initial_state: np.ndarray
 
     Parameters
     ----------
-    ctrl : the task's controller, or an ``lqr`` policy's.
-    initial_state : (K, nstate) full-physics states.
-    rng : process-noise stream.
-    resample : ``n -> (n, nstate)`` fresh starts (see :func:`draw_converged`).
-    offsets : (K, (T-1) * periods_per_record, n_c), optional
+    task : Task
+        The task.
+    ctrl : Controller
+        The task's controller, or an ``lqr`` policy's.
+    initial_state : (K, nstate) array
+        Full-physics states.
+    rng : numpy.random.Generator
+        Process-noise stream.
+    resample : callable or None
+        ``n -> (n, nstate)`` fresh starts (see :func:`draw_converged`).
+    threads : int or None
+        MuJoCo threads.
+    progress : callable or None
+        Progress callback.
+    offsets : (K, (T-1) * periods_per_record, n_c) array or None
         Added to every command (an lqr policy's excitation); the convergence check of
         the starts is run without them, as without process noise.
 
     Returns
     -------
-    SimBatch flattened over (K*T) in (k, t) order, the metadata dict, and the applied
-    commands (K, (T-1) * periods_per_record, n_c).
+    batch : SimBatch
+        Flattened over (K*T) in (k, t) order.
+    meta : dict
+        The metadata.
+    commands : (K, (T-1) * periods_per_record, n_c) array
+        The applied commands.
     """
     T = task.spec.simulation.steps
     K = initial_state.shape[0]

@@ -35,7 +35,13 @@ def install() -> None:
 
 
 def drain() -> tuple[int, list[str]]:
-    """How many warnings came since the last call, and the first of them (then forget)."""
+    """How many warnings came since the last call, and the first of them (then forget).
+
+    Returns
+    -------
+    count : int
+    msgs : list of str
+    """
     with _LOCK:
         out = (_COUNT[0], list(_SEEN))
         _SEEN.clear()
@@ -44,8 +50,21 @@ def drain() -> tuple[int, list[str]]:
 
 
 def summary(count: int, msgs: list[str]) -> str:
-    """One line: the count and the first distinct messages, without the step-specific
-    tail (``Time = ...``)."""
+    """One line: the count and the first distinct messages, without their step-specific tail.
+
+    The tail is ``Time = ...``.
+
+    Parameters
+    ----------
+    count : int
+        Warnings.
+    msgs : list of str
+        Their first messages.
+
+    Returns
+    -------
+    str
+    """
     kinds: list[str] = []
     for m in msgs:
         head = m.split(" Time =")[0].strip()
@@ -62,6 +81,11 @@ def captured(*, quiet_on_error: bool = True):
     When the block raises (a :class:`~dadbench.errors.DivergenceError`, say), its error
     line already says what went wrong, so the warnings are dropped unless
     ``quiet_on_error`` is false.
+
+    Parameters
+    ----------
+    quiet_on_error : bool
+        Drop the warnings when the block raises.
     """
     install()
     drain()

@@ -36,7 +36,18 @@ def gl_backend() -> str:
 
 
 def gl_context():
-    """The process's offscreen GL context (made once, then made current again)."""
+    """The process's offscreen GL context (made once, then made current again).
+
+    Returns
+    -------
+    object
+        The ``mujoco.egl`` or ``mujoco.osmesa`` context.
+
+    Raises
+    ------
+    DadbenchError
+        When no offscreen GL is available (the line names ``MUJOCO_GL``).
+    """
     backend = gl_backend()
     ctx = _CONTEXT.get(backend)
     if ctx is None:
@@ -58,9 +69,22 @@ def gl_context():
 
 
 class FrameRenderer:
-    """Offscreen frames of one camera: ``render(model, data)`` -> uint8 (H, W) or (H, W, 3).
+    """Offscreen frames of one camera: ``render(data)`` -> uint8 (H, W) or (H, W, 3).
 
     Gray frames are the ITU-R 601 luma of the RGB frame, rounded.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The scene.
+    camera : str
+        The camera's name.
+    width : int
+        Frame width.
+    height : int
+        Frame height.
+    color : {"gray", "rgb"}
+        Frame colour.
     """
 
     def __init__(self, model: mujoco.MjModel, *, camera: str, width: int, height: int,
@@ -78,6 +102,17 @@ class FrameRenderer:
         self._rgb = np.empty((self.height, self.width, 3), np.uint8)
 
     def render(self, data: mujoco.MjData) -> np.ndarray:
+        """The frame of ``data``'s current state.
+
+        Parameters
+        ----------
+        data : mujoco.MjData
+            The simulation.
+
+        Returns
+        -------
+        (H, W) or (H, W, 3) uint8 array
+        """
         mujoco.mjv_updateScene(self.model, data, self.option, None, self.camera,
                                mujoco.mjtCatBit.mjCAT_ALL, self.scene)
         mujoco.mjr_render(self.rect, self.scene, self.context)
@@ -95,6 +130,15 @@ class Drive:
     ``x_{k+1} = mean + a (x_k - mean) + std sqrt(1 - a^2) n_k`` with
     ``a = exp(-h / tau)``, ``h = 1 / fps``: stationary, std ``std``, correlation time
     ``tau``; the first value is drawn from the stationary law.
+
+    Parameters
+    ----------
+    task : VideoTask
+        The task (its ``[[drive]]`` tables).
+    rng : numpy.random.Generator
+        The episode's stream.
+    model : mujoco.MjModel or None
+        The model the wind is written to (default: the task's).
     """
 
     def __init__(self, task: VideoTask, rng: np.random.Generator, *,
@@ -111,7 +155,13 @@ class Drive:
             self.parts.append([mean, std, a, ids, x])
 
     def apply(self, data: mujoco.MjData) -> None:
-        """Set the current values (wind, controls) on ``model`` / ``data``."""
+        """Set the current values (wind, controls) on ``model`` / ``data``.
+
+        Parameters
+        ----------
+        data : mujoco.MjData
+            The simulation (its controls).
+        """
         for _mean, _std, _a, ids, x in self.parts:
             if ids:
                 data.ctrl[ids] = x[0]
@@ -119,6 +169,7 @@ class Drive:
                 self.model.opt.wind[:] = x
 
     def advance(self) -> None:
+        """Step every signal by one rendered frame."""
         for part in self.parts:
             mean, std, a, _ids, x = part
             part[4] = mean + a * (x - mean) + std * np.sqrt(1 - a * a) * self.rng.normal(
@@ -126,14 +177,50 @@ class Drive:
 
 
 def episode_rng(seed: int, episode: int) -> np.random.Generator:
-    """The drive's stream of episode ``episode`` of dataset seed ``seed``."""
+    """The drive's stream of episode ``episode`` of dataset seed ``seed``.
+
+    Parameters
+    ----------
+    seed : int
+        Dataset seed.
+    episode : int
+        Episode index.
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
     return seeding.rng(seed, "video", "episode", int(episode))
 
 
 def physics_episode(task: VideoTask, model: mujoco.MjModel, episode: int, frames: int, *,
                     seed: int) -> np.ndarray:
-    """Step episode ``episode`` of seed ``seed`` on ``model`` (the task's model or a copy:
-    the drive writes ``model.opt.wind``); the qpos (N, nq) of its kept frames."""
+    """Step episode ``episode`` of seed ``seed`` on ``model``; the qpos of its kept frames.
+
+    ``model`` is the task's model or a copy: the drive writes ``model.opt.wind``.
+
+    Parameters
+    ----------
+    task : VideoTask
+        The task.
+    model : mujoco.MjModel
+        The model stepped.
+    episode : int
+        Episode index.
+    frames : int
+        Kept frames.
+    seed : int
+        Dataset seed.
+
+    Returns
+    -------
+    (N, nq) array
+
+    Raises
+    ------
+    DivergenceError
+        When the scene becomes unstable.
+    """
     s = task.spec
     sub, keep = task.substeps, s.frames.keep
     warm = int(round(s.episodes.warmup * s.frames.fps))
@@ -165,10 +252,26 @@ def simulate_episodes(task: VideoTask, episodes: int, frames: int, *, seed: int,
     (:func:`render_qpos`). Episode ``e`` depends only on ``(seed, e)``, so the result is
     the same for any thread count (tested against ``threads=1``).
 
+    Parameters
+    ----------
+    task : VideoTask
+        The task.
+    episodes : int
+        Episodes E.
+    frames : int
+        Kept frames per episode N.
+    seed : int
+        Dataset seed.
+    threads : int or None
+        Physics threads.
+    progress : callable or None
+        Progress callback.
+
     Returns
     -------
-    frames : (E, N, H, W) or (E, N, H, W, 3) uint8
-    qpos : (E, N, nq) float64, the physics state of every kept frame
+    frames : (E, N, H, W) or (E, N, H, W, 3) uint8 array
+    qpos : (E, N, nq) float64 array
+        The physics state of every kept frame.
     """
     n = max(1, min(int(threads or min(2, os.cpu_count() or 1)), episodes))
     models = [task.model] + [copy.copy(task.model) for _ in range(n - 1)]
@@ -195,7 +298,19 @@ def simulate_episodes(task: VideoTask, episodes: int, frames: int, *, seed: int,
 
 
 def render_qpos(task: VideoTask, qpos: np.ndarray) -> np.ndarray:
-    """Re-render frames (..., H, W[, 3]) from stored physics states ``qpos`` (..., nq)."""
+    """Re-render frames from stored physics states ``qpos``.
+
+    Parameters
+    ----------
+    task : VideoTask
+        The task.
+    qpos : (..., nq) array
+        Physics states.
+
+    Returns
+    -------
+    (..., H, W) or (..., H, W, 3) uint8 array
+    """
     s, m = task.spec, task.model
     rend = FrameRenderer(m, camera=s.render.camera, width=s.render.width,
                          height=s.render.height, color=s.render.color)

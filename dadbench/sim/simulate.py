@@ -36,11 +36,22 @@ def sample_initial_state(task: Task, rng: np.random.Generator, n: int) -> np.nda
     """Draw ``n`` initial full-physics states from the task's uniform ranges.
 
     Draws in the order the TOML lists them: ``qpos`` offsets, ``attitude`` rotations,
-    ``qvel``, then actuator activations ``act`` (see :class:`~dadbench.tasks.spec.InitialStateSpec`).
+    ``qvel``, then actuator activations ``act`` (see
+    :class:`~dadbench.tasks.spec.InitialStateSpec`).
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    rng : numpy.random.Generator
+        The init stream.
+    n : int
+        States.
 
     Returns
     -------
-    (n, nstate) array in ``mjSTATE_FULLPHYSICS`` layout.
+    (n, nstate) array
+        In ``mjSTATE_FULLPHYSICS`` layout.
     """
     m = task.model
     data = mujoco.MjData(m)
@@ -96,9 +107,21 @@ def process_forces(task: Task, rng: np.random.Generator, n: int,
     An interval is a recorded one for an open loop and a control period for a closed
     loop.
 
+    Parameters
+    ----------
+    task : Task
+        The task (its ``[noise] process``).
+    rng : numpy.random.Generator
+        The process stream.
+    n : int
+        Trajectories.
+    intervals : int
+        Intervals per trajectory.
+
     Returns
     -------
-    (n, intervals, nv) array, or ``None`` when the task has no process noise.
+    (n, intervals, nv) array or None
+        ``None`` when the task has no process noise.
     """
     std = task.spec.noise.process
     if std == 0:
@@ -130,13 +153,21 @@ def simulate_open_loop(task: Task, initial_state: np.ndarray, forces: np.ndarray
 
     Parameters
     ----------
-    initial_state : (n, nstate) full-physics states.
-    forces : (n, T-1, nv) generalized forces, each held over its interval, or None.
-    inputs : (n, T-1, n_u) the policy's inputs, each held over its interval, or None.
+    task : Task
+        The task.
+    initial_state : (n, nstate) array
+        Full-physics states.
+    forces : (n, T-1, nv) array or None
+        Generalized forces, each held over its interval.
+    inputs : (n, T-1, n_u) array or None
+        The policy's inputs, each held over its interval.
+    threads : int or None
+        MuJoCo threads.
 
     Returns
     -------
-    (n, T, nstate) recorded full-physics states, the initial state included.
+    (n, T, nstate) array
+        Recorded full-physics states, the initial state included.
     """
     m = task.model
     T, sub = task.spec.simulation.steps, task.substeps
@@ -157,7 +188,23 @@ def simulate_open_loop(task: Task, initial_state: np.ndarray, forces: np.ndarray
 
 def simulate_plain(task: Task, initial_state: np.ndarray, forces: np.ndarray | None, *,
                    inputs: np.ndarray | None = None) -> np.ndarray:
-    """Reference: one interval at a time in Python. Same output as the fast path."""
+    """Reference: one interval at a time in Python. Same output as the fast path.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    initial_state : (n, nstate) array
+        Full-physics states.
+    forces : (n, T-1, nv) array or None
+        Generalized forces.
+    inputs : (n, T-1, n_u) array or None
+        The policy's inputs.
+
+    Returns
+    -------
+    (n, T, nstate) array
+    """
     m = task.model
     d = mujoco.MjData(m)
     T, sub = task.spec.simulation.steps, task.substeps
@@ -176,7 +223,19 @@ def simulate_plain(task: Task, initial_state: np.ndarray, forces: np.ndarray | N
 
 
 def gym_seeds(rng: np.random.Generator, n: int) -> np.ndarray:
-    """The ``reset(seed=...)`` of each of ``n`` trajectories of a gymnasium source."""
+    """The ``reset(seed=...)`` of each of ``n`` trajectories of a gymnasium source.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The init stream.
+    n : int
+        Trajectories.
+
+    Returns
+    -------
+    (n,) int array
+    """
     return rng.integers(0, 2**31 - 1, size=n)
 
 
@@ -186,12 +245,29 @@ def collect_gym(task: Task, seeds: np.ndarray, inputs: np.ndarray | None,
 
     Each trajectory starts from ``env.reset(seed=seeds[k])`` and applies ``inputs[k, t]``
     with :func:`~dadbench.sim.step.gym_step` (the env's frame skip), with the process
-    forces ``forces[k, t]`` (n, T-1, nv), if any, held over the step. The env's ``terminated`` flag does not stop the
-    trajectory (see :mod:`dadbench.tasks.sources`); the step at which it first fired is returned.
+    forces ``forces[k, t]``, if any, held over the step. The env's ``terminated`` flag
+    does not stop the trajectory (see :mod:`dadbench.tasks.sources`); the step at which it
+    first fired is returned.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    seeds : (K,) int array
+        Reset seeds.
+    inputs : (K, T-1, n_u) array or None
+        The policy's inputs.
+    forces : (K, T-1, nv) array or None
+        Process forces.
+    progress : callable or None
+        Progress callback.
 
     Returns
     -------
-    SimBatch flattened over (K*T), and terminated_at (K,) int (-1: never).
+    batch : SimBatch
+        Flattened over (K*T).
+    terminated_at : (K,) int array
+        -1: never.
     """
     env = task.gym_env
     data = env.unwrapped.data

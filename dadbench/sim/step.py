@@ -23,9 +23,19 @@ def step_interval(model: mujoco.MjModel, data: mujoco.MjData, substeps: int, *,
 
     Parameters
     ----------
-    ids, u : the driven actuators and their commands (n_u,); the other actuators are
-        set to 0. Without ``u``, ``data.ctrl`` is left as it is.
-    qfrc : (nv,) generalized forces held in ``qfrc_applied``, or None (left as it is).
+    model : mujoco.MjModel
+        The model.
+    data : mujoco.MjData
+        The simulation, stepped in place.
+    substeps : int
+        MuJoCo steps.
+    ids : (n_u,) int array or None
+        The driven actuators.
+    u : (n_u,) array or None
+        Their commands; the other actuators are set to 0. Without ``u``, ``data.ctrl`` is
+        left as it is.
+    qfrc : (nv,) array or None
+        Generalized forces held in ``qfrc_applied`` (None: left as it is).
     """
     if u is not None:
         data.ctrl[:] = 0.0
@@ -43,13 +53,25 @@ def closed_loop_step(ctrl: Controller, model: mujoco.MjModel, data: mujoco.MjDat
 
     Parameters
     ----------
-    z : (1, state_dim) controller state before the period.
-    offset : (1, n_c) added to the commands before saturation, or None.
-    qfrc : (nv,) generalized forces held over the period, or None.
+    ctrl : Controller
+        The controller.
+    model : mujoco.MjModel
+        The model.
+    data : mujoco.MjData
+        The simulation, stepped in place.
+    z : (1, state_dim) array
+        Controller state before the period.
+    offset : (1, n_c) array or None
+        Added to the commands before saturation.
+    qfrc : (nv,) array or None
+        Generalized forces held over the period.
 
     Returns
     -------
-    The applied commands (n_c,) and the controller state after the period (1, state_dim).
+    u : (n_c,) array
+        The applied commands.
+    z : (1, state_dim) array
+        The controller state after the period.
     """
     x = (data.qpos[None].copy(), data.qvel[None].copy(), data.act[None].copy())
     u, z = ctrl.law(*x, z, offset)
@@ -60,7 +82,21 @@ def closed_loop_step(ctrl: Controller, model: mujoco.MjModel, data: mujoco.MjDat
 def gym_step(env, action: np.ndarray, qfrc: np.ndarray | None = None) -> bool:
     """One ``env.step`` of a Gymnasium env, with ``qfrc`` held in ``qfrc_applied``.
 
-    The action is cast to the env's action dtype first. Returns ``terminated``.
+    The action is cast to the env's action dtype first.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        A MuJoCo env.
+    action : array
+        The action.
+    qfrc : (nv,) array or None
+        Generalized forces.
+
+    Returns
+    -------
+    bool
+        ``terminated``.
     """
     if qfrc is not None:
         env.unwrapped.data.qfrc_applied[:] = qfrc

@@ -31,11 +31,37 @@ if TYPE_CHECKING:
 def simulate_task(task: Task, K: int, streams: DatasetStreams, *, threads: int | None = None, progress=None,
                   inputs: np.ndarray | None = None
                   ) -> tuple[SimBatch, np.ndarray | None, dict[str, Any]]:
-    """The clean trajectories (SimBatch over K*T), the inputs (or None) and the metadata.
+    """The clean trajectories, the inputs and the metadata of ``K`` trajectories of ``task``.
 
-    ``streams``: the dataset's (its ``init``, ``process`` and ``policy`` are drawn from
-    here). ``inputs``, when given, replaces the policy's inputs (see
-    :func:`~dadbench.data.generate.replay`).
+    Parameters
+    ----------
+    task : Task
+        The task.
+    K : int
+        Trajectories.
+    streams : DatasetStreams
+        The dataset's (its ``init``, ``process`` and ``policy`` are drawn from here).
+    threads : int or None
+        MuJoCo threads.
+    progress : callable or None
+        Progress callback.
+    inputs : (K, T-1, n_u) array or None
+        When given, replaces the policy's inputs (see
+        :func:`~dadbench.data.generate.replay`).
+
+    Returns
+    -------
+    batch : SimBatch
+        Over K*T.
+    inputs : array or None
+        The recorded inputs.
+    meta : dict
+        The metadata.
+
+    Raises
+    ------
+    DadbenchError
+        Replayed inputs for a closed-loop (lqr) policy, whose starts are redrawn.
     """
     T = task.spec.simulation.steps
     rng_init, rng_proc, rng_policy = streams.init, streams.process, streams.policy
