@@ -28,7 +28,21 @@ if TYPE_CHECKING:
 
 
 def cache_key(task: Task, seed: int, trajectories: int) -> str:
-    """The cache file name of a dataset: spec hash, seed, count and generator version."""
+    """The cache file name of a dataset: spec hash, seed, count and generator version.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    seed : int
+        The dataset seed.
+    trajectories : int
+        The trajectory count K.
+
+    Returns
+    -------
+    str
+    """
     h = hashlib.sha256()
     h.update(task.spec_hash.encode())
     h.update(f"|seed={int(seed)}|K={int(trajectories)}|gen={GENERATOR_VERSION}".encode())
@@ -40,9 +54,26 @@ def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
                      progress=None) -> tuple[Dataset, dict[str, Any]]:
     """Return the task's dataset for ``seed``, from the cache when it is there.
 
+    Parameters
+    ----------
+    task : Task
+        The task.
+    seed : int
+        The dataset seed.
+    trajectories : int or None
+        Overrides the task's trajectory count.
+    cache : str, Path or None
+        The cache folder (default: :func:`dadbench.paths.cache_dir`).
+    use_cache : bool
+        Read and write the cache (False: always generate, write nothing).
+    progress : callable or None
+        Progress callback.
+
     Returns
     -------
-    (dataset, info) where ``info`` says whether it was a cache hit and where it lives.
+    dataset : Dataset
+    info : dict
+        Whether it was a cache hit (or regenerated) and where it lives.
     """
     K = int(trajectories or task.spec.simulation.trajectories)
     folder = cache_dir(cache) / task.id
@@ -82,9 +113,19 @@ def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
 
 
 def drop_entry(path: Path, made: list[Path] = ()) -> None:
-    """After a failed write (a full disk): no entry of ``path`` is left, neither a pair
-    that only looks complete nor the old (corrupt) one it was to replace, and the folders
-    the write created (``made``, deepest first) are removed while empty."""
+    """After a failed write (a full disk), leave no entry of ``path``.
+
+    Neither a pair that only looks complete nor the old (corrupt) one it was to replace is
+    left, and the folders the write created (``made``, deepest first) are removed while
+    empty.
+
+    Parameters
+    ----------
+    path : Path
+        The entry's .npz.
+    made : list of Path
+        Folders the write created.
+    """
     for p in (path, path.with_suffix(".json")):
         try:
             if p.is_file() or p.is_symlink():

@@ -74,12 +74,34 @@ class Dataset:
         self.inputs = as_inputs(self.inputs)
 
     def part(self, name: str, *, clean: bool = False) -> np.ndarray:
-        """The trajectories of split ``name`` (observations, or clean states)."""
+        """The trajectories of split ``name`` (observations, or clean states).
+
+        Parameters
+        ----------
+        name : str
+            ``"train"``, ``"val"``, ``"test"`` or ``"shift"``.
+        clean : bool
+            The clean states instead of the observations.
+
+        Returns
+        -------
+        (n, T, d) array
+        """
         src = self.states if clean else self.obs
         return src[self.splits[name]]
 
     def part_inputs(self, name: str) -> np.ndarray | None:
-        """The inputs (n, T-1, n_u) of split ``name``, or ``None`` when autonomous."""
+        """The inputs of split ``name``, or ``None`` when autonomous.
+
+        Parameters
+        ----------
+        name : str
+            The split.
+
+        Returns
+        -------
+        (n, T-1, n_u) array or None
+        """
         return None if self.inputs is None else self.inputs[self.splits[name]]
 
     @property
@@ -89,6 +111,7 @@ class Dataset:
 
     @property
     def shape(self) -> tuple[int, int, int]:
+        """``(K, T, d)``."""
         return tuple(self.states.shape)  # type: ignore[return-value]
 
     @property
@@ -108,6 +131,12 @@ class Dataset:
         return h.hexdigest()[:16]
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """The arrays of the dataset's ``.npz``, by their names in the file.
+
+        Returns
+        -------
+        dict
+        """
         out = {"states": self.states, "obs": self.obs}
         out.update({f"split_{s}": self.splits[s] for s in (*SPLITS, *OPTIONAL_SPLITS)
                     if s in self.splits})
@@ -118,10 +147,28 @@ class Dataset:
 
 
 def split_sizes(K: int, split) -> dict[str, int]:
-    """The sizes of the train / val / test splits of ``K`` trajectories under ``split``
-    (a task's ``[split]``), without drawing anything; a ``K`` too small to split is a
-    :class:`~dadbench.errors.DadbenchError`. They follow from ``K`` alone, so they are
-    known before any data is generated."""
+    """The sizes of the train / val / test splits of ``K`` trajectories under ``split``.
+
+    Nothing is drawn. They follow from ``K`` alone, so they are known before any data is
+    generated.
+
+    Parameters
+    ----------
+    K : int
+        Trajectories.
+    split : SplitSpec
+        A task's ``[split]``.
+
+    Returns
+    -------
+    dict
+        Split name -> size.
+
+    Raises
+    ------
+    DadbenchError
+        A ``K`` too small to split.
+    """
     if K < 3:
         raise DadbenchError(f"{K} trajectories leave too few to split train/val/test: "
                             "use more trajectories (tuning needs 2 for training)")
@@ -136,8 +183,24 @@ def split_sizes(K: int, split) -> dict[str, int]:
 
 
 def make_splits(K: int, split, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    """Split ``K`` trajectory indices at random into train / val / test (sizes:
-    :func:`split_sizes`)."""
+    """Split ``K`` trajectory indices at random into train / val / test.
+
+    The sizes are :func:`split_sizes`'s.
+
+    Parameters
+    ----------
+    K : int
+        Trajectories.
+    split : SplitSpec
+        A task's ``[split]``.
+    rng : numpy.random.Generator
+        The split stream.
+
+    Returns
+    -------
+    dict
+        Split name -> sorted indices.
+    """
     sizes = split_sizes(K, split)
     n_train, n_val = sizes["train"], sizes["val"]
     perm = rng.permutation(K)  # after the size checks: a bad K allocates nothing
@@ -163,16 +226,43 @@ FILE_FIELDS = ("dataset_hash", "npz_sha256", "shape", "cache_key", "meta_sha256"
 
 
 def meta_checksum(meta: dict[str, Any]) -> str:
-    """SHA-256 of a sidecar's content without its own ``meta_sha256`` (canonical JSON)."""
+    """SHA-256 of a sidecar's content without its own ``meta_sha256`` (canonical JSON).
+
+    Parameters
+    ----------
+    meta : dict
+        The sidecar.
+
+    Returns
+    -------
+    str
+    """
     body = {k: v for k, v in to_jsonable(meta).items() if k != "meta_sha256"}
     text = json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def check_dataset_path(path: str | Path) -> Path:
-    """Refuse a dataset path where a folder stands in place of the .npz or its sidecar
-    (a rename over a folder fails with a misleading error); returns the sidecar's path.
-    Cheap: ``dadbench generate`` calls it before the long work too."""
+    """Refuse a dataset path where a folder stands in place of the .npz or its sidecar.
+
+    A rename over a folder fails with a misleading error. Cheap: ``dadbench generate``
+    calls it before the long work too.
+
+    Parameters
+    ----------
+    path : str or Path
+        The .npz path.
+
+    Returns
+    -------
+    Path
+        The sidecar's path.
+
+    Raises
+    ------
+    DadbenchError
+        A folder in the way.
+    """
     path = Path(path)
     side = path.with_suffix(".json")
     for p in (path, side):
@@ -191,6 +281,25 @@ def save_dataset(ds: Dataset, path: str | Path, *, cache_key: str | None = None
     checksum (``meta_sha256``: an edited channel name is caught). Both files are written
     to temporaries first and renamed together (:func:`~dadbench.fileio.atomic_write_group`):
     an error or interrupt leaves neither.
+
+    Parameters
+    ----------
+    ds : Dataset
+        The dataset.
+    path : str or Path
+        The .npz path.
+    cache_key : str or None
+        The cache key of a cache file.
+
+    Returns
+    -------
+    npz : Path
+    sidecar : Path
+
+    Raises
+    ------
+    ValueError
+        An object array.
     """
     path = Path(path)
     if path.suffix != ".npz":
@@ -218,6 +327,19 @@ def load_dataset(path: str | Path, *, verify: bool = True,
     A plain ``.npz`` with the arrays ``states``, ``obs``, ``split_train``, ``split_val``,
     ``split_test`` loads too (no sidecar needed unless ``require_sidecar``). Object
     arrays are refused: they would need pickle, which can run code.
+
+    Parameters
+    ----------
+    path : str or Path
+        The .npz.
+    verify : bool
+        Check the checksums of the sidecar.
+    require_sidecar : bool
+        Refuse a file without its sidecar.
+
+    Returns
+    -------
+    Dataset
 
     Raises
     ------
@@ -304,7 +426,21 @@ def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None,
                      n_inputs: int | None = None) -> None:
     """Reject a dataset with a bad shape or non-finite values, with a one-line error.
 
-    ``state_dim`` and ``n_inputs`` (when given) must match the task's.
+    Parameters
+    ----------
+    ds : Dataset
+        The dataset.
+    source : str
+        Names it in errors.
+    state_dim : int or None
+        The task's state width, which the dataset's must match.
+    n_inputs : int or None
+        The task's input width, which the dataset's must match.
+
+    Raises
+    ------
+    DadbenchError
+        The first problem found.
     """
     for name in ("states", "obs"):
         a = getattr(ds, name)
@@ -366,8 +502,14 @@ def validate_dataset(ds: Dataset, *, source: str, state_dim: int | None = None,
 class CorruptCache(DadbenchError):
     """A dataset file that fails its checksum or cannot be read.
 
-    ``problem`` is what is wrong; the message adds ``fix``. The cache regenerates such
-    files with a warning; a user-supplied file is an error.
+    The cache regenerates such files with a warning; a user-supplied file is an error.
+
+    Parameters
+    ----------
+    problem : str
+        What is wrong.
+    fix : str
+        What to do, added to the message.
     """
 
     def __init__(self, problem: str, fix: str = "regenerate it"):

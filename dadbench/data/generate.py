@@ -38,15 +38,21 @@ def generate(task: Task, *, seed: int, trajectories: int | None = None, threads:
     Parameters
     ----------
     task : Task
+        The task.
     seed : int
         Seeds every random draw (initial states, process and sensor noise, split, policy).
     trajectories : int, optional
         Overrides the task's trajectory count ``K``.
+    threads : int or None
+        MuJoCo threads.
+    progress : callable or None
+        Progress callback.
 
     Returns
     -------
-    Dataset with ``states`` and ``obs`` of shape (K, T, d), and ``inputs`` (K, T-1, n_u)
-    for a controlled task (``None`` for an autonomous one).
+    Dataset
+        ``states`` and ``obs`` of shape (K, T, d), and ``inputs`` (K, T-1, n_u) for a
+        controlled task (``None`` for an autonomous one).
     """
     check_dataset_budget(task, trajectories)  # memory, steps, frames: before any work
     if task.kind == "video":  # rendered frames -> PCA coefficients (dadbench.data.video)
@@ -96,11 +102,33 @@ def generate(task: Task, *, seed: int, trajectories: int | None = None, threads:
 
 def append_shift(task: Task, seed: int, clean: np.ndarray, obs: np.ndarray,
                  U: np.ndarray | None, *, threads: int | None = None):
-    """Simulate ``task``'s shifted twin (:func:`~dadbench.tasks.shift.shifted_task`) and
-    append its trajectories; returns ``clean``, ``obs``, ``U`` and the shift split's indices.
+    """Simulate ``task``'s shifted twin and append its trajectories.
 
-    Its sensor noise has the in-distribution channel scale (the same sensor), drawn from
-    the shifted seed's own stream.
+    The twin is :func:`~dadbench.tasks.shift.shifted_task`'s. Its sensor noise has the
+    in-distribution channel scale (the same sensor), drawn from the shifted seed's own
+    stream.
+
+    Parameters
+    ----------
+    task : Task
+        The task (with a ``[shift]`` table).
+    seed : int
+        The dataset seed.
+    clean : (K, T, d) array
+        Clean states so far.
+    obs : (K, T, d) array
+        Observations so far.
+    U : (K, T-1, n_u) array or None
+        Inputs so far.
+    threads : int or None
+        MuJoCo threads.
+
+    Returns
+    -------
+    clean, obs, U : arrays
+        With the shifted trajectories appended.
+    shift : int array
+        The shift split's indices.
     """
     twin = shifted_task(task)
     sh = task.spec.shift
@@ -120,8 +148,28 @@ def append_shift(task: Task, seed: int, clean: np.ndarray, obs: np.ndarray,
 
 
 def observe_checked(task: Task, batch: SimBatch, K: int, T: int) -> np.ndarray:
-    """The task's state vectors (K, T, d) of ``batch``; non-finite or huge values are a
-    :class:`~dadbench.errors.DivergenceError`."""
+    """The task's state vectors of ``batch``; non-finite or huge values are an error.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    batch : SimBatch
+        Simulator states over K*T.
+    K : int
+        Trajectories.
+    T : int
+        States per trajectory.
+
+    Returns
+    -------
+    (K, T, d) array
+
+    Raises
+    ------
+    DivergenceError
+        Non-finite or huge values.
+    """
     clean = task.observe(batch).reshape(K, T, -1)
     # MuJoCo calls a value beyond mjMAXVAL (1e10) unstable; auto-reset is off (Task.model)
     sane = np.isfinite(clean) & (np.abs(clean) < mujoco.mjMAXVAL)
@@ -136,11 +184,27 @@ def observe_checked(task: Task, batch: SimBatch, K: int, T: int) -> np.ndarray:
 
 
 def replay(task: Task, dataset: Dataset) -> np.ndarray:
-    """Re-simulate ``dataset``'s clean states (K, T, d) from its seed, applying its
-    *recorded* inputs instead of the policy (the true simulator, not a model).
+    """Re-simulate ``dataset``'s clean states from its seed, applying its *recorded* inputs.
 
-    For a dataset made by :func:`generate` this reproduces ``dataset.states`` bit for bit;
-    an input array edited by hand gives that input's true response.
+    The inputs replace the policy (the true simulator, not a model). For a dataset made by
+    :func:`generate` this reproduces ``dataset.states`` bit for bit; an input array edited
+    by hand gives that input's true response.
+
+    Parameters
+    ----------
+    task : Task
+        The dataset's task.
+    dataset : Dataset
+        The dataset.
+
+    Returns
+    -------
+    (K, T, d) array
+
+    Raises
+    ------
+    DadbenchError
+        No seed in the metadata, or a length or input width other than the task's.
     """
     seed = dataset.meta.get("seed")
     if seed is None:

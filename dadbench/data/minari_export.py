@@ -55,9 +55,22 @@ def _minari():
 
 
 def dataset_id(task_id: str, seed: int) -> str:
-    """``dadbench/<task name>/seed<seed>-v<task version>``: Minari's
-    ``namespace/env_name/dataset_name-vN`` syntax (``pendulum-v0``, seed 3 ->
-    ``dadbench/pendulum/seed3-v0``)."""
+    """``dadbench/<task name>/seed<seed>-v<task version>``.
+
+    Minari's ``namespace/env_name/dataset_name-vN`` syntax (``pendulum-v0``, seed 3 ->
+    ``dadbench/pendulum/seed3-v0``).
+
+    Parameters
+    ----------
+    task_id : str
+        The task id.
+    seed : int
+        The dataset seed.
+
+    Returns
+    -------
+    str
+    """
     return f"dadbench/{task_name(task_id)}/seed{int(seed)}-v{task_version(task_id)}"
 
 
@@ -76,9 +89,32 @@ def _datasets_root(root: Path):
 
 def generate_minari(task, root: str | Path, *, seed: int = 0,
                     trajectories: int | None = None) -> str:
-    """``dadbench generate --format minari``: generate ``task``'s dataset and export it
-    under the Minari datasets root ``root``; returns the line the command prints. Checks
-    Minari, the dataset id and the folder before the long work."""
+    """``dadbench generate --format minari``: generate ``task``'s dataset and export it.
+
+    It goes under the Minari datasets root ``root``. Minari, the dataset id and the folder
+    are checked before the long work.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    root : str or Path
+        The Minari datasets root.
+    seed : int
+        The dataset seed.
+    trajectories : int or None
+        Overrides the task's trajectory count.
+
+    Returns
+    -------
+    str
+        The line the command prints.
+
+    Raises
+    ------
+    DadbenchError
+        Minari is missing, or a dataset of that id exists there already.
+    """
     _minari()
     root = Path(root)
     did = dataset_id(task.id, seed)
@@ -96,9 +132,21 @@ def generate_minari(task, root: str | Path, *, seed: int = 0,
 def export_minari(ds: Dataset, task, root: str | Path, *, seed: int) -> tuple[str, Path]:
     """Write ``ds`` (of ``task``) as a Minari dataset under the datasets root ``root``.
 
+    Parameters
+    ----------
+    ds : Dataset
+        The dataset.
+    task : Task
+        Its task.
+    root : str or Path
+        The Minari datasets root.
+    seed : int
+        The dataset seed.
+
     Returns
     -------
-    (dataset id, the dataset's folder)
+    dataset_id : str
+    folder : Path
 
     Raises
     ------

@@ -42,15 +42,52 @@ VIDEO_GENERATOR_VERSION = 1
 
 
 def plan(task: VideoTask, trajectories: int | None = None) -> tuple[int, int, int]:
-    """``(episodes E, kept frames per episode N, windows K)`` for ``trajectories`` windows
-    (:meth:`~dadbench.tasks.video_spec.VideoTask.episode_plan`, which the cost bound of
-    :mod:`dadbench.budget` reads too)."""
+    """``(episodes E, kept frames per episode N, windows K)`` for ``trajectories`` windows.
+
+    :meth:`~dadbench.tasks.video_spec.VideoTask.episode_plan`, which the cost bound of
+    :mod:`dadbench.budget` reads too.
+
+    Parameters
+    ----------
+    task : VideoTask
+        The task.
+    trajectories : int or None
+        Windows wanted.
+
+    Returns
+    -------
+    tuple of int
+    """
     return task.episode_plan(trajectories)
 
 
 def window_index(E: int, N: int, T: int, stride: int, K: int) -> np.ndarray:
-    """(K, 2) ``(episode, start)`` of the windows, taken round-robin over episodes (so
-    that every episode has one once ``K >= E``), sorted by episode then start."""
+    """``(episode, start)`` of the windows, taken round-robin over episodes.
+
+    So every episode has one once ``K >= E``; sorted by episode then start.
+
+    Parameters
+    ----------
+    E : int
+        Episodes.
+    N : int
+        Kept frames per episode.
+    T : int
+        Window length.
+    stride : int
+        Frames between window starts.
+    K : int
+        Windows.
+
+    Returns
+    -------
+    (K, 2) int array
+
+    Raises
+    ------
+    DadbenchError
+        More windows than fit.
+    """
     starts = range(0, N - T + 1, stride)
     allw = [(e, st) for st in starts for e in range(E)]
     if K > len(allw):
@@ -61,12 +98,33 @@ def window_index(E: int, N: int, T: int, stride: int, K: int) -> np.ndarray:
 
 def fit_pca(X: np.ndarray, k: int, *, where: str = "task",
             variance: float | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """PCA of the rows of ``X`` (n, P): ``(mean (P,), basis (k, P))``, orthonormal rows,
-    each component's sign fixed so that its largest-magnitude entry is positive.
+    """PCA of the rows of ``X``: a mean and orthonormal basis rows.
 
-    With ``variance``, ``k`` is the most: the basis has the fewest components whose
-    explained share of the variance of ``X`` is at least ``variance``
-    (:func:`components_for`)."""
+    Each component's sign is fixed so that its largest-magnitude entry is positive. With
+    ``variance``, ``k`` is the most: the basis has the fewest components whose explained
+    share of the variance of ``X`` is at least ``variance`` (:func:`components_for`).
+
+    Parameters
+    ----------
+    X : (n, P) array
+        Rows.
+    k : int
+        Components (the most, with ``variance``).
+    where : str
+        Names the task in errors.
+    variance : float or None
+        The share of variance to keep.
+
+    Returns
+    -------
+    mean : (P,) array
+    basis : (k, P) array
+
+    Raises
+    ------
+    DadbenchError
+        More components than the data allow.
+    """
     n, P = X.shape
     if k > min(n, P):
         raise DadbenchError(f"{where}: key 'pca.components' = {k} is more than the "
@@ -82,8 +140,30 @@ def fit_pca(X: np.ndarray, k: int, *, where: str = "task",
 
 def components_for(sv: np.ndarray, most: int, variance: float, *,
                    where: str = "task") -> int:
-    """The fewest leading components (at most ``most``) whose share of the variance, from
-    the singular values ``sv`` of the centred data, is at least ``variance``."""
+    """The fewest leading components (at most ``most``) reaching a share of the variance.
+
+    The share comes from the singular values ``sv`` of the centred data.
+
+    Parameters
+    ----------
+    sv : array
+        Singular values.
+    most : int
+        Most components.
+    variance : float
+        The share, in (0, 1].
+    where : str
+        Names the task in errors.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    DadbenchError
+        A share outside (0, 1], or one that ``most`` components do not reach.
+    """
     v = float(variance)
     if not (math.isfinite(v) and 0 < v <= 1):
         raise DadbenchError(f"{where}: key 'pca.variance' = {variance!r} is not a share in "
@@ -106,8 +186,23 @@ def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = Non
 
     Parameters
     ----------
+    task : VideoTask
+        The task.
+    seed : int
+        The dataset seed.
     trajectories : int, optional
         The number of windows K (default: all windows of the task's episodes).
+    progress : callable or None
+        Progress callback.
+
+    Returns
+    -------
+    Dataset
+
+    Raises
+    ------
+    DadbenchError
+        A split without a window.
     """
     s = task.spec
     E, N, K = plan(task, trajectories)
@@ -153,32 +248,82 @@ def _explained(X: np.ndarray, mean: np.ndarray, basis: np.ndarray) -> float:
 
 
 def frames_of(ds: Dataset, coeffs: np.ndarray) -> np.ndarray:
-    """Frames (..., H, W[, 3]) in [0, 1] reconstructed from coefficients (..., k)."""
+    """Frames in [0, 1] reconstructed from coefficients.
+
+    Parameters
+    ----------
+    ds : Dataset
+        A video dataset (its PCA).
+    coeffs : (..., k) array
+        Coefficients.
+
+    Returns
+    -------
+    (..., H, W) or (..., H, W, 3) array
+    """
     mean, basis = ds.extra["video_mean"], ds.extra["video_basis"]
     flat = np.clip(mean + np.asarray(coeffs) @ basis, 0.0, 1.0)
     return flat.reshape(*np.shape(coeffs)[:-1], *ds.meta["frame_shape"])
 
 
 def true_frames(ds: Dataset, windows: np.ndarray) -> np.ndarray:
-    """The rendered frames (n, T, H, W[, 3]) in [0, 1] of windows ``windows`` (indices)."""
+    """The rendered frames in [0, 1] of windows ``windows`` (indices).
+
+    Parameters
+    ----------
+    ds : Dataset
+        A video dataset.
+    windows : (n,) int array
+        Window indices.
+
+    Returns
+    -------
+    (n, T, H, W) or (n, T, H, W, 3) array
+    """
     win, T = ds.extra["video_window"][windows], ds.states.shape[1]
     fr = ds.extra["video_frames"]
     return np.stack([fr[e, st:st + T] for e, st in win]).astype(np.float64) / 255.0
 
 
 def pixel_rmse(ds: Dataset, windows: np.ndarray, pred: np.ndarray) -> float:
-    """RMSE over pixels (intensity in [0, 1]) of the frames reconstructed from predicted
-    coefficients ``pred`` (n, T, k) against the rendered frames, steps 1..T-1."""
+    """RMSE over pixels of frames reconstructed from predicted coefficients, steps 1..T-1.
+
+    Intensities in [0, 1], against the rendered frames.
+
+    Parameters
+    ----------
+    ds : Dataset
+        A video dataset.
+    windows : (n,) int array
+        Window indices.
+    pred : (n, T, k) array
+        Predicted coefficients.
+
+    Returns
+    -------
+    float
+    """
     truth = true_frames(ds, windows)[:, 1:]
     guess = frames_of(ds, pred[:, 1:])
     return float(np.sqrt(np.mean((guess - truth) ** 2)))
 
 
 def mean_distance(coeffs: np.ndarray) -> np.ndarray:
-    """(T,) the distance of frames from the PCA mean frame at each step, mean over windows:
-    ``||c_t||`` of coefficients ``coeffs`` (n, T, k), the L2 distance in pixels (the basis
-    is orthonormal) of the reconstruction before clipping. A rollout that decays to the
-    mean frame (the paper's Fig. 6) falls to zero; non-finite windows are left out."""
+    """The distance of frames from the PCA mean frame at each step, mean over windows.
+
+    ``||c_t||`` of coefficients ``coeffs``, the L2 distance in pixels (the basis is
+    orthonormal) of the reconstruction before clipping. A rollout that decays to the mean
+    frame (the paper's Fig. 6) falls to zero; non-finite windows are left out.
+
+    Parameters
+    ----------
+    coeffs : (n, T, k) array
+        Coefficients.
+
+    Returns
+    -------
+    (T,) array
+    """
     d = np.linalg.norm(np.asarray(coeffs, dtype=np.float64), axis=-1)  # (n, T)
     d = d.reshape(-1, d.shape[-1])
     ok = np.all(np.isfinite(d), axis=1)
@@ -186,10 +331,26 @@ def mean_distance(coeffs: np.ndarray) -> np.ndarray:
 
 
 def video_scores(ds: Dataset, model, baseline) -> dict:
-    """The record's ``video`` entry: pixel RMSE of the test frames reconstructed from the
-    rollouts of ``model`` and ``baseline`` (anything with ``simulate(x0s).states``), the
-    PCA's own share of explained variance, and each rollout's :func:`mean_distance`
-    against the step (``mean_distance``: ``truth``, ``model``, ``baseline``)."""
+    """The record's ``video`` entry, from rollouts of ``model`` and ``baseline``.
+
+    Pixel RMSE of the test frames reconstructed from the rollouts (anything with
+    ``simulate(x0s).states``), the PCA's own share of explained variance, and each
+    rollout's :func:`mean_distance` against the step (``mean_distance``: ``truth``,
+    ``model``, ``baseline``).
+
+    Parameters
+    ----------
+    ds : Dataset
+        A video dataset.
+    model : DynamicsModel or alike
+        The learned model.
+    baseline : DynamicsModel or alike
+        The single-step baseline.
+
+    Returns
+    -------
+    dict
+    """
     idx = ds.splits["test"]
     truth = ds.states[idx]
     pred, base = model.simulate(truth).states, baseline.simulate(truth).states
