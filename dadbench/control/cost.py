@@ -26,7 +26,14 @@ __all__ = ["QuadraticCost", "task_cost"]
 class QuadraticCost:
     """``c(x, u) = sum_i weights_i (x_i - target_i)^2 + input_weight ||u||^2``.
 
-    weights, target : (d,);  input_weight : float
+    Parameters
+    ----------
+    weights : (d,) array
+        Weight of each state channel.
+    target : (d,) array
+        Target of each state channel.
+    input_weight : float
+        Weight of the squared input norm.
     """
 
     weights: np.ndarray
@@ -34,17 +41,39 @@ class QuadraticCost:
     input_weight: float = 0.0
 
     def __call__(self, X: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """Stage costs of states X (..., d) reached under inputs U (..., n_u): (...)."""
+        """Stage costs of states X reached under inputs U.
+
+        Parameters
+        ----------
+        X : (..., d) array
+            States.
+        U : (..., n_u) array
+            Inputs.
+
+        Returns
+        -------
+        (...) array
+        """
         e = X - self.target
         return np.sum(self.weights * e * e, axis=-1) + self.input_weight * np.sum(U * U, axis=-1)
 
     def describe(self) -> dict:
+        """The cost as plain lists (JSON-able)."""
         return {"weights": self.weights.tolist(), "target": self.target.tolist(),
                 "input_weight": float(self.input_weight)}
 
 
 def task_cost(task: Task) -> QuadraticCost:
     """The task's ``[cost]`` as a :class:`QuadraticCost`.
+
+    Parameters
+    ----------
+    task : Task
+        A controlled task.
+
+    Returns
+    -------
+    QuadraticCost
 
     Raises
     ------

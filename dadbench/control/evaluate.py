@@ -32,8 +32,23 @@ _REFS: dict[tuple, dict[str, Any]] = {}
 
 
 def score(j_model: float, j_oracle: float, j_floor: float) -> float:
-    """``(J_model - J_floor) / (J_oracle - J_floor)``; NaN when the oracle is no better
-    than the floor (nothing to normalise by)."""
+    """``(J_model - J_floor) / (J_oracle - J_floor)``.
+
+    NaN when the oracle is no better than the floor (nothing to normalise by).
+
+    Parameters
+    ----------
+    j_model : float
+        The model's summed cost.
+    j_oracle : float
+        The oracle's.
+    j_floor : float
+        The floor's.
+
+    Returns
+    -------
+    float
+    """
     gap = j_oracle - j_floor
     return float((j_model - j_floor) / gap) if abs(gap) > 1e-12 else float("nan")
 
@@ -62,8 +77,27 @@ def _setup(task: Task):
 
 
 def control_config(task: Task, settings: MPCSettings = MPCSettings()) -> dict[str, Any]:
-    """What defines a control evaluation of ``task`` (joins a run's config); checks first
-    that the task can be controlled (inputs, a ``[cost]``, bounded inputs)."""
+    """What defines a control evaluation of ``task`` (joins a run's config).
+
+    It checks first that the task can be controlled (inputs, a ``[cost]``, bounded
+    inputs).
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    settings : MPCSettings
+        The planner's settings.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    DadbenchError
+        A task that cannot be controlled.
+    """
     if _is_lqr(task):
         return {"version": CONTROL_VERSION, "method": "lqr-learned-linearization",
                 "episodes": LQR_EPISODES, "steps": LQR_STEPS, "cap": LQR_CAP}
@@ -74,7 +108,23 @@ def control_config(task: Task, settings: MPCSettings = MPCSettings()) -> dict[st
 
 def references(task: Task, *, seed: int = 0, settings: MPCSettings = MPCSettings(),
                progress=None) -> dict[str, Any]:
-    """The oracle's and the floor's episode costs (memoised per task, settings, seed)."""
+    """The oracle's and the floor's episode costs (memoised per task, settings, seed).
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    seed : int
+        The control evaluation's seed.
+    settings : MPCSettings
+        The planner's settings.
+    progress : callable or None
+        Progress callback.
+
+    Returns
+    -------
+    dict
+    """
     key = (task.id, task.spec_hash, repr(task.spec.cost), settings, int(seed))
     if key not in _REFS:
         cost, lo, hi = _setup(task)
@@ -92,8 +142,10 @@ def references(task: Task, *, seed: int = 0, settings: MPCSettings = MPCSettings
 
 
 def _planner(model, H: int):
-    """``make(x) -> predict(U)`` for :func:`run_episodes`: plan with ``model`` (anything
-    with ``rollout(x0, steps, inputs=)``) from the observed state ``x``."""
+    """``make(x) -> predict(U)`` for :func:`run_episodes`: plan with ``model`` from ``x``.
+
+    ``model`` is anything with ``rollout(x0, steps, inputs=)``; ``x`` the observed state.
+    """
     def make(x):
         def predict(U):
             x0 = np.broadcast_to(x, (len(U), len(x)))
@@ -103,8 +155,27 @@ def _planner(model, H: int):
 
 
 def check_mpc_task(task: Task):
-    """The task's (cost, lo, hi) for MPC, or the one-line error: an LQR-scored task plans
-    nothing, and a task without inputs, ``[cost]`` or input bounds cannot be planned on."""
+    """The task's (cost, lo, hi) for MPC, or the one-line error.
+
+    An LQR-scored task plans nothing, and a task without inputs, ``[cost]`` or input
+    bounds cannot be planned on.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+
+    Returns
+    -------
+    cost : QuadraticCost
+    lo, hi : (n_u,) arrays
+        The input bounds.
+
+    Raises
+    ------
+    DadbenchError
+        A task that cannot be planned on.
+    """
     if _is_lqr(task):
         raise DadbenchError(f"task {task.id} is scored with an LQR designed on the learned "
                             "model, which plans nothing: record MPC episodes of an MPC task "
@@ -114,12 +185,34 @@ def check_mpc_task(task: Task):
 
 def mpc_episodes(task: Task, model, *, seed: int = 0, episodes: int = 1,
                  settings: MPCSettings = MPCSettings()) -> dict[str, Any]:
-    """The first ``episodes`` MPC episodes of a control evaluation (the same starts and
-    draws as :func:`evaluate_control`), with every step's plan: what ``dadbench record
-    --mpc`` shows. ``model=None`` plans with the true simulator (the oracle).
+    """The first ``episodes`` MPC episodes of a control evaluation, with every step's plan.
 
-    Returns :func:`run_episodes`'s dict with ``keep_plans`` (``states``, ``inputs``,
-    ``costs``, ``plans``, ``planned_inputs``) and ``dt``, the seconds per interval.
+    The same starts and draws as :func:`evaluate_control`: what ``dadbench record --mpc``
+    shows.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    model : DynamicsModel or None
+        The learned model; ``None`` plans with the true simulator (the oracle).
+    seed : int
+        The control evaluation's seed.
+    episodes : int
+        Episodes, 1 to ``settings.episodes``.
+    settings : MPCSettings
+        The planner's settings.
+
+    Returns
+    -------
+    dict
+        :func:`run_episodes`'s, with ``keep_plans`` (``states``, ``inputs``, ``costs``,
+        ``plans``, ``planned_inputs``), and ``dt``, the seconds per interval.
+
+    Raises
+    ------
+    DadbenchError
+        An episode count out of range.
     """
     cost, lo, hi = check_mpc_task(task)
     if not 1 <= int(episodes) <= settings.episodes:
@@ -137,8 +230,24 @@ def evaluate_control(task: Task, model, *, seed: int = 0,
                      settings: MPCSettings = MPCSettings(), progress=None) -> dict[str, Any]:
     """Control score of ``model`` (anything with ``rollout(x0, steps, inputs=)``).
 
-    Returns the record's ``control`` part: the score, the mean summed costs of the model,
-    the oracle and the floor, each episode's costs, the settings, the cost and the seed.
+    Parameters
+    ----------
+    task : Task
+        The task.
+    model : DynamicsModel or alike
+        The learned model.
+    seed : int
+        The control evaluation's seed.
+    settings : MPCSettings
+        The planner's settings.
+    progress : callable or None
+        Progress callback.
+
+    Returns
+    -------
+    dict
+        The record's ``control`` part: the score, the mean summed costs of the model, the
+        oracle and the floor, each episode's costs, the settings, the cost and the seed.
     """
     if _is_lqr(task):
         return evaluate_lqr(task, model, seed=seed)
@@ -166,8 +275,29 @@ def evaluate_control(task: Task, model, *, seed: int = 0,
 
 def evaluate_lqr(task: Task, model, *, seed: int = 0, episodes: int = LQR_EPISODES,
                  steps: int = LQR_STEPS) -> dict[str, Any]:
-    """Control score of an LQR designed on ``model``'s linearization at hover
-    (:mod:`dadbench.control.learned_lqr`), flown on the true system from the task's starts."""
+    """Control score of an LQR designed on ``model``'s linearization at hover.
+
+    See :mod:`dadbench.control.learned_lqr`; it is flown on the true system from the
+    task's starts.
+
+    Parameters
+    ----------
+    task : Task
+        A task whose policy is ``lqr``.
+    model : DynamicsModel or alike
+        The learned model.
+    seed : int
+        The control evaluation's seed.
+    episodes : int
+        Flights.
+    steps : int
+        Control periods per flight.
+
+    Returns
+    -------
+    dict
+        The record's ``control`` part.
+    """
     starts = start_states(task, episodes, seed)
     key = ("lqr", task.id, task.spec_hash, episodes, steps, int(seed))
     if key not in _REFS:

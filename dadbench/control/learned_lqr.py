@@ -37,8 +37,26 @@ __all__ = ["augment", "design_gain", "fly", "learned_gain", "linearize", "tangen
 
 def linearize(model, x0: np.ndarray, u0: np.ndarray, *, eps: float = 1e-4
               ) -> tuple[np.ndarray, np.ndarray]:
-    """``A = df/dx`` (d, d) and ``B = df/du`` (d, n_u) of ``model.predict`` at (x0, u0),
-    by central differences (one batched predict call)."""
+    """``A = df/dx`` and ``B = df/du`` of ``model.predict`` at (x0, u0), by central differences.
+
+    One batched predict call.
+
+    Parameters
+    ----------
+    model : DynamicsModel or alike
+        The learned model.
+    x0 : (d,) array
+        The state.
+    u0 : (n_u,) array
+        The input.
+    eps : float
+        The difference step.
+
+    Returns
+    -------
+    A : (d, d) array
+    B : (d, n_u) array
+    """
     d, nu = len(x0), len(u0)
     Z = np.tile(np.concatenate([x0, u0]), (2 * (d + nu), 1))
     for i in range(d + nu):
@@ -78,7 +96,22 @@ def _observe_tangent(task: Task, ctrl: LQRController, e: np.ndarray) -> np.ndarr
 
 def tangent_map(task: Task, ctrl: LQRController, *, eps: float = 1e-6
                 ) -> tuple[np.ndarray, np.ndarray]:
-    """The hover state vector x* (d,) and ``P = dx/de`` (d, 2 nv + na) at hover."""
+    """The hover state vector x* and ``P = dx/de`` at hover.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    ctrl : LQRController
+        Its policy's controller.
+    eps : float
+        The difference step.
+
+    Returns
+    -------
+    x_star : (d,) array
+    P : (d, 2 nv + na) array
+    """
     n = 2 * task.model.nv + task.model.na
     E = np.concatenate([np.eye(n) * eps, -np.eye(n) * eps])
     X = _observe_tangent(task, ctrl, E)
@@ -88,8 +121,26 @@ def tangent_map(task: Task, ctrl: LQRController, *, eps: float = 1e-6
 
 def augment(An: np.ndarray, Bn: np.ndarray, integrate: list[int], period: float
             ) -> tuple[np.ndarray, np.ndarray]:
-    """The period's (A, B) with integrators of the tangent errors ``integrate`` appended,
-    as :attr:`~dadbench.tasks.lqr.LQRController.design` builds them."""
+    """The period's (A, B) with integrators of the tangent errors ``integrate`` appended.
+
+    As :attr:`~dadbench.tasks.lqr.LQRController.design` builds them.
+
+    Parameters
+    ----------
+    An : array
+        The period's A in tangent coordinates.
+    Bn : array
+        The period's B.
+    integrate : list of int
+        The integrated tangent errors.
+    period : float
+        The control period.
+
+    Returns
+    -------
+    A : array
+    B : array
+    """
     nx, ni = An.shape[0], len(integrate)
     C = np.zeros((ni, nx))
     C[np.arange(ni), integrate] = 1.0
@@ -99,7 +150,23 @@ def augment(An: np.ndarray, Bn: np.ndarray, integrate: list[int], period: float
 
 
 def design_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """``K`` of ``control.dlqr(A, B, Q, R)`` (the task's own design call)."""
+    """``K`` of ``control.dlqr(A, B, Q, R)`` (the task's own design call).
+
+    Parameters
+    ----------
+    A : array
+        State matrix.
+    B : array
+        Input matrix.
+    Q : array
+        State weights.
+    R : array
+        Input weights.
+
+    Returns
+    -------
+    array
+    """
     import control  # heavy import (python-control), as in dadbench.tasks.lqr
 
     return np.asarray(control.dlqr(A, B, Q, R)[0])
@@ -108,8 +175,18 @@ def design_gain(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> n
 def learned_gain(task: Task, model) -> dict[str, Any]:
     """The LQR gain designed on ``model``'s linearization at hover, with the task's Q, R.
 
-    Returns ``K``, the tangent-space ``A``, ``B`` (period, integrators appended) and the
-    spectral radius of ``A - B K`` on the learned matrices.
+    Parameters
+    ----------
+    task : Task
+        The task.
+    model : DynamicsModel or alike
+        The learned model.
+
+    Returns
+    -------
+    dict
+        ``K``, the tangent-space ``A``, ``B`` (period, integrators appended) and the
+        spectral radius of ``A - B K`` on the learned matrices.
     """
     ctrl = task.policy.ctrl
     x_star, P = tangent_map(task, ctrl)
@@ -123,10 +200,26 @@ def learned_gain(task: Task, model) -> dict[str, Any]:
 
 def fly(task: Task, K: np.ndarray | None, starts: np.ndarray, steps: int, *,
         cap: float | None = None) -> np.ndarray:
-    """Summed cost (E,) of flying ``u = trim - K [e; z]`` (``K=None``: hold the trim) on
-    the true system from ``starts`` (E, nstate), ``steps`` control periods, noise-free.
+    """Summed cost of flying ``u = trim - K [e; z]`` on the true system, noise-free.
 
     A flight whose cost is not finite or exceeds ``cap`` counts as ``cap``.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    K : array or None
+        The gain (``None``: hold the trim).
+    starts : (E, nstate) array
+        Full-physics starts.
+    steps : int
+        Control periods.
+    cap : float or None
+        The most a flight counts.
+
+    Returns
+    -------
+    (E,) array
     """
     ctrl = task.policy.ctrl
     law = copy.copy(ctrl)  # same trim and design, another gain

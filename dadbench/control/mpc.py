@@ -28,10 +28,22 @@ __all__ = ["MPCSettings", "cem_plan", "run_episodes"]
 class MPCSettings:
     """The planner and the episodes (the defaults are the benchmark's).
 
-    horizon : planned intervals;  samples : candidate sequences per iteration;
-    iterations : CEM iterations per step;  elites : sequences refit on;
-    init_std : first sampling std, as a fraction of the input half range;
-    episodes, steps : control episodes per evaluation and intervals per episode.
+    Parameters
+    ----------
+    horizon : int
+        Planned intervals.
+    samples : int
+        Candidate sequences per iteration.
+    iterations : int
+        CEM iterations per step.
+    elites : int
+        Sequences refit on.
+    init_std : float
+        First sampling std, as a fraction of the input half range.
+    episodes : int
+        Control episodes per evaluation.
+    steps : int
+        Intervals per episode.
     """
 
     horizon: int = 12
@@ -43,17 +55,35 @@ class MPCSettings:
     steps: int = 30
 
     def describe(self) -> dict:
+        """The settings as a dict."""
         return asdict(self)
 
 
 def cem_plan(predict: Callable[[np.ndarray], np.ndarray], cost: QuadraticCost,
              mean: np.ndarray, *, lo: np.ndarray, hi: np.ndarray, settings: MPCSettings,
              rng: np.random.Generator) -> np.ndarray:
-    """Cross-entropy method: the input sequence (H, n_u) of lowest predicted cost.
+    """Cross-entropy method: the input sequence of lowest predicted cost.
 
-    predict : U (S, H, n_u) -> predicted states (S, H, d) after each interval
-    mean : (H, n_u) the warm start (last plan shifted by one)
-    lo, hi : (n_u,) input bounds (finite)
+    Parameters
+    ----------
+    predict : callable
+        U (S, H, n_u) -> predicted states (S, H, d) after each interval.
+    cost : QuadraticCost
+        The stage cost.
+    mean : (H, n_u) array
+        The warm start (last plan shifted by one).
+    lo : (n_u,) array
+        Lower input bounds (finite).
+    hi : (n_u,) array
+        Upper input bounds (finite).
+    settings : MPCSettings
+        The planner's settings.
+    rng : numpy.random.Generator
+        The planner's draws.
+
+    Returns
+    -------
+    (H, n_u) array
     """
     half = (hi - lo) / 2
     std = np.broadcast_to(settings.init_std * half, mean.shape).copy()
@@ -77,24 +107,38 @@ def run_episodes(system: TrueSystem, starts: np.ndarray, planner: str | Callable
 
     Parameters
     ----------
-    system : the true system the inputs are applied to
-    starts : (E, nstate) full-physics start of each episode
-    planner : ``"oracle"`` (CEM on the true system from the current full state),
-        ``"zero"`` (the floor: no input) or ``make(x) -> predict`` for a learned model,
-        where x (d,) is the observed state vector and ``predict(U) -> X`` as in
-        :func:`cem_plan`
-    seed : the planners' random draws (the same for every planner)
-    bar : optional progress bar, advanced once per episode
-    keep_plans : also return, per step, the states the planner predicted for its chosen
-        input sequence (one more prediction per step; the episodes are unchanged: the
-        prediction draws no random numbers)
+    system : TrueSystem
+        The true system the inputs are applied to.
+    starts : (E, nstate) array
+        Full-physics start of each episode.
+    planner : str or callable
+        ``"oracle"`` (CEM on the true system from the current full state), ``"zero"``
+        (the floor: no input) or ``make(x) -> predict`` for a learned model, where x (d,)
+        is the observed state vector and ``predict(U) -> X`` as in :func:`cem_plan`.
+    cost : QuadraticCost
+        The stage cost.
+    lo : (n_u,) array
+        Lower input bounds.
+    hi : (n_u,) array
+        Upper input bounds.
+    settings : MPCSettings
+        The planner's settings.
+    seed : int
+        The planners' random draws (the same for every planner).
+    bar : progress bar or None
+        Advanced once per episode.
+    keep_plans : bool
+        Also return, per step, the states the planner predicted for its chosen input
+        sequence (one more prediction per step; the episodes are unchanged: the
+        prediction draws no random numbers).
 
     Returns
     -------
-    dict: ``costs`` (E,) summed stage costs, ``states`` (E, steps + 1, d) and ``inputs``
-    (E, steps, n_u) of the executed episodes; with ``keep_plans``, ``plans``
-    (E, steps, horizon, d) and ``planned_inputs`` (E, steps, horizon, n_u) (NaN for the
-    floor, which plans nothing).
+    dict
+        ``costs`` (E,) summed stage costs, ``states`` (E, steps + 1, d) and ``inputs``
+        (E, steps, n_u) of the executed episodes; with ``keep_plans``, ``plans``
+        (E, steps, horizon, d) and ``planned_inputs`` (E, steps, horizon, n_u) (NaN for the
+        floor, which plans nothing).
     """
     H, n_u = settings.horizon, len(lo)
     E, L = len(starts), settings.steps

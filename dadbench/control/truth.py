@@ -33,10 +33,23 @@ __all__ = ["TrueModel", "TrueSystem", "start_states"]
 
 
 def start_states(task: Task, n: int, seed: int) -> np.ndarray:
-    """``n`` episode starts (n, nstate) from the task's start distribution.
+    """``n`` episode starts from the task's start distribution.
 
     A ``gymnasium:`` source starts from its env's seeded ``reset``; any other from the
-    task's ``[initial_state]`` ranges. ``seed`` is the control evaluation's own.
+    task's ``[initial_state]`` ranges.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    n : int
+        Starts.
+    seed : int
+        The control evaluation's own.
+
+    Returns
+    -------
+    (n, nstate) array
     """
     rng = seeding.rng(seed, "control", "starts")
     if task.source.kind != "gymnasium":
@@ -54,9 +67,12 @@ class TrueSystem:
 
     Parameters
     ----------
-    task : Task (a controlled one)
-    model : MjModel, optional; default ``task.model`` (a changed copy makes a wrong system)
-    threads : MuJoCo threads for :meth:`roll`
+    task : Task
+        A controlled task.
+    model : mujoco.MjModel or None
+        Default ``task.model`` (a changed copy makes a wrong system).
+    threads : int
+        MuJoCo threads for :meth:`roll`.
     """
 
     def __init__(self, task: Task, *, model: mujoco.MjModel | None = None, threads: int = 1):
@@ -66,9 +82,18 @@ class TrueSystem:
         self.datas = [mujoco.MjData(self.model) for _ in range(max(1, int(threads)))]
 
     def roll(self, states: np.ndarray, U: np.ndarray) -> np.ndarray:
-        """Full-physics states (N, H, nstate) at the end of each interval.
+        """Full-physics states at the end of each interval.
 
-        states : (N, nstate) or (nstate,) start(s);  U : (N, H, n_u) inputs held per interval.
+        Parameters
+        ----------
+        states : (N, nstate) or (nstate,) array
+            Start(s).
+        U : (N, H, n_u) array
+            Inputs held per interval.
+
+        Returns
+        -------
+        (N, H, nstate) array
         """
         N, H = U.shape[:2]
         init = np.broadcast_to(states, (N, states.shape[-1]))
@@ -81,25 +106,43 @@ class TrueSystem:
         return out[:, self.sub - 1 :: self.sub]
 
     def observe(self, states: np.ndarray) -> np.ndarray:
-        """State vectors (..., d) of full-physics states (..., nstate)."""
+        """State vectors of full-physics states.
+
+        Parameters
+        ----------
+        states : (..., nstate) array
+            Full-physics states.
+
+        Returns
+        -------
+        (..., d) array
+        """
         lead = states.shape[:-1]
         return self.task.observe(split_state(self.model, states.reshape(-1, states.shape[-1]))
                                  ).reshape(*lead, -1)
 
 
 class TrueModel:
-    """The simulator as a state-vector model: ``rollout(x0, steps, inputs=)`` like a
-    learned :class:`~dadbench.model.dynamics.DynamicsModel`.
+    """The simulator as a state-vector model, like a learned ``DynamicsModel``.
 
-    A state vector is mapped back to a full-physics state through the channels (joint
-    positions by each channel's ``write_qpos``, velocities by ``joint_vel`` channels), so
-    the task's channels must determine every position and velocity.
+    It has ``rollout(x0, steps, inputs=)`` as
+    :class:`~dadbench.model.dynamics.DynamicsModel` does. A state vector is mapped back to a
+    full-physics state through the channels (joint positions by each channel's
+    ``write_qpos``, velocities by ``joint_vel`` channels), so the task's channels must
+    determine every position and velocity.
 
     Parameters
     ----------
     task : Task
-    changes : optional ``{"<element>.<name>.<attribute>": value}`` applied to a copy of
-        the model (:func:`~dadbench.tasks.shift.apply_model_changes`): a wrong model.
+        The task.
+    changes : dict or None
+        ``{"<element>.<name>.<attribute>": value}`` applied to a copy of the model
+        (:func:`~dadbench.tasks.shift.apply_model_changes`): a wrong model.
+
+    Raises
+    ------
+    DadbenchError
+        Channels that do not determine every position and velocity.
     """
 
     def __init__(self, task: Task, changes: dict[str, Any] | None = None):
@@ -126,7 +169,17 @@ class TrueModel:
         self._off = state_offsets(m)
 
     def full_state(self, X: np.ndarray) -> np.ndarray:
-        """Full-physics states (N, nstate) of state vectors X (N, d)."""
+        """Full-physics states of state vectors X.
+
+        Parameters
+        ----------
+        X : (N, d) array
+            State vectors.
+
+        Returns
+        -------
+        (N, nstate) array
+        """
         m = self.system.model
         qpos, qvel = np.tile(m.qpos0, (len(X), 1)), np.zeros((len(X), m.nv))
         i = 0
@@ -142,7 +195,24 @@ class TrueModel:
         return out
 
     def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> RolloutResult:
-        """Rollout (N, steps + 1, d) from state vectors x0 (N, d) under inputs (N, steps, n_u)."""
+        """Rollout from state vectors x0 under inputs.
+
+        Parameters
+        ----------
+        x0 : (N, d) array
+            Start state vectors.
+        steps : int
+            Intervals.
+        inputs : (N, steps, n_u) array or None
+            Inputs.
+        out : array or None
+            Unused (the interface of ``DynamicsModel.rollout``).
+
+        Returns
+        -------
+        RolloutResult
+            States (N, steps + 1, d).
+        """
         x0 = np.asarray(x0, dtype=np.float64)
         full = self.system.roll(self.full_state(x0), inputs)
         states = np.concatenate([x0[:, None], self.system.observe(full)], axis=1)
