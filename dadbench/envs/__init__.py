@@ -63,24 +63,39 @@ __all__ = ["NAMESPACE", "LearnedDynamicsEnv", "TaskEnv", "env_id", "register_env
 
 
 def env_id(task_id: str) -> str:
-    """The Gymnasium id of a task id: ``helicopter-clean-v0`` -> ``dadbench/HelicopterClean-v0``."""
+    """The Gymnasium id of a task id: ``helicopter-clean-v0`` -> ``dadbench/HelicopterClean-v0``.
+
+    Parameters
+    ----------
+    task_id : str
+        The task id.
+
+    Returns
+    -------
+    str
+    """
     name, version = parse_task_id(task_id)
     camel = "".join(p[:1].upper() + p[1:] for p in re.split(r"[-_.]+", name) if p)
     return f"{NAMESPACE}/{camel}-v{version}"
 
 
 def register_envs(folder: str | Path | None = None) -> list[str]:
-    """Register every task in ``folder`` (default: the bundled tasks) that can be an
-    environment (its kind's ``environment``: a dynamics task, not a video task) with
-    Gymnasium.
+    """Register with Gymnasium every task in ``folder`` that can be an environment.
 
+    That is a task whose kind has ``environment`` (a dynamics task, not a video task).
     Idempotent: an id already in the registry is left as it is. The entry point is lazy
     (``"dadbench.envs:TaskEnv"``, kwargs ``{"task": <id or TOML path>}``); nothing is built
     until ``gymnasium.make``.
 
+    Parameters
+    ----------
+    folder : str, Path or None
+        Where the task files are (default: the bundled tasks).
+
     Returns
     -------
-    The Gymnasium ids of the tasks found, in task-id order.
+    list of str
+        The Gymnasium ids of the tasks found, in task-id order.
     """
     ids = []
     for tid, path in discover_tasks(None if folder is None else Path(folder)).items():

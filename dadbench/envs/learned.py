@@ -125,7 +125,25 @@ class LearnedDynamicsEnv(HookMixin, gymnasium.Env):
         return x
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Start an episode; returns ``(obs (d,), info)``."""
+        """Start an episode.
+
+        Parameters
+        ----------
+        seed : int or None
+            Seeds ``np_random`` (the start draw).
+        options : dict or None
+            ``{"x0": x}`` starts from the state vector ``x`` (d,).
+
+        Returns
+        -------
+        obs : (d,) array
+        info : dict
+
+        Raises
+        ------
+        DadbenchError
+            An ``x0`` of the wrong shape, or another option.
+        """
         super().reset(seed=seed)
         x0 = reset_option(options, "x0", "LearnedDynamicsEnv")
         if x0 is not None:
@@ -138,7 +156,26 @@ class LearnedDynamicsEnv(HookMixin, gymnasium.Env):
         return self._x.copy(), {"step": 0}
 
     def step(self, action):
-        """One model step; returns ``(obs, reward, terminated, truncated, info)``."""
+        """One model step.
+
+        Parameters
+        ----------
+        action : array-like
+            The input (n_u,), clipped to the action space.
+
+        Returns
+        -------
+        obs : (d,) array
+        reward : float
+        terminated : bool
+        truncated : bool
+        info : dict
+
+        Raises
+        ------
+        DadbenchError
+            ``step`` before ``reset``, or an action of the wrong size.
+        """
         if self._x is None:
             raise DadbenchError("step() before reset(): call env.reset() first")
         a = check_action(action, self.n_inputs, "LearnedDynamicsEnv")
@@ -165,6 +202,7 @@ class LearnedDynamicsEnv(HookMixin, gymnasium.Env):
         return nxt.copy(), reward, terminated, self._t >= self.max_steps, info
 
     def close(self):
+        """Close the true-system env used for start draws, if one was made."""
         if self._true is not None:
             self._true.close()
             self._true = None

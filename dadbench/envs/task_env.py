@@ -151,7 +151,20 @@ class TaskEnv(HookMixin, gymnasium.Env):
 
     # ---- gymnasium API ---------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        """Start an episode; returns ``(obs (d,), info)``. See the class notes for options."""
+        """Start an episode. See the class notes for the options.
+
+        Parameters
+        ----------
+        seed : int or None
+            Seeds ``np_random`` (the start draw).
+        options : dict or None
+            ``{"state": s}`` starts from the full-physics state ``s``.
+
+        Returns
+        -------
+        obs : (d,) array
+        info : dict
+        """
         super().reset(seed=seed)
         state = reset_option(options, "state", "TaskEnv")
         if self._gym is not None:
@@ -167,7 +180,26 @@ class TaskEnv(HookMixin, gymnasium.Env):
         return self._obs.copy(), {"step": 0}
 
     def step(self, action):
-        """One recorded interval; returns ``(obs, reward, terminated, truncated, info)``."""
+        """One recorded interval.
+
+        Parameters
+        ----------
+        action : array-like
+            The action (see the module docstring per task kind).
+
+        Returns
+        -------
+        obs : (d,) array
+        reward : float
+        terminated : bool
+        truncated : bool
+        info : dict
+
+        Raises
+        ------
+        DadbenchError
+            ``step`` before ``reset``, or an action of the wrong size.
+        """
         if self._obs is None:
             raise DadbenchError("step() before reset(): call env.reset() first")
         a = check_action(action, self.action_space.shape[0], f"task {self.task.id}")
@@ -189,6 +221,7 @@ class TaskEnv(HookMixin, gymnasium.Env):
                 self._t >= self.max_steps, info)
 
     def close(self):
+        """Close the ``gymnasium:`` source's env, if one was made."""
         if self._gym is not None:
             self._gym.close()
             self._gym = None
