@@ -20,12 +20,20 @@ def pick_trajectories(n_test: int, chosen: Sequence[int] | None) -> list[int]:
 
     Parameters
     ----------
-    n_test : the test split's size
-    chosen : indices, or ``None`` / empty for the first :data:`DEFAULT_TRAJECTORIES`
+    n_test : int
+        The test split's size.
+    chosen : sequence of int or None
+        Indices, or ``None`` / empty for the first :data:`DEFAULT_TRAJECTORIES`.
 
     Returns
     -------
-    The distinct indices, in the order given.
+    list of int
+        The distinct indices, in the order given.
+
+    Raises
+    ------
+    DadbenchError
+        An index outside the test split.
     """
     if not chosen:
         return list(range(min(DEFAULT_TRAJECTORIES, n_test)))
@@ -67,12 +75,20 @@ def record_models(path, task, dataset, fitted: Sequence[Fitted], *,
 
     Parameters
     ----------
-    path : the ``.rrd`` file
+    path : str or Path
+        The ``.rrd`` file.
     task : Task
-    dataset : the dataset the models were fitted on (its test split is recorded)
-    fitted : the models
-    trajectories : indices into the test split (see :func:`pick_trajectories`)
-    spawn, recording_name : as in :func:`~dadbench.viz.recording.write_recording`
+        The task.
+    dataset : Dataset
+        The dataset the models were fitted on (its test split is recorded).
+    fitted : sequence of Fitted
+        The models.
+    trajectories : sequence of int or None
+        Indices into the test split (see :func:`pick_trajectories`).
+    spawn : bool
+        As in :func:`~dadbench.viz.recording.write_recording`.
+    recording_name : str or None
+        As in :func:`~dadbench.viz.recording.write_recording`.
 
     Returns
     -------
@@ -103,15 +119,21 @@ def fitted_from_run(learner_label: str, est, baseline, recorder: IterationRecord
 
     Parameters
     ----------
-    learner_label : the learner's label
-    est : the fitted learner
-    baseline : the run's single-step baseline model
-    recorder : the iterates collected during the fit
-    include_baseline : record the baseline too (when it is not the learner's own model)
+    learner_label : str
+        The learner's label.
+    est : Learner
+        The fitted learner.
+    baseline : DynamicsModel
+        The run's single-step baseline model.
+    recorder : IterationRecorder or None
+        The iterates collected during the fit.
+    include_baseline : bool
+        Record the baseline too (when it is not the learner's own model).
 
     Returns
     -------
-    list of Fitted, the baseline first
+    list of Fitted
+        The baseline first.
     """
     out = [Fitted(learner_label, est, recorder, getattr(est, "best_iteration_", None),
                   list(getattr(est, "history_", [])))]

@@ -13,7 +13,17 @@ VISIBLE_GROUPS = 3
 
 
 def xyzw(q_wxyz: np.ndarray) -> np.ndarray:
-    """MuJoCo's (w, x, y, z) quaternions in rerun's order (x, y, z, w)."""
+    """MuJoCo's (w, x, y, z) quaternions in rerun's order (x, y, z, w).
+
+    Parameters
+    ----------
+    q_wxyz : (..., 4) array
+        Quaternions.
+
+    Returns
+    -------
+    (..., 4) array
+    """
     return np.asarray(q_wxyz)[..., [1, 2, 3, 0]]
 
 
@@ -22,9 +32,16 @@ def geom_archetype(model: mujoco.MjModel, g: int, color):
 
     Parameters
     ----------
-    model : MjModel
-    g : geom id
-    color : RGBA, 0-255
+    model : mujoco.MjModel
+        The model.
+    g : int
+        Geom id.
+    color : sequence of int
+        RGBA, 0-255.
+
+    Returns
+    -------
+    rerun archetype or None
     """
     import rerun as rr  # optional heavy dependency: loaded only to record
 
@@ -61,7 +78,19 @@ def geom_archetype(model: mujoco.MjModel, g: int, color):
 
 
 def drawable_geoms(model: mujoco.MjModel, body: int) -> list[int]:
-    """The geoms of ``body`` that are drawn: visible groups, not transparent, not hfield/sdf."""
+    """The geoms of ``body`` that are drawn: visible groups, not transparent, not hfield/sdf.
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model.
+    body : int
+        Body id.
+
+    Returns
+    -------
+    list of int
+    """
     out = []
     for g in range(model.ngeom):
         if int(model.geom_bodyid[g]) != body:
@@ -75,6 +104,22 @@ def drawable_geoms(model: mujoco.MjModel, body: int) -> list[int]:
 
 
 def element_names(model: mujoco.MjModel, kind, n: int, prefix: str) -> list[str]:
-    """Distinct entity-path parts for the ``n`` elements of ``kind`` (unnamed: prefix + id)."""
+    """Distinct entity-path parts for the ``n`` elements of ``kind`` (unnamed: prefix + id).
+
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model.
+    kind : mujoco.mjtObj
+        The element type.
+    n : int
+        Elements.
+    prefix : str
+        Prefix of an unnamed element's part.
+
+    Returns
+    -------
+    list of str
+    """
     raw = [mujoco.mj_id2name(model, kind, i) or f"{prefix}{i}" for i in range(n)]
     return unique_parts(raw)

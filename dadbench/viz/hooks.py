@@ -14,10 +14,14 @@ class DadIterations:
 
     Attributes
     ----------
-    iterations : (I,) iteration numbers (0 = single-step)
-    states : (I, N, T, d) each iterate's rollout of the N recorded trajectories
-    best : the returned iteration, or ``None``
-    history : the learner's ``history_`` (train / val error per iteration), optional
+    iterations : (I,) int array
+        Iteration numbers (0 = single-step).
+    states : (I, N, T, d) array
+        Each iterate's rollout of the N recorded trajectories.
+    best : int or None
+        The returned iteration.
+    history : list
+        The learner's ``history_`` (train / val error per iteration), optional.
     """
 
     iterations: np.ndarray
@@ -41,6 +45,15 @@ class IterationRecorder:
         self.models: list[tuple[int, object]] = []
 
     def __call__(self, iteration: int, model) -> None:
+        """Keep a deep copy of iterate ``iteration``'s ``model``.
+
+        Parameters
+        ----------
+        iteration : int
+            The iteration.
+        model : DynamicsModel
+            Its model (may be updated in place later).
+        """
         self.models.append((int(iteration), copy.deepcopy(model)))
 
     def rollouts(self, truth: np.ndarray, *, inputs: np.ndarray | None = None,
@@ -49,14 +62,19 @@ class IterationRecorder:
 
         Parameters
         ----------
-        truth : (N, T, d) trajectories
-        inputs : (N, T-1, n_u) inputs replayed along the rollouts (a controlled task)
-        best : the returned iteration
-        history : the learner's ``history_``
+        truth : (N, T, d) array
+            Trajectories.
+        inputs : (N, T-1, n_u) array or None
+            Inputs replayed along the rollouts (a controlled task).
+        best : int or None
+            The returned iteration.
+        history : list or None
+            The learner's ``history_``.
 
         Returns
         -------
-        DadIterations, or ``None`` if no iterate was kept
+        DadIterations or None
+            ``None`` if no iterate was kept.
         """
         if not self.models:
             return None
@@ -78,4 +96,11 @@ class FitCollector:
         self.got: dict = {}
 
     def __call__(self, **kw) -> None:
+        """Keep the keyword arguments the hook is called with.
+
+        Parameters
+        ----------
+        **kw
+            The run's task, dataset, fitted learner and baseline.
+        """
         self.got.update(kw)

@@ -26,11 +26,19 @@ def states_to_qpos(task, states: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     task : Task
-    states : (n, d) state vectors in the task's channel layout
+        The task.
+    states : (n, d) array
+        State vectors in the task's channel layout.
 
     Returns
     -------
-    (n, nq) qpos; joints no channel determines stay at ``model.qpos0``.
+    (n, nq) array
+        Joints no channel determines stay at ``model.qpos0``.
+
+    Raises
+    ------
+    DadbenchError
+        States of another width.
     """
     states = np.asarray(states, dtype=np.float64)
     if states.ndim != 2 or task.channels_of(states.shape[1]) is None:
@@ -48,9 +56,17 @@ def trace_point(model: mujoco.MjModel) -> tuple[str, int, str]:
     A site named ``trace`` or ``tip`` wins; else the centre of mass of the subtree of the
     first body with a free joint (a floating body, e.g. the helicopter); else of body 1.
 
+    Parameters
+    ----------
+    model : mujoco.MjModel
+        The model.
+
     Returns
     -------
-    (kind, id, label) : kind is ``"site"`` or ``"com"``; label describes the point.
+    kind : {"site", "com"}
+    id : int
+    label : str
+        Describes the point.
     """
     for name in ("trace", "tip"):
         sid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, name)
@@ -87,7 +103,9 @@ def body_poses(task, states: np.ndarray) -> Poses:
     Parameters
     ----------
     task : Task
-    states : (n, d) state vectors
+        The task.
+    states : (n, d) array
+        State vectors.
 
     Returns
     -------

@@ -45,13 +45,35 @@ LEGEND_MAX_CHANNELS = 6
 
 
 def path_part(name: str) -> str:
-    """``name`` as one entity-path part: ``cos(hinge)`` -> ``cos_hinge``."""
+    """``name`` as one entity-path part: ``cos(hinge)`` -> ``cos_hinge``.
+
+    Parameters
+    ----------
+    name : str
+        A channel or element name.
+
+    Returns
+    -------
+    str
+    """
     s = re.sub(r"[^A-Za-z0-9_\-]+", "_", str(name)).strip("_")
     return s or "_"
 
 
 def dedupe(items: Sequence[str], sep: str) -> list[str]:
-    """Make repeated strings unique by numbering the repeats: a, a{sep}1, a{sep}2."""
+    """Make repeated strings unique by numbering the repeats: a, a{sep}1, a{sep}2.
+
+    Parameters
+    ----------
+    items : sequence of str
+        The strings.
+    sep : str
+        Separator before the number.
+
+    Returns
+    -------
+    list of str
+    """
     out, seen = [], {}
     for it in items:
         if it in seen:
@@ -64,18 +86,52 @@ def dedupe(items: Sequence[str], sep: str) -> list[str]:
 
 
 def unique_parts(names: Sequence[str]) -> list[str]:
-    """Distinct entity-path parts for ``names`` (see :func:`path_part`)."""
+    """Distinct entity-path parts for ``names`` (see :func:`path_part`).
+
+    Parameters
+    ----------
+    names : sequence of str
+        The names.
+
+    Returns
+    -------
+    list of str
+    """
     return dedupe([path_part(n) for n in names], "_")
 
 
 def color(i: int, alpha: int = 255) -> tuple[int, int, int, int]:
-    """Learner ``i``'s colour, RGBA."""
+    """Learner ``i``'s colour, RGBA.
+
+    Parameters
+    ----------
+    i : int
+        The learner's index.
+    alpha : int
+        Opacity, 0-255.
+
+    Returns
+    -------
+    tuple of int
+    """
     r, g, b = PALETTE[i % len(PALETTE)]
     return (r, g, b, alpha)
 
 
 def shades(rgb, n: int) -> list[tuple[int, int, int]]:
-    """``n`` shades from grey (first) to ``rgb`` (last)."""
+    """``n`` shades from grey (first) to ``rgb`` (last).
+
+    Parameters
+    ----------
+    rgb : sequence of int
+        The last shade.
+    n : int
+        Shades.
+
+    Returns
+    -------
+    list of tuple of int
+    """
     out = []
     for j in range(n):
         w = 0.3 + 0.7 * (j / max(n - 1, 1))
@@ -88,9 +144,16 @@ def eye_controls(poses: Poses, rows: slice, body_radius: float):
 
     Parameters
     ----------
-    poses : the truth's body poses
-    rows : the trajectory's rows in ``poses``
-    body_radius : the largest bounding radius of a moving geom (``geom_rbound``)
+    poses : Poses
+        The truth's body poses.
+    rows : slice
+        The trajectory's rows in ``poses``.
+    body_radius : float
+        The largest bounding radius of a moving geom (``geom_rbound``).
+
+    Returns
+    -------
+    rerun blueprint eye controls
     """
     import rerun.blueprint as rrb  # optional heavy dependency: loaded only to record
 
@@ -108,13 +171,28 @@ def blueprint(ids, labels, who_parts, ch_names, ch_parts, dad, eyes, in_names=()
 
     Parameters
     ----------
-    ids : trajectory indices
-    labels : learner labels
-    who_parts : label -> entity-path part
-    ch_names, ch_parts : channel names and their path parts
-    dad : the learners with per-iteration predictions (only the keys are used)
-    eyes : trajectory index -> camera (see :func:`eye_controls`)
-    in_names, in_parts : a controlled task's input names and their path parts
+    ids : sequence of int
+        Trajectory indices.
+    labels : sequence of str
+        Learner labels.
+    who_parts : dict
+        Label -> entity-path part.
+    ch_names : sequence of str
+        Channel names.
+    ch_parts : sequence of str
+        Their path parts.
+    dad : mapping
+        The learners with per-iteration predictions (only the keys are used).
+    eyes : dict
+        Trajectory index -> camera (see :func:`eye_controls`).
+    in_names : sequence of str
+        A controlled task's input names.
+    in_parts : sequence of str
+        Their path parts.
+
+    Returns
+    -------
+    rerun blueprint
     """
     import rerun.blueprint as rrb  # optional heavy dependency: loaded only to record
 

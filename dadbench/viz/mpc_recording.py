@@ -53,9 +53,33 @@ def _check(task, episodes: Mapping[str, dict]) -> None:
 def write_mpc_recording(path: str | Path, task, episodes: Mapping[str, dict], *,
                         cost=None, spawn: bool = False,
                         application_id: str = "dadbench") -> RecordingInfo:
-    """Write MPC episodes (planner label -> :func:`~dadbench.control.mpc_episodes`'s
-    dict) to a rerun file, atomically. ``cost`` (the task's
-    :class:`~dadbench.control.QuadraticCost`) adds each step's stage cost."""
+    """Write MPC episodes to a rerun file, atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.rrd`` file.
+    task : Task
+        The task.
+    episodes : mapping
+        Planner label -> :func:`~dadbench.control.mpc_episodes`'s dict.
+    cost : QuadraticCost or None
+        The task's cost (:class:`~dadbench.control.QuadraticCost`): adds each step's stage
+        cost.
+    spawn : bool
+        Open the viewer on the file afterwards.
+    application_id : str
+        rerun's application id.
+
+    Returns
+    -------
+    RecordingInfo
+
+    Raises
+    ------
+    DadbenchError
+        ``path`` is a folder.
+    """
     import rerun as rr  # optional heavy dependency: loaded only to record
     import rerun.blueprint as rrb
 

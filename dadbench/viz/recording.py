@@ -54,12 +54,18 @@ class RecordingInfo:
 
     Attributes
     ----------
-    path : the ``.rrd`` file
-    bytes : its size
-    seconds : time spent writing it
-    trajectories : the recorded trajectories' indices
-    learners : the learner labels
-    entities : every entity path logged to
+    path : Path
+        The ``.rrd`` file.
+    bytes : int
+        Its size.
+    seconds : float
+        Time spent writing it.
+    trajectories : list of int
+        The recorded trajectories' indices.
+    learners : list of str
+        The learner labels.
+    entities : list of str
+        Every entity path logged to.
     """
 
     path: Path
@@ -71,17 +77,43 @@ class RecordingInfo:
 
 
 class SceneLog:
-    """Logs to one recording stream and keeps the entity paths logged to."""
+    """Logs to one recording stream and keeps the entity paths logged to.
+
+    Parameters
+    ----------
+    rec : rerun.RecordingStream
+        The stream.
+    """
 
     def __init__(self, rec):
         self.rec = rec
         self.entities: list[str] = []
 
     def static(self, ent, *arch):
+        """Log archetypes ``arch`` to entity ``ent``, static.
+
+        Parameters
+        ----------
+        ent : str
+            Entity path.
+        *arch
+            rerun archetypes.
+        """
         self.rec.log(ent, *arch, static=True)
         self.entities.append(ent)
 
     def columns(self, ent, idx, cols):
+        """Send columns ``cols`` on the indexes ``idx`` to entity ``ent`` (``rerun.send_columns``).
+
+        Parameters
+        ----------
+        ent : str
+            Entity path.
+        idx : list
+            rerun time columns.
+        cols : list
+            rerun component columns.
+        """
         import rerun as rr  # optional heavy dependency: loaded only to record
 
         rr.send_columns(ent, indexes=idx, columns=cols, recording=self.rec)
@@ -142,25 +174,43 @@ def write_recording(path: str | Path, task, truth: np.ndarray,
 
     Parameters
     ----------
-    path : output file (its folder is created)
+    path : str or Path
+        Output file (its folder is created).
     task : Task
-    truth : (N, T, d) clean states of the recorded trajectories
-    predictions : label -> (N, T, d) rollouts from ``truth[:, 0]``
-    trajectory_ids : (N,) the trajectories' indices in the test split (entity names)
-    dad : label -> :class:`~dadbench.viz.hooks.DadIterations`, for the ``dad_iteration``
-        timeline
-    dt : seconds between states (default: the task's ``simulation.dt``)
-    spawn : open the viewer on the file afterwards; without a display, the file is
-        written and a :class:`DadbenchError` says so.
-    application_id, recording_name : rerun's names for the recording
-    inputs : (N, T-1, n_u) the replayed inputs of a controlled task, logged beside the
-        channels (``None`` for an autonomous task)
-    per_trajectory : optional ``hook(log, root, k)`` logging more of recorded trajectory
-        ``k`` (a video task's frames, :mod:`dadbench.viz.video_frames`)
+        The task.
+    truth : (N, T, d) array
+        Clean states of the recorded trajectories.
+    predictions : mapping
+        Label -> (N, T, d) rollouts from ``truth[:, 0]``.
+    trajectory_ids : (N,) sequence of int or None
+        The trajectories' indices in the test split (entity names).
+    dad : mapping or None
+        Label -> :class:`~dadbench.viz.hooks.DadIterations`, for the ``dad_iteration``
+        timeline.
+    dt : float or None
+        Seconds between states (default: the task's ``simulation.dt``).
+    spawn : bool
+        Open the viewer on the file afterwards; without a display, the file is written and
+        a :class:`DadbenchError` says so.
+    application_id : str
+        rerun's application id.
+    recording_name : str or None
+        rerun's recording name.
+    inputs : (N, T-1, n_u) array or None
+        The replayed inputs of a controlled task, logged beside the channels (``None`` for
+        an autonomous task).
+    per_trajectory : callable or None
+        ``hook(log, root, k)`` logging more of recorded trajectory ``k`` (a video task's
+        frames, :mod:`dadbench.viz.video_frames`).
 
     Returns
     -------
     RecordingInfo
+
+    Raises
+    ------
+    DadbenchError
+        ``path`` is a folder (or, with ``spawn``, there is no display).
     """
     import rerun as rr  # optional heavy dependency: loaded only to record
 

@@ -26,8 +26,21 @@ def frame_logger(dataset: Dataset, test_ids: Sequence[int],
                  preds: Mapping[str, np.ndarray], dt: float) -> Callable:
     """The per-trajectory hook ``hook(log, root, k)`` for recorded test trajectory ``k``.
 
-    ``test_ids`` index the dataset's test split; ``preds`` maps a label to its rollouts
-    (N, T, k) of those trajectories."""
+    Parameters
+    ----------
+    dataset : Dataset
+        A video dataset.
+    test_ids : sequence of int
+        Indices into the dataset's test split.
+    preds : mapping
+        Label -> rollouts (N, T, k) of those trajectories.
+    dt : float
+        Seconds between states.
+
+    Returns
+    -------
+    callable
+    """
     windows = dataset.splits["test"][np.asarray(test_ids, dtype=int)]
     who = {TRUTH: _u8(true_frames(dataset, windows))}
     who.update({lab: _u8(frames_of(dataset, p)) for lab, p in preds.items()})

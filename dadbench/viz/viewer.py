@@ -11,14 +11,30 @@ from dadbench.errors import DadbenchError
 
 
 def has_display() -> bool:
-    """Whether a viewer window can open here (macOS / Windows, or X11 / Wayland set)."""
+    """Whether a viewer window can open here (macOS / Windows, or X11 / Wayland set).
+
+    Returns
+    -------
+    bool
+    """
     if sys.platform in ("darwin", "win32"):
         return True
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 def open_viewer(path: Path) -> None:
-    """Open the rerun viewer on ``path`` in the background; fail clearly without a display."""
+    """Open the rerun viewer on ``path`` in the background; fail clearly without a display.
+
+    Parameters
+    ----------
+    path : Path
+        The ``.rrd`` file.
+
+    Raises
+    ------
+    DadbenchError
+        No display (the file stays written).
+    """
     if not has_display():
         raise DadbenchError(
             f"wrote {path}, but --spawn needs a display and none is set (DISPLAY / "
