@@ -33,13 +33,15 @@ __all__ = ["OneStepFunction", "evaluate"]
 
 
 class OneStepFunction(RegressorMixin, BaseEstimator):
-    """A fixed one-step model ``f(x, u) -> x_next`` as a base regressor (``fit`` learns
-    nothing). ``f`` gets a batch ``x`` (n, d) and ``u`` (n, n_u), or ``u = None`` on an
-    autonomous task; a function written for one state (d,) is called row by row.
+    """A fixed one-step model ``f(x, u) -> x_next`` as a base regressor (``fit`` learns nothing).
+
+    ``f`` gets a batch ``x`` (n, d) and ``u`` (n, n_u), or ``u = None`` on an autonomous
+    task; a function written for one state (d,) is called row by row.
 
     Parameters
     ----------
     function : callable
+        The model ``f(x, u) -> x_next``.
     state_dim : int
         d: the first d columns of the regressor input are ``x``, the rest ``u``.
     """
@@ -54,7 +56,25 @@ class OneStepFunction(RegressorMixin, BaseEstimator):
         return tags
 
     def fit(self, X, Y=None):
-        """Nothing to learn; checks that ``function`` is callable."""
+        """Nothing to learn; checks that ``function`` is callable.
+
+        Parameters
+        ----------
+        X : array
+            Ignored.
+        Y : array or None
+            Ignored.
+
+        Returns
+        -------
+        OneStepFunction
+            self.
+
+        Raises
+        ------
+        DadbenchError
+            ``function`` is not callable.
+        """
         if not callable(self.function):
             raise DadbenchError(f"evaluate: {self.function!r} is not callable: pass a "
                                 "function f(x, u) -> x_next")
@@ -65,7 +85,22 @@ class OneStepFunction(RegressorMixin, BaseEstimator):
         return np.asarray(self.function(x, u), dtype=np.float64)
 
     def predict(self, X):
-        """Next states (n, d) for regressor inputs ``[x, u]`` (n, d + n_u)."""
+        """Next states for regressor inputs ``[x, u]``.
+
+        Parameters
+        ----------
+        X : (n, d + n_u) array
+            Regressor inputs.
+
+        Returns
+        -------
+        (n, d) array
+
+        Raises
+        ------
+        DadbenchError
+            ``f`` returns another shape per state.
+        """
         X = np.asarray(X, dtype=np.float64)
         d = int(self.state_dim)
         x, u = X[:, :d], (X[:, d:] if X.shape[1] > d else None)
@@ -96,20 +131,29 @@ def evaluate(model_or_learner: Any, task: Any, *, seed: int = 0,
 
     Parameters
     ----------
-    model_or_learner : regressor, Learner, learner name or callable ``f(x, u)``
-        See the module docstring.
-    task : task id / name (``"pendulum"``), a TOML path, or a Task
+    model_or_learner : regressor, Learner, str or callable
+        A regressor, a learner instance or name, or a function ``f(x, u)``; see the
+        module docstring.
+    task : str, Path or Task
+        A task id / name (``"pendulum"``), a TOML path, or a Task.
     seed : int
         Seeds the dataset (and the learner).
     trajectories : int, optional
         Dataset size (default: the task's).
-    out_dir : folder, optional
+    out_dir : str or Path, optional
         Write the record there (``"results/runs"`` for the leaderboard); ``None``: don't.
-    cache : dataset cache folder, optional
+    cache : str or Path, optional
+        The dataset cache folder.
 
     Returns
     -------
-    RunRecord: ``record["metrics"]["test"]["nrmse_pct"]`` is the headline test error.
+    RunRecord
+        ``record["metrics"]["test"]["nrmse_pct"]`` is the headline test error.
+
+    Raises
+    ------
+    DadbenchError
+        An object that is none of the above.
     """
     m = model_or_learner
     common = {"seed": seed, "trajectories": trajectories, "cache": cache}
@@ -127,8 +171,11 @@ def evaluate(model_or_learner: Any, task: Any, *, seed: int = 0,
 
 
 def _evaluate_function(f, task, common: dict, out_dir) -> RunRecord:
-    """A fixed function through the single-step learner; its record names the function
-    (``module:qualname``) as the base, so that two functions never share a record."""
+    """A fixed function through the single-step learner.
+
+    Its record names the function (``module:qualname``) as the base, so that two
+    functions never share a record.
+    """
     from_task = get_task(task)
     base = OneStepFunction(f, state_dim=from_task.state_dim)
     rec = run_experiment(from_task, "single-step", base=base, **common, out_dir=None)

@@ -17,7 +17,23 @@ def as_inputs(inputs, lead: tuple[int, ...] | None = None, *,
               name: str = "inputs") -> np.ndarray | None:
     """Normalize exogenous inputs: ``None`` for none (or zero width), else float64.
 
-    ``lead``, if given, is the required leading shape (e.g. ``(N, steps)``).
+    Parameters
+    ----------
+    inputs : array-like or None
+        The inputs.
+    lead : tuple of int or None
+        The required leading shape (e.g. ``(N, steps)``).
+    name : str
+        Names them in errors.
+
+    Returns
+    -------
+    array or None
+
+    Raises
+    ------
+    ValueError
+        Another leading shape.
     """
     if inputs is None:
         return None
@@ -30,7 +46,26 @@ def as_inputs(inputs, lead: tuple[int, ...] | None = None, *,
 
 
 def check_trajectories(trajs, name: str, *, min_steps: int = 3) -> np.ndarray:
-    """Trajectories as float64 (K, T, d) with at least ``min_steps`` finite steps each."""
+    """Trajectories as float64 (K, T, d) with at least ``min_steps`` finite steps each.
+
+    Parameters
+    ----------
+    trajs : array-like
+        The trajectories.
+    name : str
+        Names them in errors.
+    min_steps : int
+        Fewest steps.
+
+    Returns
+    -------
+    (K, T, d) array
+
+    Raises
+    ------
+    DadbenchError
+        Another shape, too few steps, or NaN / inf.
+    """
     a = np.asarray(trajs, dtype=np.float64)
     if a.ndim != 3:
         raise DadbenchError(f"{name} must have shape (K, T, d), got {a.shape}")
@@ -43,10 +78,26 @@ def check_trajectories(trajs, name: str, *, min_steps: int = 3) -> np.ndarray:
 
 
 def check_inputs(inputs, trajs: np.ndarray | None, name: str) -> np.ndarray | None:
-    """A split's exogenous inputs checked against its trajectories (K, T, d).
+    """A split's exogenous inputs checked against its trajectories.
 
-    Returns ``None`` for an autonomous split (no inputs, or width 0), else the float64
-    array (K, T-1, n_u).
+    Parameters
+    ----------
+    inputs : array-like or None
+        The inputs.
+    trajs : (K, T, d) array or None
+        The split's trajectories.
+    name : str
+        Names them in errors.
+
+    Returns
+    -------
+    (K, T-1, n_u) array or None
+        ``None`` for an autonomous split (no inputs, or width 0).
+
+    Raises
+    ------
+    DadbenchError
+        Another shape, or NaN / inf.
     """
     if inputs is None or trajs is None:
         return None
@@ -61,7 +112,26 @@ def check_inputs(inputs, trajs: np.ndarray | None, name: str) -> np.ndarray | No
 
 
 def check_input_width(inputs, n_inputs: int, lead: tuple[int, ...]) -> np.ndarray | None:
-    """Inputs of leading shape ``lead`` for a model fitted with ``n_inputs`` of them."""
+    """Inputs of leading shape ``lead`` for a model fitted with ``n_inputs`` of them.
+
+    Parameters
+    ----------
+    inputs : array-like or None
+        The inputs.
+    n_inputs : int
+        The model's input width.
+    lead : tuple of int
+        The required leading shape.
+
+    Returns
+    -------
+    array or None
+
+    Raises
+    ------
+    DadbenchError
+        Another width.
+    """
     u = as_inputs(inputs, lead)
     width = 0 if u is None else u.shape[-1]
     if width != n_inputs:

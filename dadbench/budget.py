@@ -56,7 +56,18 @@ MAX_SEED = 2**32 - 1
 
 
 def check_seed(seed) -> None:
-    """Refuse a seed above :data:`MAX_SEED`, naming ``--seed``."""
+    """Refuse a seed above :data:`MAX_SEED`, naming ``--seed``.
+
+    Parameters
+    ----------
+    seed : int
+        The seed.
+
+    Raises
+    ------
+    DadbenchError
+        A seed above :data:`MAX_SEED`.
+    """
     if int(seed) > MAX_SEED:
         raise DadbenchError(f"--seed {int(seed)} is above {MAX_SEED} (2**32 - 1, the largest "
                             "seed every base regressor takes): pass a smaller --seed")
@@ -71,7 +82,24 @@ def physical_memory() -> int:
 
 
 def parse_count(text: str, *, where: str) -> float:
-    """A positive, finite count (``1e9`` is fine), or a one-line error naming ``where``."""
+    """A positive, finite count (``1e9`` is fine), or a one-line error naming ``where``.
+
+    Parameters
+    ----------
+    text : str
+        The value.
+    where : str
+        The flag or variable, for the message.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    DadbenchError
+        Not a positive finite number.
+    """
     try:
         n = float(text)
     except (TypeError, ValueError):
@@ -89,7 +117,24 @@ def _limit(env: str, default: int) -> tuple[float, str]:
 
 
 def parse_gigabytes(text: str, *, where: str) -> float:
-    """A positive, finite number of gigabytes, or a one-line error naming ``where``."""
+    """A positive, finite number of gigabytes, or a one-line error naming ``where``.
+
+    Parameters
+    ----------
+    text : str
+        The value.
+    where : str
+        The flag or variable, for the message.
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    DadbenchError
+        Not a positive finite number.
+    """
     try:
         gb = float(text)
     except (TypeError, ValueError):
@@ -101,7 +146,13 @@ def parse_gigabytes(text: str, *, where: str) -> float:
 
 
 def memory_limit() -> tuple[int, str]:
-    """The limit in bytes, and where it comes from (for the message)."""
+    """The limit in bytes, and where it comes from (for the message).
+
+    Returns
+    -------
+    limit : int
+    source : str
+    """
     env = os.environ.get(MEMORY_ENV)
     if env:
         return int(parse_gigabytes(env, where=MEMORY_ENV) * 1e9), f"{MEMORY_ENV}={env}"
@@ -116,7 +167,20 @@ def _gb(n: float) -> str:
 
 
 def check_memory(needed: float, what: str) -> None:
-    """Refuse ``what`` when its estimate ``needed`` (bytes) exceeds the limit."""
+    """Refuse ``what`` when its estimate ``needed`` (bytes) exceeds the limit.
+
+    Parameters
+    ----------
+    needed : float
+        Estimated bytes.
+    what : str
+        What needs them, for the message.
+
+    Raises
+    ------
+    DadbenchError
+        Over the limit.
+    """
     limit, source = memory_limit()
     if needed > limit:
         raise DadbenchError(
@@ -126,7 +190,19 @@ def check_memory(needed: float, what: str) -> None:
 
 
 def dataset_bytes(task: Task, trajectories: int) -> float:
-    """Estimated peak bytes of generating and fitting ``trajectories`` of ``task``."""
+    """Estimated peak bytes of generating and fitting ``trajectories`` of ``task``.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    trajectories : int
+        Trajectories.
+
+    Returns
+    -------
+    float
+    """
     import mujoco  # here, so that the command line's option parsing stays light
 
     T = int(task.spec.simulation.steps)
@@ -141,7 +217,20 @@ def dataset_bytes(task: Task, trajectories: int) -> float:
 
 
 def check_dataset_memory(task: Task, trajectories: int) -> None:
-    """Refuse a dataset of ``trajectories`` x ``steps`` of ``task`` that cannot fit."""
+    """Refuse a dataset of ``trajectories`` x ``steps`` of ``task`` that cannot fit.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    trajectories : int
+        Trajectories.
+
+    Raises
+    ------
+    DadbenchError
+        Over the memory limit.
+    """
     check_memory(dataset_bytes(task, trajectories),
                  f"task {task.id} with {trajectories} trajectories x "
                  f"{task.spec.simulation.steps} steps")
@@ -153,14 +242,23 @@ def _fmt(x: float) -> str:
 
 def work_estimate(task: Task, trajectories: int | None = None, *, smallest: bool = False
                   ) -> dict:
-    """MuJoCo steps and rendered frames of ``trajectories`` of ``task`` (its default count
-    when ``None``; the smallest dataset it can make with ``smallest``), with the terms.
+    """MuJoCo steps and rendered frames of ``trajectories`` of ``task``, with the terms.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    trajectories : int or None
+        Trajectories (default: the task's count).
+    smallest : bool
+        The smallest dataset the task can make instead.
 
     Returns
     -------
-    dict with ``steps``, ``frames``, ``pixels`` (rendered frames x pixels per frame),
-    ``terms`` (the product, spelled with the task's keys) and ``keys`` (the keys to lower,
-    the largest contribution first).
+    dict
+        ``steps``, ``frames``, ``pixels`` (rendered frames x pixels per frame),
+        ``terms`` (the product, spelled with the task's keys) and ``keys`` (the keys to
+        lower, the largest contribution first).
     """
     s = task.spec
     sub = task.substeps
@@ -196,7 +294,22 @@ def work_estimate(task: Task, trajectories: int | None = None, *, smallest: bool
 
 
 def check_work(task: Task, trajectories: int | None = None, *, smallest: bool = False) -> None:
-    """Refuse a dataset of ``task`` whose MuJoCo steps or rendered frames exceed the bounds."""
+    """Refuse a dataset of ``task`` whose MuJoCo steps or rendered frames exceed the bounds.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    trajectories : int or None
+        Trajectories (default: the task's count).
+    smallest : bool
+        Check the smallest dataset the task can make.
+
+    Raises
+    ------
+    DadbenchError
+        Over a bound; the line names the task's keys and the override.
+    """
     est = work_estimate(task, trajectories, smallest=smallest)
     what = f"{task.path}: the smallest dataset" if smallest else f"task {task.id}"
     lower = ", ".join(est["keys"])
@@ -213,13 +326,38 @@ def check_work(task: Task, trajectories: int | None = None, *, smallest: bool = 
 
 
 def video_bytes(task: Task, trajectories: int | None = None) -> float:
-    """Estimated peak bytes of generating a video task's dataset (its rendered frames)."""
+    """Estimated peak bytes of generating a video task's dataset (its rendered frames).
+
+    Parameters
+    ----------
+    task : VideoTask
+        The task.
+    trajectories : int or None
+        Windows (default: the task's).
+
+    Returns
+    -------
+    float
+    """
     est = work_estimate(task, trajectories)
     return est["pixels"] * (1 + 8 * VIDEO_PEAK_COPIES)
 
 
 def check_dataset_budget(task: Task, trajectories: int | None = None) -> None:
-    """Every bound at once, before any work: MuJoCo steps, rendered frames and memory."""
+    """Every bound at once, before any work: MuJoCo steps, rendered frames and memory.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    trajectories : int or None
+        Trajectories (default: the task's count).
+
+    Raises
+    ------
+    DadbenchError
+        Over a bound.
+    """
     if task.kind == "video":
         check_work(task, trajectories)  # before the frame count is worth multiplying
         est = work_estimate(task, trajectories)

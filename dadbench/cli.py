@@ -22,7 +22,7 @@ from dadbench.paths import RESULTS_DIR, SCRATCH_RUNS_DIR
 
 
 def _command_line() -> str:
-    """This invocation as a shell command (for records and the leaderboard's header)."""
+    """The invocation as a shell command (for records and the leaderboard's header)."""
     return "dadbench " + " ".join(shlex.quote(a) for a in sys.argv[1:])
 
 
@@ -282,7 +282,8 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
            trajectory, out, spawn, mpc, cache_dir, quiet, blas_threads):
     """Record true and predicted test rollouts of one or more learners to a rerun file.
 
-    With --mpc, record MPC episodes in the true simulator instead (an MPC task)."""
+    With --mpc, record MPC episodes in the true simulator instead (an MPC task).
+    """
     from dadbench import viz
     from dadbench.progress import TqdmProgress
     from dadbench.results.runner import n_test_trajectories, run_many
@@ -348,6 +349,13 @@ def _error_line(exc: Exception) -> tuple[str, int]:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The ``dadbench`` entry point: run the command line, every error as one line.
+
+    Parameters
+    ----------
+    argv : list of str or None
+        The arguments (default: ``sys.argv[1:]``).
+    """
     argv = ct.hoist_debug(list(sys.argv[1:] if argv is None else argv))
     warnings.showwarning = lambda message, *a, **k: print(f"dadbench: warning: {message}",
                                                           file=sys.stderr)

@@ -32,7 +32,17 @@ _NOTHING = object()
 
 
 def parse_value(text: str) -> Any:
-    """A ``NAME=VALUE`` value: JSON when it parses, else true/false/none, else the text."""
+    """A ``NAME=VALUE`` value: JSON when it parses, else true/false/none, else the text.
+
+    Parameters
+    ----------
+    text : str
+        The value's text.
+
+    Returns
+    -------
+    object
+    """
     try:
         return json.loads(text)
     except json.JSONDecodeError:
@@ -49,8 +59,11 @@ SIGINT_EXIT, SIGTERM_EXIT = 130, 143
 
 
 class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised where SIGINT's KeyboardInterrupt would be: the same cleanup (the
-    ``--out`` / cache folders a failed run made are removed, temporaries deleted)."""
+    """SIGTERM, raised where SIGINT's KeyboardInterrupt would be.
+
+    The same cleanup follows (the ``--out`` / cache folders a failed run made are
+    removed, temporaries deleted).
+    """
 
 
 def _raise_terminated(signum, frame):
@@ -58,20 +71,42 @@ def _raise_terminated(signum, frame):
 
 
 def treat_sigterm_as_sigint():
-    """Make SIGTERM raise :class:`Terminated` in the main thread; returns the old handler
-    (``None`` off the main thread, where no handler can be set)."""
+    """Make SIGTERM raise :class:`Terminated` in the main thread.
+
+    Returns
+    -------
+    handler or None
+        The old handler (``None`` off the main thread, where no handler can be set).
+    """
     if threading.current_thread() is not threading.main_thread():
         return None
     return signal.signal(signal.SIGTERM, _raise_terminated)
 
 
 def restore_sigterm(old) -> None:
+    """Put back the SIGTERM handler :func:`treat_sigterm_as_sigint` replaced.
+
+    Parameters
+    ----------
+    old : handler or None
+        Its return value (``None``: nothing to restore).
+    """
     if old is not None:
         signal.signal(signal.SIGTERM, old)
 
 
 def interrupt_exit_code(exc: BaseException) -> int:
-    """143 for SIGTERM, 130 for Ctrl-C (click's Abort wraps the KeyboardInterrupt)."""
+    """143 for SIGTERM, 130 for Ctrl-C (click's Abort wraps the KeyboardInterrupt).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The interrupt.
+
+    Returns
+    -------
+    int
+    """
     seen = exc
     while seen is not None:
         if isinstance(seen, Terminated):
@@ -81,8 +116,19 @@ def interrupt_exit_code(exc: BaseException) -> int:
 
 
 def hoist_debug(argv: list[str]) -> list[str]:
-    """Move ``--debug`` to the front, so it works after the command too
-    (``dadbench run ... --debug``); arguments after ``--`` are left alone."""
+    """Move ``--debug`` to the front, so it works after the command too.
+
+    As in ``dadbench run ... --debug``; arguments after ``--`` are left alone.
+
+    Parameters
+    ----------
+    argv : list of str
+        The arguments.
+
+    Returns
+    -------
+    list of str
+    """
     end = argv.index("--") if "--" in argv else len(argv)
     if "--debug" not in argv[:end]:
         return argv
@@ -90,7 +136,13 @@ def hoist_debug(argv: list[str]) -> list[str]:
 
 
 class KeyValue(click.ParamType):
-    """``name=value`` -> ``(name, value)``; use with ``multiple=True`` and ``dict(...)``."""
+    """``name=value`` -> ``(name, value)``; use with ``multiple=True`` and ``dict(...)``.
+
+    Parameters
+    ----------
+    option : str
+        The flag, for messages.
+    """
 
     name = "name=value"
 
@@ -98,6 +150,26 @@ class KeyValue(click.ParamType):
         self.option = option
 
     def convert(self, value, param, ctx):
+        """``(name, value)`` of one ``name=value`` (the value by :func:`parse_value`).
+
+        Parameters
+        ----------
+        value : str or object
+            The text given (or an already converted value).
+        param : click.Parameter or None
+            The option.
+        ctx : click.Context or None
+            The context.
+
+        Returns
+        -------
+        tuple
+
+        Raises
+        ------
+        DadbenchError
+            No ``=``, no name, or a non-finite number.
+        """
         if isinstance(value, tuple):
             return value
         if "=" not in value:
@@ -129,8 +201,9 @@ class CommaList(click.ParamType):
 
     Parameters
     ----------
-    all_value : optional; when given, ``"all"`` converts to it (``None``: every default
-        member). An empty list never means "everything": leave the option out for that.
+    all_value : object, optional
+        When given, ``"all"`` converts to it (``None``: every default member). An empty
+        list never means "everything": leave the option out for that.
     """
 
     name = "list"
@@ -139,6 +212,26 @@ class CommaList(click.ParamType):
         self.all_value = all_value
 
     def convert(self, value, param, ctx):
+        """The list of names.
+
+        Parameters
+        ----------
+        value : str or object
+            The text given (or an already converted value).
+        param : click.Parameter or None
+            The option.
+        ctx : click.Context or None
+            The context.
+
+        Returns
+        -------
+        list of str or object
+
+        Raises
+        ------
+        DadbenchError
+            A list that names nothing.
+        """
         if isinstance(value, list):
             return value
         text = str(value)
@@ -154,7 +247,13 @@ class CommaList(click.ParamType):
 
 
 class IndexList(click.ParamType):
-    """``0,3`` -> ``[0, 3]``: test trajectory indices (use with ``multiple=True``)."""
+    """``0,3`` -> ``[0, 3]``: test trajectory indices (use with ``multiple=True``).
+
+    Parameters
+    ----------
+    option : str
+        The flag, for messages.
+    """
 
     name = "indices"
 
@@ -162,6 +261,26 @@ class IndexList(click.ParamType):
         self.option = option
 
     def convert(self, value, param, ctx):
+        """The list of indices.
+
+        Parameters
+        ----------
+        value : str or object
+            The text given (or an already converted value).
+        param : click.Parameter or None
+            The option.
+        ctx : click.Context or None
+            The context.
+
+        Returns
+        -------
+        list of int
+
+        Raises
+        ------
+        DadbenchError
+            A part that is not an integer.
+        """
         if isinstance(value, list):
             return value
         out = []
@@ -182,6 +301,26 @@ class RrdPath(click.Path):
         super().__init__(dir_okay=False)
 
     def convert(self, value, param, ctx):
+        """The path, checked for its ``.rrd`` suffix.
+
+        Parameters
+        ----------
+        value : str or object
+            The text given (or an already converted value).
+        param : click.Parameter or None
+            The option.
+        ctx : click.Context or None
+            The context.
+
+        Returns
+        -------
+        str
+
+        Raises
+        ------
+        DadbenchError
+            Another suffix.
+        """
         value = super().convert(value, param, ctx)
         if Path(value).suffix != ".rrd":
             raise DadbenchError(f"recording path {value!r} must end in .rrd: e.g. --out "
@@ -197,6 +336,20 @@ def parse_seeds(text: str | int) -> list[int]:
     """``"5"`` -> seeds 0..4; ``"0,3,7"`` -> those; ``"2-5"`` -> 2..5.
 
     Seeds are integers >= 0; a range runs upwards; at most :data:`MAX_SEEDS` seeds.
+
+    Parameters
+    ----------
+    text : str or int
+        The ``--seeds`` value.
+
+    Returns
+    -------
+    list of int
+
+    Raises
+    ------
+    DadbenchError
+        An empty list, a bad or too large seed, a downward range, or too many seeds.
     """
     s = str(text).strip()
     usage = "give a count (5), a list (0,3,7) or a range (2-5)"
@@ -244,6 +397,21 @@ class Seeds(click.ParamType):
     name = "seeds"
 
     def convert(self, value, param, ctx):
+        """The seeds (:func:`parse_seeds`).
+
+        Parameters
+        ----------
+        value : str or object
+            The text given (or an already converted value).
+        param : click.Parameter or None
+            The option.
+        ctx : click.Context or None
+            The context.
+
+        Returns
+        -------
+        list of int
+        """
         return value if isinstance(value, list) else parse_seeds(value)
 
 
@@ -306,24 +474,78 @@ _frames = click.option(
 
 
 def memory_option(f):
-    """``--max-memory GB``, ``--max-steps N``, ``--max-frames N``: the cost bounds
-    (:mod:`dadbench.budget`); each sets its environment variable (``DADBENCH_MAX_MEMORY``,
-    ...), so sweep workers see it too. They take no part in a command's arguments."""
+    """``--max-memory GB``, ``--max-steps N``, ``--max-frames N``: the cost bounds.
+
+    See :mod:`dadbench.budget`; each sets its environment variable
+    (``DADBENCH_MAX_MEMORY``, ...), so sweep workers see it too. They take no part in a
+    command's arguments.
+
+    Parameters
+    ----------
+    f : callable
+        The command.
+
+    Returns
+    -------
+    callable
+    """
     return _memory(_steps(_frames(f)))
 
 
 def iterations_option(help: str = "DaD iterations (learners that iterate)."):
+    """``--iterations / -n``, a non-negative count (default: the learner's).
+
+    Parameters
+    ----------
+    help : str
+        Its help text.
+
+    Returns
+    -------
+    callable
+        The click decorator.
+    """
     return click.option("--iterations", "-n", type=click.IntRange(min=0), default=None,
                         help=help)
 
 
 def kv_option(flag: str, dest: str, help: str):
-    """A repeatable ``NAME=VALUE`` option (``dict(value)`` in the command)."""
+    """A repeatable ``NAME=VALUE`` option (``dict(value)`` in the command).
+
+    Parameters
+    ----------
+    flag : str
+        The flag.
+    dest : str
+        The command's argument name.
+    help : str
+        Its help text.
+
+    Returns
+    -------
+    callable
+        The click decorator.
+    """
     return click.option(flag, dest, multiple=True, metavar="NAME=VALUE", type=KeyValue(flag),
                         help=help)
 
 
 def folder_option(*decls: str, help: str, default: Path = RUNS_DIR):
-    """A folder option whose default is one of the results folders."""
+    """A folder option whose default is one of the results folders.
+
+    Parameters
+    ----------
+    *decls : str
+        The flag's declarations (names, destination).
+    help : str
+        Its help text.
+    default : Path
+        The default folder.
+
+    Returns
+    -------
+    callable
+        The click decorator.
+    """
     return click.option(*decls, type=click.Path(file_okay=False), default=str(default),
                         show_default=True, help=help)

@@ -28,6 +28,19 @@ def unknown_name(kind: str, name: str, known: Iterable[str]) -> DadbenchError:
     """Build the error for an unknown task / learner / regressor name.
 
     The message lists close matches first, then every known name.
+
+    Parameters
+    ----------
+    kind : str
+        What the name is of ("task", "learner", ...).
+    name : str
+        The unknown name.
+    known : iterable of str
+        The known names.
+
+    Returns
+    -------
+    DadbenchError
     """
     known = sorted(known)
     close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
@@ -42,7 +55,19 @@ class InvalidParameterError(DadbenchError, ValueError):
 
 
 def first_line(exc: BaseException, default: str | None = None) -> str:
-    """The first line of ``str(exc)`` (or ``default``, or the exception's class name)."""
+    """The first line of ``str(exc)`` (or ``default``, or the exception's class name).
+
+    Parameters
+    ----------
+    exc : BaseException
+        The exception.
+    default : str or None
+        Used when the message is empty.
+
+    Returns
+    -------
+    str
+    """
     lines = str(exc).strip().splitlines()
     return lines[0] if lines else (default if default is not None else type(exc).__name__)
 
@@ -54,11 +79,20 @@ def from_pydantic(exc, *, where: str, prefix: str = "", owner: str | None = None
     Parameters
     ----------
     exc : pydantic.ValidationError
-    where : what was being read (a file path), the start of the message
-    prefix : prepended to the key path, e.g. ``"policy."``
-    owner : what the table belongs to, e.g. ``"policy type 'filtered'"``: named in the
-        unknown-key and missing-key messages
-    count_more : append ``(+N more problems)`` when pydantic found several
+        The error.
+    where : str
+        What was being read (a file path), the start of the message.
+    prefix : str
+        Prepended to the key path, e.g. ``"policy."``.
+    owner : str or None
+        What the table belongs to, e.g. ``"policy type 'filtered'"``: named in the
+        unknown-key and missing-key messages.
+    count_more : bool
+        Append ``(+N more problems)`` when pydantic found several.
+
+    Returns
+    -------
+    DadbenchError
     """
     errs = exc.errors()
     err = errs[0]

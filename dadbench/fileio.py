@@ -26,6 +26,18 @@ def writable_dir(path: Path, *, flag: str = "--out") -> None:
 
     ``os.access`` is not enough: root passes it everywhere, and folders like ``/proc``
     pass it but refuse new files. Call this before long work, so it fails early.
+
+    Parameters
+    ----------
+    path : Path
+        The folder.
+    flag : str
+        The option it came from, for messages.
+
+    Raises
+    ------
+    DadbenchError
+        A folder that cannot be created or written.
     """
     try:
         path.mkdir(parents=True, exist_ok=True)
@@ -50,8 +62,18 @@ def writable_dir(path: Path, *, flag: str = "--out") -> None:
 
 @contextlib.contextmanager
 def output_dir(path: str | os.PathLike, *, flag: str = "--out"):
-    """Create ``path`` for writing (see :func:`writable_dir`) for the ``with`` block; if the
-    block fails, remove the folders this created, as long as they are still empty."""
+    """Create ``path`` for writing (see :func:`writable_dir`) for the ``with`` block.
+
+    If the block fails, the folders this created are removed, as long as they are still
+    empty.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The folder.
+    flag : str
+        The option it came from, for messages.
+    """
     path = Path(path)
     created, p = [], path
     while not p.exists() and p != p.parent:
@@ -76,6 +98,22 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     are flushed to disk, and the file is renamed over ``path``. On any error or interrupt
     the temporary file is removed; only a SIGKILL or power loss can leave one behind, and
     readers ignore such dot files. The file gets the usual ``0o666 & ~umask`` mode.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    data : bytes
+        Its content.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    DadbenchError
+        The folder cannot be written, or the write fails.
     """
     path = Path(path)
     writable_dir(path.parent)
@@ -114,10 +152,20 @@ def atomic_path(path: str | os.PathLike):
     temporary file is renamed over ``path``; when it fails, it is removed. The temporary
     name (``.<name>.<pid>.<random>.tmp``) is not created here: the writer creates it.
 
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+
     Yields
     ------
     Path
         The temporary file to write.
+
+    Raises
+    ------
+    DadbenchError
+        The rename fails.
     """
     path = Path(path)
     writable_dir(path.parent)
@@ -146,6 +194,19 @@ _UMASK = _read_umask()
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (:func:`atomic_write_bytes`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    text : str
+        Its content.
+
+    Returns
+    -------
+    Path
+    """
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
@@ -154,6 +215,15 @@ def to_jsonable(obj: Any) -> Any:
 
     Non-finite floats become ``None`` (NaN) or ``"inf"`` / ``"-inf"``; other objects their
     ``repr`` (classes ``module:Name``), so the output always passes ``allow_nan=False``.
+
+    Parameters
+    ----------
+    obj : object
+        The value.
+
+    Returns
+    -------
+    object
     """
     if isinstance(obj, dict):
         return {str(k): to_jsonable(v) for k, v in obj.items()}
@@ -179,6 +249,19 @@ def to_jsonable(obj: Any) -> Any:
 
 
 def atomic_write_json(path: str | os.PathLike, obj: Any) -> Path:
+    """Write ``obj`` as dadbench's JSON text (:func:`json_text`) to ``path`` atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    obj : object
+        The value.
+
+    Returns
+    -------
+    Path
+    """
     return atomic_write_text(path, json_text(obj))
 
 
@@ -188,12 +271,33 @@ def atomic_write_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray]) -> 
     Unlike ``np.savez``, the zip entries carry a fixed timestamp, so the same arrays give
     the same bytes (and the same SHA-256) in every process. Object arrays are refused:
     they would need pickle to load.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    arrays : dict
+        Name -> array.
+
+    Returns
+    -------
+    Path
     """
     return atomic_write_bytes(path, npz_bytes(arrays))
 
 
 def json_text(obj: Any) -> str:
-    """``obj`` as the JSON text every dadbench file uses (2-space indent, no NaN)."""
+    """``obj`` as the JSON text every dadbench file uses (2-space indent, no NaN).
+
+    Parameters
+    ----------
+    obj : object
+        The value (through :func:`to_jsonable`).
+
+    Returns
+    -------
+    str
+    """
     return json.dumps(to_jsonable(obj), indent=2, sort_keys=False, allow_nan=False) + "\n"
 
 
@@ -205,6 +309,20 @@ def atomic_write_group(files: dict[str | os.PathLike, bytes]) -> list[Path]:
     interrupted, the targets already replaced get their old content back (kept as hard
     links) or are removed. Only a SIGKILL between two renames (microseconds) can leave a
     mixed pair, which the readers' checksums then detect.
+
+    Parameters
+    ----------
+    files : dict
+        Path -> bytes.
+
+    Returns
+    -------
+    list of Path
+
+    Raises
+    ------
+    DadbenchError
+        A write or rename fails.
     """
     paths = [Path(p) for p in files]
     tmps: list[Path] = []
@@ -253,7 +371,17 @@ def atomic_write_group(files: dict[str | os.PathLike, bytes]) -> list[Path]:
 
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    """The bytes of an uncompressed ``.npz`` of ``arrays`` with fixed zip timestamps."""
+    """The bytes of an uncompressed ``.npz`` of ``arrays`` with fixed zip timestamps.
+
+    Parameters
+    ----------
+    arrays : dict
+        Name -> array.
+
+    Returns
+    -------
+    bytes
+    """
     buf = io.BytesIO()
     with zipfile.ZipFile(buf, mode="w", compression=zipfile.ZIP_STORED, allowZip64=True) as zf:
         for name, val in arrays.items():
@@ -278,7 +406,14 @@ _SEAL_ENTRY = "__seal__"
 class BrokenSeal(DadbenchError):
     """A sealed file that is absent, unreadable, edited or holds another key's content.
 
-    ``problem`` says which; a reader of a disposable file (a memo) recomputes it.
+    A reader of a disposable file (a memo) recomputes it.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    problem : str
+        Which of those it is.
     """
 
     def __init__(self, path: str | os.PathLike, problem: str):
@@ -301,9 +436,24 @@ def _canonical(body: Any) -> bytes:
 
 
 def write_sealed_json(path: str | os.PathLike, body: Any, *, key: str) -> Path:
-    """Write ``body`` as JSON with a seal: its SHA-256 together with ``key`` (what the
-    file is the result of), so :func:`read_sealed_json` detects an edit, a truncation,
-    or a file copied over another key's."""
+    """Write ``body`` as JSON with a seal: its SHA-256 together with ``key``.
+
+    ``key`` says what the file is the result of, so :func:`read_sealed_json` detects an
+    edit, a truncation, or a file copied over another key's.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    body : object
+        JSON-able content.
+    key : str
+        What the file is the result of.
+
+    Returns
+    -------
+    Path
+    """
     seal = {"version": SEAL_VERSION, "key": key,
             "sha256": _digest(key, [("body", _canonical(body))])}
     return atomic_write_json(path, {"seal": seal, "body": body})
@@ -311,6 +461,17 @@ def write_sealed_json(path: str | os.PathLike, body: Any, *, key: str) -> Path:
 
 def read_sealed_json(path: str | os.PathLike, *, key: str) -> Any:
     """The body of a file written by :func:`write_sealed_json` under ``key``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    key : str
+        The key it must be sealed with.
+
+    Returns
+    -------
+    object
 
     Raises
     ------
@@ -352,8 +513,28 @@ def _npy(a: np.ndarray) -> bytes:
 
 def write_sealed_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], *,
                      key: str) -> Path:
-    """Write ``arrays`` as an uncompressed npz (see :func:`atomic_write_npz`) with a seal
-    entry over every array's bytes and ``key``."""
+    """Write ``arrays`` as an uncompressed npz with a seal entry over every array and ``key``.
+
+    See :func:`atomic_write_npz`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    arrays : dict
+        Name -> array.
+    key : str
+        What the file is the result of.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    ValueError
+        An array named as the seal's own entry.
+    """
     if _SEAL_ENTRY in arrays:
         raise ValueError(f"{_SEAL_ENTRY!r} is the seal's own entry name")
     parts = [(name, _npy(arrays[name])) for name in sorted(arrays)]
@@ -363,8 +544,21 @@ def write_sealed_npz(path: str | os.PathLike, arrays: dict[str, np.ndarray], *,
 
 
 def read_sealed_npz(path: str | os.PathLike, *, key: str) -> dict[str, np.ndarray]:
-    """The arrays of a file written by :func:`write_sealed_npz` under ``key`` (loaded with
-    ``allow_pickle=False``).
+    """The arrays of a file written by :func:`write_sealed_npz` under ``key``.
+
+    They are loaded with ``allow_pickle=False``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    key : str
+        The key it must be sealed with.
+
+    Returns
+    -------
+    dict
+        Name -> array.
 
     Raises
     ------

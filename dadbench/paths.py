@@ -48,10 +48,16 @@ TASKS_ENV = "DADBENCH_TASKS"
 
 
 def task_dirs() -> list[Path]:
-    """The folders searched for task TOML files, in precedence order (the first file with
-    a given id wins): each folder of ``$DADBENCH_TASKS``, then ``./tasks`` in the working
-    directory (so "drop a TOML into tasks/" works for an installed package too), then the
-    bundled tasks. A folder is listed once."""
+    """The folders searched for task TOML files, in precedence order.
+
+    The first file with a given id wins: each folder of ``$DADBENCH_TASKS``, then
+    ``./tasks`` in the working directory (so "drop a TOML into tasks/" works for an
+    installed package too), then the bundled tasks. A folder is listed once.
+
+    Returns
+    -------
+    list of Path
+    """
     out: list[Path] = []
     env = os.environ.get(TASKS_ENV, "")
     cands = [Path(p) for p in env.split(os.pathsep) if p.strip()]
@@ -67,9 +73,25 @@ CACHE_FLAG = "--cache-dir (or DADBENCH_CACHE)"
 
 
 def explicit_cache_dir(override: str | os.PathLike | None = None) -> Path | None:
-    """The cache folder when the user chose it (``--cache-dir`` or ``DADBENCH_CACHE``), else
-    ``None``. A chosen folder that cannot be written is an error before any work; the
-    default user cache dir only warns (the cache is an optimisation)."""
+    """The cache folder when the user chose it (``--cache-dir`` or ``DADBENCH_CACHE``).
+
+    ``None`` otherwise. A chosen folder that cannot be written is an error before any
+    work; the default user cache dir only warns (the cache is an optimisation).
+
+    Parameters
+    ----------
+    override : str, os.PathLike or None
+        The ``--cache-dir`` flag.
+
+    Returns
+    -------
+    Path or None
+
+    Raises
+    ------
+    DadbenchError
+        A chosen folder that cannot be written.
+    """
     if override is not None or os.environ.get("DADBENCH_CACHE"):
         return cache_dir(override)
     return None
@@ -80,6 +102,15 @@ def cache_dir(override: str | os.PathLike | None = None) -> Path:
 
     Precedence: the explicit ``override`` (the ``--cache-dir`` flag), then the
     ``DADBENCH_CACHE`` environment variable, then the user cache dir.
+
+    Parameters
+    ----------
+    override : str, os.PathLike or None
+        The ``--cache-dir`` flag.
+
+    Returns
+    -------
+    Path
     """
     if override is not None:
         return Path(override)

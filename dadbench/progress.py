@@ -27,14 +27,41 @@ class _Bar:
 
 
 class TqdmProgress:
-    """Progress bars on stderr (disabled when ``enabled`` is false)."""
+    """Progress bars on stderr (disabled when ``enabled`` is false).
+
+    Parameters
+    ----------
+    enabled : bool
+        Show the bars.
+    """
 
     def __init__(self, enabled: bool = True):
         self.enabled = enabled
 
     def task(self, label: str, total: int | None = None):
+        """A progress bar for one piece of work.
+
+        Parameters
+        ----------
+        label : str
+            The bar's label.
+        total : int or None
+            Steps in all (``None``: unknown).
+
+        Returns
+        -------
+        object
+            With ``advance(**postfix)`` and ``close()``.
+        """
         return _Bar(label, total, disable=not self.enabled)
 
     def message(self, text: str):
+        """Print ``text`` above the bars (nothing when disabled).
+
+        Parameters
+        ----------
+        text : str
+            The line.
+        """
         if self.enabled:
                 tqdm.write(text, file=sys.stderr)

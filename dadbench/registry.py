@@ -25,8 +25,10 @@ class Registry(Generic[T]):
 
     Parameters
     ----------
-    kind : what a member is, in messages ("policy type", "learner", ...)
-    group : optional entry-point group whose entries join the registry when first read
+    kind : str
+        What a member is, in messages ("policy type", "learner", ...).
+    group : str or None
+        Entry-point group whose entries join the registry when first read.
     """
 
     def __init__(self, kind: str, *, group: str | None = None):
@@ -41,7 +43,24 @@ class Registry(Generic[T]):
                  description: str | None = None) -> Any:
         """Add ``member`` under ``name``; without ``member``, a decorator that does so.
 
-        A second member under the same name is refused (``ValueError``): names are ids.
+        Parameters
+        ----------
+        name : str
+            The name (an id).
+        member : object or None
+            The member.
+        description : str or None
+            One line for ``dadbench list``.
+
+        Returns
+        -------
+        object
+            ``member``, or the decorator.
+
+        Raises
+        ------
+        ValueError
+            A second member under the same name.
         """
         def add(obj: T) -> T:
             if name in self._members:
@@ -69,7 +88,22 @@ class Registry(Generic[T]):
             self._descriptions[ep.name] = str(getattr(obj, "description", "") or "")
 
     def get(self, name: str) -> T:
-        """The member called ``name``; an unknown or broken name is a one-line error."""
+        """The member called ``name``; an unknown or broken name is a one-line error.
+
+        Parameters
+        ----------
+        name : str
+            The name.
+
+        Returns
+        -------
+        object
+
+        Raises
+        ------
+        DadbenchError
+            An unknown or broken name.
+        """
         self._load_plugins()
         if name in self._members:
             return self._members[name]
@@ -84,6 +118,12 @@ class Registry(Generic[T]):
         return list(self._members)
 
     def items(self) -> list[tuple[str, T]]:
+        """Every (name, member), in registration order (plugins last).
+
+        Returns
+        -------
+        list of tuple
+        """
         self._load_plugins()
         return list(self._members.items())
 
@@ -110,6 +150,20 @@ class Registry(Generic[T]):
         return len(self.names())
 
     def build(self, name: str, *args, **kwargs) -> Any:
-        """``get(name)(*args, **kwargs)``: a member class instantiated."""
+        """``get(name)(*args, **kwargs)``: a member class instantiated.
+
+        Parameters
+        ----------
+        name : str
+            The name.
+        *args
+            Positional arguments of the constructor.
+        **kwargs
+            Keyword arguments of the constructor.
+
+        Returns
+        -------
+        object
+        """
         factory: Callable[..., Any] = self.get(name)  # type: ignore[assignment]
         return factory(*args, **kwargs)

@@ -86,6 +86,10 @@ def seed_sequence(seed: int, *key) -> np.random.SeedSequence:
     *key : str or int
         The stream's name, word by word (``"ensemble", "member", 3``). A name in
         :data:`LEGACY_KEYS` gets its recorded derivation.
+
+    Returns
+    -------
+    numpy.random.SeedSequence
     """
     legacy = _legacy(seed, key)
     if legacy is not None:
@@ -94,26 +98,60 @@ def seed_sequence(seed: int, *key) -> np.random.SeedSequence:
 
 
 def rng(seed: int, *key) -> np.random.Generator:
-    """The generator of the stream ``key`` of ``seed`` (see :func:`seed_sequence`)."""
+    """The generator of the stream ``key`` of ``seed`` (see :func:`seed_sequence`).
+
+    Parameters
+    ----------
+    seed : int
+        The seed.
+    *key : str or int
+        The stream's name.
+
+    Returns
+    -------
+    numpy.random.Generator
+    """
     return np.random.default_rng(seed_sequence(seed, *key))
 
 
 def derived_seed(seed: int, *key) -> int:
-    """An integer seed of its own for the stream ``key`` of ``seed`` (e.g. the seed a
-    task's shifted split is simulated with: ``derived_seed(seed, "shift")``)."""
+    """An integer seed of its own for the stream ``key`` of ``seed``.
+
+    E.g. the seed a task's shifted split is simulated with: ``derived_seed(seed,
+    "shift")``.
+
+    Parameters
+    ----------
+    seed : int
+        The seed.
+    *key : str or int
+        The stream's name.
+
+    Returns
+    -------
+    int
+    """
     return int(seed_sequence(seed, *key).generate_state(1)[0])
 
 
 @dataclass(frozen=True)
 class DatasetStreams:
-    """A dataset's random streams, one per purpose, so that changing how one is used
-    never shifts another.
+    """A dataset's random streams, one per purpose.
+
+    Changing how one is used never shifts another.
 
     Attributes
     ----------
-    init, process, sensor, split, policy : numpy.random.Generator
-        Initial states; process noise; sensor noise; the train / val / test split; an
-        open-loop policy's inputs (or a closed-loop policy's dither).
+    init : numpy.random.Generator
+        Initial states.
+    process : numpy.random.Generator
+        Process noise.
+    sensor : numpy.random.Generator
+        Sensor noise.
+    split : numpy.random.Generator
+        The train / val / test split.
+    policy : numpy.random.Generator
+        An open-loop policy's inputs (or a closed-loop policy's dither).
     """
 
     init: np.random.Generator
@@ -124,8 +162,19 @@ class DatasetStreams:
 
     @classmethod
     def of(cls, seed: int) -> DatasetStreams:
-        """The streams of dataset seed ``seed``: the children of
-        ``SeedSequence(seed).spawn(5)`` in this order (the first four are those of the
-        earlier ``spawn(4)``, so adding the policy stream shifted none of them)."""
+        """The streams of dataset seed ``seed``.
+
+        The children of ``SeedSequence(seed).spawn(5)`` in this order (the first four are
+        those of the earlier ``spawn(4)``, so adding the policy stream shifted none of them).
+
+        Parameters
+        ----------
+        seed : int
+            The dataset seed.
+
+        Returns
+        -------
+        DatasetStreams
+        """
         children = np.random.SeedSequence(int(seed)).spawn(5)
         return cls(*(np.random.default_rng(s) for s in children))

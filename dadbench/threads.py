@@ -10,14 +10,32 @@ _ENV_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def blas_env(n: int) -> dict[str, str]:
-    """Environment variables that start a child process with ``n`` BLAS threads."""
+    """Environment variables that start a child process with ``n`` BLAS threads.
+
+    Parameters
+    ----------
+    n : int
+        Threads.
+
+    Returns
+    -------
+    dict
+    """
     return {var: str(int(n)) for var in _ENV_VARS}
 
 
 def pin_blas(n: int):
     """Limit this process (and the children it starts) to ``n`` BLAS threads.
 
-    Returns the ``threadpool_limits`` object, which also works as a context manager.
+    Parameters
+    ----------
+    n : int
+        Threads.
+
+    Returns
+    -------
+    threadpoolctl.threadpool_limits
+        Also works as a context manager.
     """
     os.environ.update(blas_env(n))
     return threadpool_limits(limits=int(n))
