@@ -4,8 +4,13 @@ page and every link between pages exists, and the README's commands are the ones
 
 from __future__ import annotations
 
+import json
 import re
 import runpy
+import shutil
+import subprocess
+import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -123,3 +128,47 @@ def test_readme_links_point_at_files():
             continue
         path = target.split("#", 1)[0]
         assert (ROOT / path).exists(), f"README links to missing {path}"
+
+
+# -- docstrings: numpydoc, enforced by ruff's pydocstyle rules -------------------------
+def ruff_executable() -> str | None:
+    """The ruff of this environment (the test extra installs it), or one on PATH."""
+    here = Path(sys.executable).with_name("ruff")
+    return str(here) if here.is_file() else shutil.which("ruff")
+
+
+def docstring_offenders(paths: list[str]) -> list[str]:
+    """``path:line: CODE message`` of every ``D`` finding of ruff under the project's
+    configuration (pyproject: the numpy convention, its ignores and per-file ignores)."""
+    ruff = ruff_executable()
+    if ruff is None:
+        pytest.skip("ruff is not installed (pip install '.[test]')")
+    out = subprocess.run([ruff, "check", "--no-cache", "--exit-zero", "--output-format", "json",
+                          "--config", str(ROOT / "pyproject.toml"), *paths], cwd=ROOT,
+                         capture_output=True, text=True, check=True)
+    found = json.loads(out.stdout or "[]")
+    return [f"{f['filename']}:{f['location']['row']}: {f['code']} {f['message']}"
+            for f in found if (f["code"] or "").startswith("D")]
+
+
+def test_pyproject_turns_numpydoc_docstring_rules_on():
+    lint = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["ruff"]["lint"]
+    assert "D" in lint["select"] and "D417" in lint["select"]
+    assert lint["pydocstyle"]["convention"] == "numpy"
+
+
+def test_docstring_check_reports_a_non_numpydoc_docstring(tmp_path):
+    bad = tmp_path / "probe.py"
+    bad.write_text('"""Probe."""\n\n\ndef f(x):\n    """Summary\n    over two lines.\n    """\n'
+                   '\n\ndef g(y):\n    return y\n'
+                   '\n\ndef h(a, b):\n    """Do h.\n\n    Parameters\n    ----------\n'
+                   '    a : int\n        A.\n    """\n')
+    codes = {line.split()[1] for line in docstring_offenders([str(bad)])}
+    # a two-line summary; no docstring; a Parameters section without b
+    assert {"D205", "D103", "D417"} <= codes
+
+
+def test_package_docstrings_are_numpydoc():
+    offenders = docstring_offenders(["dadbench"])
+    assert not offenders, ("docstrings that break the numpydoc rules (ruff D; fix them, "
+                           "see pyproject's [tool.ruff.lint]):\n" + "\n".join(offenders))
