@@ -137,12 +137,30 @@ class CosSin(Channel):
         return [f"cos({self.joint})", f"sin({self.joint})"]
 
     def extract(self, s):
-        """The cos and sin of the hinge angle, (N, 2)."""
+        """The cos and sin of the hinge angle.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, 2) array
+        """
         a = s.qpos[:, self.qadr]
         return np.stack([np.cos(a), np.sin(a)], axis=1)
 
     def write_qpos(self, x, qpos):
-        """The angle ``atan2(sin, cos)``."""
+        """The angle ``atan2(sin, cos)``.
+
+        Parameters
+        ----------
+        x : (N, 2) array
+            Channel values.
+        qpos : (N, nq) array
+            Written in place.
+        """
         qpos[:, self.qadr] = np.arctan2(x[:, 1], x[:, 0])
 
 
@@ -158,11 +176,29 @@ class JointPos(Channel):
         return [f"pos({self.joint})"]
 
     def extract(self, s):
-        """The joint position, (N, 1)."""
+        """The joint position.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, 1) array
+        """
         return s.qpos[:, self.qadr : self.qadr + 1].copy()
 
     def write_qpos(self, x, qpos):
-        """The joint position itself."""
+        """The joint position itself.
+
+        Parameters
+        ----------
+        x : (N, 1) array
+            Channel values.
+        qpos : (N, nq) array
+            Written in place.
+        """
         qpos[:, self.qadr] = x[:, 0]
 
 
@@ -178,7 +214,17 @@ class JointVel(Channel):
         return [f"vel({self.joint})"]
 
     def extract(self, s):
-        """The joint velocity, (N, 1)."""
+        """The joint velocity.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, 1) array
+        """
         return s.qvel[:, self.vadr : self.vadr + 1].copy()
 
 
@@ -195,11 +241,29 @@ class FreePos(Channel):
         return [f"{self.joint}.{c}" for c in ("x", "y", "z")]
 
     def extract(self, s):
-        """The free joint's position, (N, 3)."""
+        """The free joint's position.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, 3) array
+        """
         return s.qpos[:, self.qadr : self.qadr + 3].copy()
 
     def write_qpos(self, x, qpos):
-        """The free joint's position itself."""
+        """The free joint's position itself.
+
+        Parameters
+        ----------
+        x : (N, 3) array
+            Channel values.
+        qpos : (N, nq) array
+            Written in place.
+        """
         qpos[:, self.qadr : self.qadr + 3] = x
 
 
@@ -216,11 +280,29 @@ class FreeQuat(Channel):
         return [f"{self.joint}.q{c}" for c in ("w", "x", "y", "z")]
 
     def extract(self, s):
-        """The free joint's quaternion, (N, 4)."""
+        """The free joint's quaternion.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, 4) array
+        """
         return s.qpos[:, self.qadr + 3 : self.qadr + 7].copy()
 
     def write_qpos(self, x, qpos):
-        """The quaternion, normalized."""
+        """The quaternion, normalized.
+
+        Parameters
+        ----------
+        x : (N, 4) array
+            Channel values.
+        qpos : (N, nq) array
+            Written in place.
+        """
         n = np.linalg.norm(x, axis=1, keepdims=True)
         n[n == 0] = 1.0
         qpos[:, self.qadr + 3 : self.qadr + 7] = x / n
@@ -239,7 +321,17 @@ class FreeLinVel(Channel):
         return [f"{self.joint}.v{c}" for c in ("x", "y", "z")]
 
     def extract(self, s):
-        """The free joint's linear velocity, (N, 3)."""
+        """The free joint's linear velocity.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, 3) array
+        """
         return s.qvel[:, self.vadr : self.vadr + 3].copy()
 
 
@@ -256,7 +348,17 @@ class FreeAngVel(Channel):
         return [f"{self.joint}.w{c}" for c in ("x", "y", "z")]
 
     def extract(self, s):
-        """The free joint's angular velocity, (N, 3)."""
+        """The free joint's angular velocity.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, 3) array
+        """
         return s.qvel[:, self.vadr + 3 : self.vadr + 6].copy()
 
 
@@ -277,7 +379,17 @@ class Act(Channel):
         return [f"act[{i}]" for i in range(self.na)]
 
     def extract(self, s):
-        """The activations, (N, na)."""
+        """The activations.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, na) array
+        """
         return s.act.copy()
 
 
@@ -298,5 +410,15 @@ class ControllerState(Channel):
         return [f"controller[{i}]" for i in range(self.controller_dim)]
 
     def extract(self, s):
-        """The controller states, (N, controller_dim)."""
+        """The controller states.
+
+        Parameters
+        ----------
+        s : SimBatch
+            Simulator states.
+
+        Returns
+        -------
+        (N, controller_dim) array
+        """
         return s.controller.copy()
