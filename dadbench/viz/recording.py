@@ -317,7 +317,39 @@ def _log_geoms(log: SceneLog, m, ent: str, geoms, geom_parts, rgba) -> None:
 
 def log_scene(log: SceneLog, m, root, who, wp, P, rows, body_parts, body_geoms, geom_parts,
                rgba, ghost_rgba, trace_label, step_idx) -> None:
-    """One source's bodies (a pose per step, static geoms) and its traced path."""
+    """One source's bodies (a pose per step, static geoms) and its traced path.
+
+    Parameters
+    ----------
+    log : SceneLog
+        The recording.
+    m : mujoco.MjModel
+        The task's model.
+    root : str
+        The entity path of the scene (``/traj_<k>/scene``).
+    who : str
+        The source's label (``truth`` or a learner).
+    wp : str
+        Its entity-path part.
+    P : Poses
+        The body poses of every step.
+    rows : slice or index
+        The rows of ``P`` that are this source's trajectory.
+    body_parts : dict
+        Body id -> entity-path part.
+    body_geoms : dict
+        Body id -> its drawn geoms.
+    geom_parts : dict
+        Geom id -> entity-path part.
+    rgba : tuple of int
+        The traced path's colour.
+    ghost_rgba : tuple of int
+        The geoms' colour (opaque for the truth, a translucent ghost for a learner).
+    trace_label : str
+        What the traced point is.
+    step_idx : list
+        rerun's time columns of the steps.
+    """
     import rerun as rr  # optional heavy dependency: loaded only to record
 
     for b, geoms in body_geoms.items():
@@ -335,7 +367,17 @@ def log_scene(log: SceneLog, m, root, who, wp, P, rows, body_parts, body_geoms, 
 
 
 def log_world(log: SceneLog, m, geom_parts) -> None:
-    """The world body's geoms; planes drawn translucent."""
+    """The world body's geoms; planes drawn translucent.
+
+    Parameters
+    ----------
+    log : SceneLog
+        The recording.
+    m : mujoco.MjModel
+        The task's model.
+    geom_parts : dict
+        Geom id -> entity-path part.
+    """
     for g in drawable_geoms(m, 0):
         rgba = tuple(int(round(255 * c)) for c in m.geom_rgba[g])
         if int(m.geom_type[g]) == mujoco.mjtGeom.mjGEOM_PLANE:
