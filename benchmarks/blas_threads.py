@@ -18,7 +18,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from dadbench.results.records import test_metrics
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 
 CASES = [
     ("pendulum", 30, {"n_features": 200}),

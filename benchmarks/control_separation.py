@@ -16,13 +16,13 @@ scores of one (learner, seed) cell:
 ``cost-ratio``
     ``J_oracle / J_model`` on the mean costs (1 is the oracle, 0 a diverged controller;
     on the LQR task a flight's cost is capped at 10x the worst floor flight): the
-    leaderboard's ranking score, :func:`dadbench.results.control_rank.cost_ratio`.
+    leaderboard's ranking score, :func:`dadbench.results.reporting.control_rank.cost_ratio`.
 
 For every task and score it reports each entry's mean with its 95 % Student-t half-width
 over seeds, and, for every pair of entries, whether a paired t-test over the seeds on the
 same datasets separates them at 5 %: the leaderboard's own interval, test and grouping
-(:func:`~dadbench.results.stats.t_interval`, :func:`~dadbench.results.stats.paired_test`,
-:func:`~dadbench.results.control_rank.control_entries`). Run::
+(:func:`~dadbench.results.reporting.stats.t_interval`, :func:`~dadbench.results.reporting.stats.paired_test`,
+:func:`~dadbench.results.reporting.control_rank.control_entries`). Run::
 
     python -m benchmarks.control_separation --runs results/runs --out results/control_separation.md
 """
@@ -36,9 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from dadbench.fileio import atomic_write_text
-from dadbench.results.control_rank import ControlEntry, control_entries, cost_ratio
 from dadbench.results.records import control_result, load_records
-from dadbench.results.stats import ALPHA, Paired, paired_test, t_interval
+from dadbench.results.reporting.control_rank import ControlEntry, control_entries, cost_ratio
+from dadbench.results.reporting.stats import ALPHA, Paired, paired_test, t_interval
 
 SCORES = ("normalised", "log-ratio", "cost-ratio")
 #: Which way is better for each score.

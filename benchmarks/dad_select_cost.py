@@ -20,7 +20,7 @@ import time
 from threadpoolctl import threadpool_limits
 
 from dadbench.learners.dad_paper import DaDPaper
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 
 CELLS = [
     ("single-step", "single-step", {}),

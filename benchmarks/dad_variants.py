@@ -1,7 +1,7 @@
 """DaD variants measured, not assumed: the table behind DaD's defaults.
 
 Runs every variant below over several seeds on each task, through the project's own
-:func:`dadbench.results.runner.run_experiment` (the same code as ``dadbench run``), scores the
+:func:`dadbench.results.running.runner.run_experiment` (the same code as ``dadbench run``), scores the
 test trajectories against the clean states, and writes ``results/dad_variants.md``.
 Each finished run is appended to a JSONL file first, so an interrupted sweep resumes
 where it stopped and sweeps on several processes can be merged.
@@ -66,7 +66,7 @@ def _one(job):
 
     from dadbench.data import load_or_generate
     from dadbench.results.records import baseline_metrics, test_metrics, val_metrics
-    from dadbench.results.runner import run_experiment
+    from dadbench.results.running.runner import run_experiment
     from dadbench.tasks import get_task
 
     with threadpool_limits(1):
@@ -201,7 +201,7 @@ def main(argv=None):
                                      a.iterations, a.cache_dir))
         # warm the dataset cache once per (task, seed) before fanning out
         from dadbench.data import load_or_generate
-        from dadbench.results.runner import run_experiment  # noqa: F401  (imported before forking)
+        from dadbench.results.running.runner import run_experiment  # noqa: F401  (imported before forking)
         from dadbench.tasks import get_task
 
         for task, seed in {(j[0], j[1]) for j in jobs}:

@@ -25,7 +25,7 @@ from threadpoolctl import threadpool_limits
 
 from dadbench.model import regressors
 from dadbench.results.records import test_metrics
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 
 _PLAIN = regressors.NormalEquationRidge.gram_block
 

@@ -5,7 +5,7 @@ Adam step size) on each task and keeps the validation multi-step error (the test
 is not looked at). Stage 2 runs ``dad`` over the default mlp, online (``partial_fit`` on
 each iteration's new pairs) and refit (from scratch on the aggregate), and reports test
 error and fit time per cell. Every run goes through
-:func:`dadbench.results.runner.run_experiment`, the code of ``dadbench run``; nothing is
+:func:`dadbench.results.running.runner.run_experiment`, the code of ``dadbench run``; nothing is
 written to ``results/runs``. The tables go to ``docs/mlp.md`` (or ``--out``)::
 
     OMP_NUM_THREADS=1 nice python benchmarks/mlp_grid.py --seed 0
@@ -21,7 +21,7 @@ from pathlib import Path
 from threadpoolctl import threadpool_limits
 
 from dadbench.results.records import test_metrics, val_metrics
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 
 TASKS = ("pendulum-v0", "cartpole-v0", "helicopter-v0")
 #: DaD's aggregate cap for the refit rows, as for the tree base of the default sweep

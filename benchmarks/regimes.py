@@ -21,7 +21,7 @@ around the ``-v0`` base (plus "both noises"), which is what the committed
 
 Scores are the test split's normalized multi-step error (%), and the change of each DaD
 learner against single-step on the same seed; intervals are 95 % Student-t over seeds
-(:func:`dadbench.results.leaderboard.t_interval`). Results are appended to
+(:func:`dadbench.results.reporting.leaderboard.t_interval`). Results are appended to
 ``<out>.jsonl`` as cells finish, so an interrupted run resumes where it stopped.
 """
 
@@ -39,8 +39,8 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from dadbench.paths import models_dir, tasks_dir
-from dadbench.results.leaderboard import t_interval
-from dadbench.results.runner import run_experiment
+from dadbench.results.reporting.leaderboard import t_interval
+from dadbench.results.running.runner import run_experiment
 from dadbench.tasks.task import load_task
 
 LEARNERS = ("single-step", "dad-paper", "dad")

@@ -3,7 +3,7 @@ aggregate cap (``--cap``) and a partial forest refit (``--refresh``).
 
 The default sweep's tree DaD (``dad`` over ExtraTreesRegressor) refits its forest from
 scratch on at most ``max_aggregate = 50_000`` rows every iteration
-(:data:`dadbench.results.sweep.TREE_LEARNER_PARAMS`); the forest's fit is most of its
+(:data:`dadbench.results.grids.TREE_LEARNER_PARAMS`); the forest's fit is most of its
 time. ``--refresh R`` refits only that share of the trees each iteration
 (:func:`dadbench.learners.aggregate.refit`). This script runs the same cells with the
 other setting through ``dadbench sweep`` (into
@@ -45,8 +45,8 @@ import numpy as np
 from scipy import stats
 
 from dadbench.fileio import atomic_write_text
+from dadbench.results.grids import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PARAMS
 from dadbench.results.records import load_records
-from dadbench.results.sweep import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PARAMS
 
 TASKS = "pendulum,cartpole,helicopter,dmc-cartpole,gym-inverted-double-pendulum"
 

@@ -25,7 +25,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from dadbench import viz
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 from dadbench.tasks import get_task
 
 FIXED = {"n_features": 500, "sigma": 2.0, "alpha": 1e-3}

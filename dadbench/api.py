@@ -7,7 +7,7 @@ It takes what a researcher has in a notebook:
 * a dadbench learner, as an instance (``DaD(base=MyRegressor())``) or a registered name;
 * a plain one-step function ``f(x, u) -> x_next`` (used as it is, nothing is fit).
 
-Every case goes through :func:`dadbench.results.runner.run_experiment`, the code of
+Every case goes through :func:`dadbench.results.running.runner.run_experiment`, the code of
 ``dadbench run`` and of every sweep cell, so the record is the CLI's: same data for the
 seed, same metrics, same schema. Pass ``out_dir="results/runs"`` (the default runs
 folder, :data:`dadbench.paths.RUNS_DIR`) and ``dadbench leaderboard`` lists it.
@@ -26,7 +26,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 from dadbench.errors import DadbenchError
 from dadbench.learners import Learner
 from dadbench.results.records import RunRecord, config_hash, write_record
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 from dadbench.tasks.task import get_task
 
 __all__ = ["OneStepFunction", "evaluate"]

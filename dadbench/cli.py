@@ -42,7 +42,7 @@ def cli(debug):
                    "the cache) and print its split sizes and content hash (can take minutes).")
 def list_cmd(as_json, task_files, dataset_hash):
     """List tasks, learners and base regressors."""
-    from dadbench.results.catalogue import catalogue, format_catalogue
+    from dadbench.results.reporting.catalogue import catalogue, format_catalogue
 
     if dataset_hash and not task_files:
         raise click.UsageError("--hash needs --task FILE.toml: name the task file whose "
@@ -119,8 +119,8 @@ def run(task, learner, seed, trajectories, iterations, base, base_param, learner
         out_dir, cache_dir, dataset_path, as_json, quiet, rerun_path, control, blas_threads):
     """Fit LEARNER on TASK and score multi-step prediction on held-out trajectories."""
     from dadbench.progress import TqdmProgress
-    from dadbench.results import runner
-    from dadbench.results.report import run_summary, summary_row
+    from dadbench.results.reporting.report import run_summary, summary_row
+    from dadbench.results.running import runner
     from dadbench.threads import pin_blas
 
     # run_experiment checks every option and the --out folder before the long work
@@ -174,7 +174,7 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
           executor, address, jobs, blas_threads, out_dir, cache_dir, dry_run, as_json, quiet):
     """Run a grid of task x learner x base x seed cells; finished cells are skipped."""
     from dadbench.progress import TqdmProgress
-    from dadbench.results import sweep as sw
+    from dadbench.results.running import sweep as sw
 
     cells = sw.plan(sw.make_grids(
         tasks=tasks, learners=learners, bases=bases, seeds=seeds, trajectories=trajectories,
@@ -185,7 +185,7 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
         click.echo(json.dumps(rows) if as_json else sw.format_status(rows))
         return
     if executor == "ray":
-        from dadbench.results.executors import require_ray
+        from dadbench.results.running.executors import require_ray
 
         require_ray()  # before any dataset is generated
     sw.preflight(cells)  # a bad base / parameter is a usage error, before any work
@@ -209,7 +209,7 @@ def sweep(tasks, learners, bases, seeds, trajectories, iterations, base_param, l
 def leaderboard(runs_dir, out_dir, no_figures, quiet):
     """Aggregate run records into results/leaderboard.md, .csv, .html and figures."""
     from dadbench.progress import TqdmProgress
-    from dadbench.results.report import write_leaderboard
+    from dadbench.results.reporting.report import write_leaderboard
 
     res = write_leaderboard(runs_dir, out_dir, figures=not no_figures, command=_command_line(),
                             progress=TqdmProgress(enabled=not quiet))
@@ -224,7 +224,7 @@ def leaderboard(runs_dir, out_dir, no_figures, quiet):
 @click.option("--json", "as_json", is_flag=True, help="Print the whole record as JSON.")
 def show(record_path, as_json):
     """Print the summary of one run record."""
-    from dadbench.results.show import format_record, load_shown_record
+    from dadbench.results.reporting.show import format_record, load_shown_record
 
     rec = load_shown_record(record_path)
     click.echo(json.dumps(rec, indent=1) if as_json else format_record(rec))
@@ -286,7 +286,7 @@ def record(task, learners, seed, trajectories, iterations, base, base_param, lea
     """
     from dadbench import viz
     from dadbench.progress import TqdmProgress
-    from dadbench.results.runner import n_test_trajectories, run_many
+    from dadbench.results.running.runner import n_test_trajectories, run_many
     from dadbench.threads import pin_blas
 
     if not learners:

@@ -26,7 +26,11 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
     ("model", ("dadbench.model",)),
     ("learners", ("dadbench.learners",)),
     ("control", ("dadbench.control",)),
+    # results: the shared layer (records, record_read, grids), then running, then
+    # reporting; reporting imports no running module (test_reporting_runs_nothing)
     ("results", ("dadbench.results",)),
+    ("results.running", ("dadbench.results.running",)),
+    ("results.reporting", ("dadbench.results.reporting",)),
     ("api", ("dadbench.api",)),
     ("viz, envs", ("dadbench.viz", "dadbench.envs")),
     ("cli", ("dadbench.cli", "dadbench.cli_types", "dadbench")),
@@ -36,7 +40,7 @@ LAYERS: list[tuple[str, tuple[str, ...]]] = [
 LAZY_INTERNAL = {
     "dadbench": "``import dadbench`` stays light: LearnedDynamicsEnv loads gymnasium",
     "dadbench.cli": "each command imports only its own stage, so --help and list start fast",
-    "dadbench.results.catalogue": "a cached listing is read without importing mujoco or "
+    "dadbench.results.reporting.catalogue": "a cached listing is read without importing mujoco or "
                                   "scikit-learn; the tasks and learners load on a miss only",
 }
 MAX_LINES = 400
@@ -148,12 +152,49 @@ def test_the_checker_sees_a_lazy_cycle():
     assert any("dadbench.errors" in c and "dadbench.cli" in c for c in _cycles(fake))
 
 
+def back_edges(edges: dict[str, dict[str, bool]], mod: str) -> list[str]:
+    """The modules ``mod`` imports from a later layer than its own."""
+    return [t for t in edges[mod] if _layer(t) > _layer(mod)]
+
+
 @pytest.mark.parametrize("mod", sorted(MODS))
 def test_imports_follow_the_layers(mod):
-    here = _layer(mod)
-    back = [t for t in EDGES[mod] if _layer(t) > here]
-    assert not back, (f"{mod} (layer {LAYERS[here][0]}) imports a later stage: "
+    back = back_edges(EDGES, mod)
+    assert not back, (f"{mod} (layer {LAYERS[_layer(mod)][0]}) imports a later stage: "
                       + ", ".join(f"{t} ({LAYERS[_layer(t)][0]})" for t in back))
+
+
+RUNNING, REPORTING = "dadbench.results.running", "dadbench.results.reporting"
+
+
+def _inside(mod: str, pkg: str) -> bool:
+    return mod == pkg or mod.startswith(pkg + ".")
+
+
+def running_imports_of_reporting(edges: dict[str, dict[str, bool]]) -> list[str]:
+    """``reporting -> running`` edges: the one back-and-forth the layer order allows."""
+    return [f"{m} -> {t}" for m, targets in edges.items() if _inside(m, REPORTING)
+            for t in targets if _inside(t, RUNNING)]
+
+
+def test_reporting_runs_nothing():
+    """Reporting reads records and grids (the shared layer), never a running module: a
+    report needs no run. (Running importing reporting is a back-edge of the layers.)"""
+    found = running_imports_of_reporting(EDGES)
+    assert not found, ("reporting imports running: " + "; ".join(found) + ": move what "
+                       "both need down into dadbench.results (records, grids)")
+
+
+def test_the_results_checks_see_a_crossing():
+    """Neither check is vacuous: running -> reporting is a back-edge, and
+    reporting -> running is found by the independence check."""
+    fake = {m: dict(e) for m, e in EDGES.items()}
+    fake["dadbench.results.running.runner"]["dadbench.results.reporting.report"] = True
+    fake["dadbench.results.reporting.rows"]["dadbench.results.running.sweep"] = False
+    assert back_edges(fake, "dadbench.results.running.runner") == [
+        "dadbench.results.reporting.report"]
+    assert running_imports_of_reporting(fake) == [
+        "dadbench.results.reporting.rows -> dadbench.results.running.sweep"]
 
 
 @pytest.mark.parametrize("mod", sorted(MODS))

@@ -102,7 +102,7 @@ def test_npz_refuses_object_arrays_before_writing(tmp_path):
 # --------------------------------------------------------------------------------------
 def test_run_interrupted_during_fit_writes_no_record(tmp_path, monkeypatch):
     from dadbench.learners.dad import DaD
-    from dadbench.results.runner import run_experiment
+    from dadbench.results.running.runner import run_experiment
 
     def interrupted(self, *a, **k):
         raise KeyboardInterrupt
@@ -116,7 +116,7 @@ def test_run_interrupted_during_fit_writes_no_record(tmp_path, monkeypatch):
 
 
 def test_run_interrupted_while_writing_the_record_leaves_none(tmp_path, monkeypatch):
-    from dadbench.results.runner import run_experiment
+    from dadbench.results.running.runner import run_experiment
 
     real = dio.os.replace
 

@@ -447,7 +447,7 @@ def test_leaderboard_skips_bad_records_with_one_warning_each(ws, capsys):
 @pytest.mark.parametrize("cls", [FixedRows, Transposed])
 def test_wrong_shape_base_through_the_api_fails_before_the_data(ws, cls):
     from dadbench.errors import DadbenchError
-    from dadbench.results.runner import run_experiment
+    from dadbench.results.running.runner import run_experiment
 
     with pytest.raises(DadbenchError, match="predict returned shape"):
         run_experiment("pendulum", "dad", trajectories=12, iterations=1, base=cls(),

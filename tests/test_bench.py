@@ -220,7 +220,8 @@ def test_anchor_figure_runs_the_three_fits_side_by_side(tmp_path):
 def test_sweep_wall_runs_the_sweep_and_compares_each_cell_with_the_committed(tmp_path):
     from benchmarks.perf import sweep_wall
     from benchmarks.perf.common import machine
-    from dadbench.results.sweep import Grid, plan, run_sweep
+    from dadbench.results.grids import Grid
+    from dadbench.results.running.sweep import plan, run_sweep
 
     S = perf.SIZES["tiny"]
     # run mode: a fresh memo, the figure's own sweep; nothing committed to compare with

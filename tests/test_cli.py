@@ -96,7 +96,7 @@ def test_run_pins_blas_threads_during_the_fit(argv, expect, monkeypatch, tmp_pat
     2 cores); the limit holds while run_experiment runs."""
     from threadpoolctl import threadpool_info
 
-    import dadbench.results.runner as runner
+    import dadbench.results.running.runner as runner
 
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         # the CLI pins them for its child processes: restore them after the test
@@ -118,7 +118,7 @@ def test_run_pins_blas_threads_during_the_fit(argv, expect, monkeypatch, tmp_pat
 def test_run_many_checks_every_learner_before_the_first_fit(tmp_path, monkeypatch):
     """`dadbench record` runs several learners: a bad one fails before any data is made."""
     from dadbench.errors import DadbenchError
-    from dadbench.results.runner import run_many
+    from dadbench.results.running.runner import run_many
 
     cache = tmp_path / "cache"
     seen = []

@@ -190,7 +190,7 @@ def _rec(learner, seed, err, ctl, shifted=None, cost_model=None):
 
 
 def test_paragraph_says_what_the_numbers_say(tmp_path):
-    from dadbench.results.control_board import (
+    from dadbench.results.reporting.control_board import (
         control_points,
         control_section,
         mismatch_figure,
@@ -223,8 +223,8 @@ def test_run_with_control_writes_the_score_into_the_same_cell(tmp_path, monkeypa
     import json
     from pathlib import Path
 
-    import dadbench.results.runner as runner
-    import dadbench.results.scorers as scorers
+    import dadbench.results.running.runner as runner
+    import dadbench.results.running.scorers as scorers
 
     monkeypatch.setattr(scorers, "evaluate_control",
                         functools.partial(evaluate_control, settings=TINY))

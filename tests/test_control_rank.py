@@ -1,5 +1,5 @@
-"""The control section's ranking score (dadbench.results.control_rank) and the section
-built from it (dadbench.results.control_board), on small synthetic records."""
+"""The control section's ranking score (dadbench.results.reporting.control_rank) and the section
+built from it (dadbench.results.reporting.control_board), on small synthetic records."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 from scipy import stats
 
-from dadbench.results.control_board import control_section, summary_lines
-from dadbench.results.control_rank import (
+from dadbench.results.reporting.control_board import control_section, summary_lines
+from dadbench.results.reporting.control_rank import (
     control_entries,
     cost_ratio,
     pair_tests,

@@ -1,5 +1,5 @@
 """benchmarks/control_separation.py: the scores it compares and its paired test (the
-leaderboard's: dadbench.results.control_rank and dadbench.results.stats)."""
+leaderboard's: dadbench.results.reporting.control_rank and dadbench.results.reporting.stats)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from benchmarks.control_separation import cell_scores, collect, report, separated
-from dadbench.results.control_rank import control_entries
+from dadbench.results.reporting.control_rank import control_entries
 
 
 def _rec(learner, seed, model, oracle, floor):

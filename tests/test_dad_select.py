@@ -10,7 +10,7 @@ from dadbench.data import generate
 from dadbench.errors import InvalidParameterError
 from dadbench.learners import DaD
 from dadbench.learners.dad_select import FAMILY
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 from dadbench.tasks import get_task
 
 LP = {"iterations": 6, "patience": 3}

@@ -114,7 +114,7 @@ BLAS_CASES = [
 def test_blas_thread_count_changes_results_only_within_tolerance(task, K, base_params,
                                                                  tmp_path):
     threadpoolctl = pytest.importorskip("threadpoolctl")
-    from dadbench.results.runner import run_experiment
+    from dadbench.results.running.runner import run_experiment
 
     recs = {}
     for n in (1, 2):
@@ -140,7 +140,8 @@ def test_blas_thread_count_changes_results_only_within_tolerance(task, K, base_p
 
 def test_sweep_worker_count_does_not_change_records(tmp_path):
     """1 worker (in this process) and 2 pool workers give the same records, bit for bit."""
-    from dadbench.results.sweep import Grid, plan, run_sweep
+    from dadbench.results.grids import Grid
+    from dadbench.results.running.sweep import plan, run_sweep
 
     cells = plan(Grid(tasks=["pendulum"], learners=["single-step", "dad"], bases=["rff"],
                       seeds=[0], trajectories=12, iterations=1,

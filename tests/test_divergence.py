@@ -30,7 +30,7 @@ from dadbench.model.rollout import (
     rollout,
     rollout_plain,
 )
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 
 
 class Times10(RegressorMixin, BaseEstimator):

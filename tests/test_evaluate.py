@@ -15,9 +15,9 @@ from dadbench.data.cache import load_or_generate
 from dadbench.errors import DadbenchError
 from dadbench.learners import DaD
 from dadbench.model.metrics import normalized_error_pct
-from dadbench.results.leaderboard import aggregate
 from dadbench.results.records import base_label, load_records, test_metrics
-from dadbench.results.runner import run_experiment
+from dadbench.results.reporting.leaderboard import aggregate
+from dadbench.results.running.runner import run_experiment
 from dadbench.tasks.task import get_task
 
 K = 12  # trajectories: tiny data

@@ -3,7 +3,7 @@
 import math
 from types import SimpleNamespace
 
-from dadbench.results.headline import match, table1_section
+from dadbench.results.reporting.headline import match, table1_section
 
 
 def _row(mean, lo, hi):  # the attributes of a Row the headline reads

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from dadbench.results.html import render_html
-from dadbench.results.leaderboard import leaderboard_rows
 from dadbench.results.records import load_records
-from dadbench.results.report import board_blocks, write_leaderboard
+from dadbench.results.reporting.html import render_html
+from dadbench.results.reporting.leaderboard import leaderboard_rows
+from dadbench.results.reporting.report import board_blocks, write_leaderboard
 
 PROV = {"command": "x", "generated": "now", "git_commit": "c", "records": 4, "runs_dir": "r",
         "record_commits": [], "record_machines": [], "machine": "m", "versions": {}}
@@ -156,7 +156,8 @@ def test_page_is_built_from_the_rows_with_links_filters_and_no_embedded_images(t
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    from dadbench.results.sweep import Grid, plan, run_sweep
+    from dadbench.results.grids import Grid
+    from dadbench.results.running.sweep import plan, run_sweep
 
     out = tmp_path_factory.mktemp("runs")
     cells = plan(Grid(tasks=["pendulum"], learners=["single-step", "dad"], bases=["linear"],

@@ -10,9 +10,14 @@ import math
 
 import pytest
 
-from dadbench.results.leaderboard import PAPER_TABLE1, aggregate, leaderboard_rows, t_interval
 from dadbench.results.records import load_records
-from dadbench.results.report import render_csv, render_markdown, write_leaderboard
+from dadbench.results.reporting.leaderboard import (
+    PAPER_TABLE1,
+    aggregate,
+    leaderboard_rows,
+    t_interval,
+)
+from dadbench.results.reporting.report import render_csv, render_markdown, write_leaderboard
 
 PROV = {"command": "x", "generated": "now", "git_commit": "c", "records": 2, "runs_dir": "r",
         "record_commits": [], "record_machines": [], "machine": "m", "versions": {}}
@@ -108,7 +113,7 @@ def test_records_differing_in_settings_are_separate_rows():
 # ----------------------------------------------------------------- the record's readers
 def test_record_readers_and_accessors(tmp_path):
     from dadbench.results import records
-    from dadbench.results.report import summary_row
+    from dadbench.results.reporting.report import summary_row
 
     rec = _fake("dad", 3, 5.0, 10.0)
     rec["config"].update(resolved_params={}, dadbench_version="0")
@@ -133,7 +138,8 @@ def test_record_readers_and_accessors(tmp_path):
 # ------------------------------------------------------- regenerate from real records
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    from dadbench.results.sweep import Grid, plan, run_sweep
+    from dadbench.results.grids import Grid
+    from dadbench.results.running.sweep import plan, run_sweep
 
     out = tmp_path_factory.mktemp("runs")
     cells = plan(Grid(tasks=["pendulum"], learners=["single-step", "dad"], bases=["rff"],
@@ -243,7 +249,7 @@ def test_leaderboard_cli(runs, tmp_path):
 def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_path):
     """A controlled task goes through run -> record -> leaderboard; the leaderboard says
     which tasks replay inputs, and autonomous records (without the new keys) still load."""
-    from dadbench.results.runner import run_experiment
+    from dadbench.results.running.runner import run_experiment
 
     rec = run_experiment("dmc-cartpole-v0", "single-step", seed=0, trajectories=20,
                          base="linear", out_dir=None)
@@ -257,7 +263,7 @@ def test_controlled_task_is_run_end_to_end_and_marked_on_the_leaderboard(tmp_pat
     md = render_markdown(leaderboard_rows([rec, old]), PROV)
     note = next(ln for ln in md.splitlines() if ln.startswith("Controlled tasks"))
     assert "dmc-cartpole-v0: n_u = 1 (slide)" in note and "pendulum" not in note
-    from dadbench.results import figures
+    from dadbench.results.reporting import figures
 
     png = figures.rollout("dmc-cartpole-v0", [rec], tmp_path / "rollout.png")
     assert png is not None and png.stat().st_size > 1000  # with its replayed-input panel
@@ -271,7 +277,7 @@ def _many(learner, values, *, base="rff", task="pendulum-v0", **kw):
 def test_paired_test_against_scipy_and_its_degenerate_cases():
     from scipy import stats
 
-    from dadbench.results.stats import paired_test
+    from dadbench.results.reporting.stats import paired_test
 
     a, b = {0: 1.0, 1: 2.5, 2: 2.0, 3: 4.0}, {0: 2.0, 1: 2.0, 2: 3.5, 3: 5.5, 9: 1.0}
     t = paired_test(a, b)
@@ -318,8 +324,8 @@ def test_another_dataset_is_not_paired_so_not_ranked():
 
 
 def test_configurations_are_named_by_what_differs_from_the_default_grid():
-    from dadbench.results.rows import config_label
-    from dadbench.results.sweep import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PARAMS
+    from dadbench.results.grids import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PARAMS
+    from dadbench.results.reporting.rows import config_label
 
     cfg = {"task_id": "pendulum-v0", "learner": "dad", "base": TREE_BASE,
            "base_params": dict(TREE_BASE_PARAMS), "learner_params": dict(TREE_LEARNER_PARAMS),
@@ -363,7 +369,7 @@ def test_a_shifted_task_shows_only_its_shifted_split():
 
 
 def test_dad_against_the_field_uses_the_paired_test():
-    from dadbench.results.ranking import field_results
+    from dadbench.results.reporting.ranking import field_results
 
     recs = _many("dad", [3.0, 3.1, 2.9, 3.0], base="rff") + \
         _many("dad", [9.0, 9.1, 8.9, 9.0], base="mlp") + \

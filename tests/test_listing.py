@@ -13,7 +13,7 @@ from _cli_helper import run_cli
 from test_bad_input import GOOD_TOML
 
 from dadbench.learners import ENTRY_POINT_GROUP
-from dadbench.results import catalogue as cg
+from dadbench.results.reporting import catalogue as cg
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("mujoco", "sklearn", "scipy", "matplotlib", "gymnasium", "dm_control", "torch",
@@ -92,7 +92,7 @@ def test_list_from_the_cache_imports_no_heavy_library(tmp_path, monkeypatch):
     assert got.stdout == built + "\n" and "pendulum-v0" in got.stdout
     imported = {ln.rsplit("|", 1)[-1].strip() for ln in got.stderr.splitlines()
                 if ln.startswith("import time:")}
-    assert "dadbench.results.catalogue" in imported  # the probe sees the imports
+    assert "dadbench.results.reporting.catalogue" in imported  # the probe sees the imports
     assert not [m for m in imported if m.split(".")[0] in HEAVY or m.startswith(HEAVY)]
 
 

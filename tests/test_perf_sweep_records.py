@@ -14,7 +14,8 @@ sys.path.insert(0, str(ROOT))
 
 from benchmarks.perf import report, sweep_records  # noqa: E402
 from benchmarks.perf.common import machine  # noqa: E402
-from dadbench.results.sweep import Grid, plan  # noqa: E402
+from dadbench.results.grids import Grid  # noqa: E402
+from dadbench.results.running.sweep import plan  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -157,7 +157,7 @@ def test_refresh_needs_a_forest_and_a_share(pend):
 
 
 def test_refresh_at_its_default_keeps_the_config_hash_of_earlier_cells():
-    from dadbench.results.runner import run_config
+    from dadbench.results.running.runner import run_config
 
     task = get_task("pendulum")
     plain = run_config(task, "dad", learner_params={"max_aggregate": 50_000})

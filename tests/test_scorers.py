@@ -1,5 +1,5 @@
 """The runner's explicit signature: a learner by name or instance, extra scores as scorer
-objects (dadbench.results.scorers), and the run configuration's hash-neutral table."""
+objects (dadbench.results.running.scorers), and the run configuration's hash-neutral table."""
 
 import json
 
@@ -8,10 +8,10 @@ import pytest
 from dadbench.errors import DadbenchError
 from dadbench.learners import DaD
 from dadbench.paths import RUNS_DIR
-from dadbench.results.config import HASH_NEUTRAL, hash_neutral, run_config
 from dadbench.results.records import config_hash
-from dadbench.results.runner import run_experiment
-from dadbench.results.scorers import SCORERS, Scorer
+from dadbench.results.running.config import HASH_NEUTRAL, hash_neutral, run_config
+from dadbench.results.running.runner import run_experiment
+from dadbench.results.running.scorers import SCORERS, Scorer
 from dadbench.tasks.task import get_task
 
 K = 12

@@ -15,9 +15,10 @@ from dadbench.model.regressors import RFFRidge, make_regressor
 from dadbench.model.rollout import data_bounds
 from dadbench.model.tuning import tune_rff
 from dadbench.model.tuning_cache import memo_key, shared_fit, shared_tune, sharing
-from dadbench.results.executors import shared_dir
-from dadbench.results.schedule import order_cells, recorded_costs
-from dadbench.results.sweep import Cell, Grid, plan, run_sweep
+from dadbench.results.grids import Cell, Grid
+from dadbench.results.running.executors import shared_dir
+from dadbench.results.running.schedule import order_cells, recorded_costs
+from dadbench.results.running.sweep import plan, run_sweep
 
 
 @pytest.fixture(scope="module")

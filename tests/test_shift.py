@@ -11,7 +11,7 @@ from dadbench.data.generate import generate, replay
 from dadbench.errors import DadbenchError
 from dadbench.paths import tasks_dir
 from dadbench.results.records import shift_metrics
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 from dadbench.tasks.shift import shift_seed, shifted_task
 from dadbench.tasks.task import get_task, load_task
 

@@ -14,15 +14,9 @@ import pytest
 from _cli_helper import default_sigint
 
 from dadbench.cli_types import parse_seeds
-from dadbench.results.sweep import (
-    Grid,
-    default_grids,
-    default_task_ids,
-    is_done,
-    plan,
-    run_cell,
-    run_sweep,
-)
+from dadbench.results.grids import Grid, default_grids, default_task_ids
+from dadbench.results.running.executors import is_done, run_cell
+from dadbench.results.running.sweep import plan, run_sweep
 
 TINY = {"trajectories": 20, "iterations": 2}
 
@@ -94,7 +88,7 @@ def test_default_grid_discovers_learners_at_run_time(monkeypatch):
 
 def test_make_grids_and_preflight_check_before_any_work(tmp_path):
     from dadbench.errors import DadbenchError
-    from dadbench.results.sweep import format_status, make_grids, preflight, status
+    from dadbench.results.running.sweep import format_status, make_grids, preflight, status
 
     with pytest.raises(DadbenchError, match="--base-param needs --bases"):
         make_grids(tasks=["pendulum"], base_params={"n_features": 10})

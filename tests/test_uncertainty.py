@@ -15,7 +15,7 @@ from dadbench.model.uncertainty import (
     member_rollouts,
     probabilistic_scores,
 )
-from dadbench.results.uncertainty import UncertaintyScorer
+from dadbench.results.running.uncertainty import UncertaintyScorer
 from dadbench.tasks import get_task
 
 ENS = {"base": "rff", "base_params": {"n_features": 30, "sigma": 3.0, "alpha": 1e-4},
@@ -137,8 +137,8 @@ def test_scorer_on_dad_over_an_ensemble_of_a_controlled_task():
 def test_a_run_over_an_ensemble_records_its_uncertainty_and_others_do_not(tmp_path):
     """The scorer is registered: run_experiment puts the ensemble's scores in the record,
     equal to the scorer called on the same fitted learner; an RFF run has none."""
-    from dadbench.results.runner import run_experiment
-    from dadbench.results.scorers import SCORERS
+    from dadbench.results.running.runner import run_experiment
+    from dadbench.results.running.scorers import SCORERS
 
     assert "uncertainty" in SCORERS
     kw = dict(seed=0, trajectories=12, out_dir=None, cache=tmp_path)

@@ -16,7 +16,7 @@ import pytest
 from dadbench.data import generate, load_dataset, save_dataset
 from dadbench.data.video import fit_pca, frames_of, pixel_rmse, plan, true_frames, window_index
 from dadbench.paths import models_dir
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 from dadbench.sim.render import render_qpos
 from dadbench.tasks import discover_tasks, get_task, load_task
 
@@ -192,7 +192,7 @@ def test_leaderboard_table2_section_and_fig3(tmp_path):
     """Records of the bundled flag (tiny: 12 windows, linear base) -> the Table 2 section
     and the Fig. 3 analogue."""
     from dadbench.results.records import load_records
-    from dadbench.results.report import write_leaderboard
+    from dadbench.results.reporting.report import write_leaderboard
 
     runs = tmp_path / "runs"
     for learner in ("single-step", "dad"):

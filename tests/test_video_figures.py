@@ -8,9 +8,9 @@ import pytest
 
 from dadbench.data.dataset import Dataset
 from dadbench.data.video import mean_distance, video_scores
-from dadbench.results.leaderboard import aggregate, leaderboard_rows
-from dadbench.results.table2 import table2_section
-from dadbench.results.video_figures import fig6_curves, fig6_mean_distance
+from dadbench.results.reporting.leaderboard import aggregate, leaderboard_rows
+from dadbench.results.reporting.table2 import table2_section
+from dadbench.results.reporting.video_figures import fig6_curves, fig6_mean_distance
 
 
 def _video_ds(K=6, T=5, k=3, side=4, seed=0) -> Dataset:

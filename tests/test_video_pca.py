@@ -19,7 +19,7 @@ from dadbench.envs.learned import LearnedDynamicsEnv
 from dadbench.errors import DadbenchError
 from dadbench.learners import make_learner
 from dadbench.paths import models_dir
-from dadbench.results.runner import check_supplied_dataset, run_experiment
+from dadbench.results.running.runner import check_supplied_dataset, run_experiment
 from dadbench.tasks import get_task, load_task
 from dadbench.viz.fitted import Fitted, record_models
 

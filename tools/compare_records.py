@@ -8,22 +8,22 @@ Two modes:
     its ``metrics`` and its per-iteration history (timings aside) with the record, bit for
     bit::
 
-        python benchmarks/compare_records.py records [--jobs 2] [--runs results/runs]
+        python tools/compare_records.py records [--jobs 2] [--runs results/runs]
 
     ``--seed N`` takes each cell's seed-N record instead (the cells then share a dataset),
     ``--shared`` runs them as a sweep does, sharing the RFF tuning and single-step fit
     through an on-disk memo (:mod:`dadbench.model.tuning_cache`; a fresh temporary folder),
     and ``--only a,b`` keeps the cells whose label contains any of the substrings::
 
-        python benchmarks/compare_records.py records --seed 0 --shared --jobs 2 \
+        python tools/compare_records.py records --seed 0 --shared --jobs 2 \
             --only pendulum-v0/single-step/rff,pendulum-v0/dad-paper
 
 ``golden``  (small, fast cells for refactoring)
     Run tiny cells (-k 30, 2 iterations) of every default task x learner and write their
     metrics to a JSON file, or compare with one written earlier::
 
-        python benchmarks/compare_records.py golden --write before.json
-        python benchmarks/compare_records.py golden --check before.json
+        python tools/compare_records.py golden --write before.json
+        python tools/compare_records.py golden --check before.json
 
 Exit code 0 when everything compared is identical, 1 otherwise.
 """
@@ -53,7 +53,7 @@ def _run(task, learner, kwargs, cache, shared=None):
     from threadpoolctl import threadpool_limits
 
     from dadbench.model.tuning_cache import sharing
-    from dadbench.results.runner import run_experiment
+    from dadbench.results.running.runner import run_experiment
 
     with threadpool_limits(limits=1), sharing(shared):
         rec = run_experiment(task, learner, out_dir=None, cache=cache, **kwargs)
@@ -65,7 +65,8 @@ def _run(task, learner, kwargs, cache, shared=None):
 
 def _max_rel(a, b, path="") -> tuple[float, str]:
     """The largest relative difference |a - b| / max(|a|, |b|) between the numbers of two
-    results of the same shape, and where it is (0.0, "" when all equal)."""
+    results of the same shape, and where it is (0.0, "" when all equal).
+    """
     if isinstance(a, dict) and isinstance(b, dict):
         return max((_max_rel(a[k], b[k], f"{path}.{k}") for k in a.keys() & b.keys()),
                    default=(0.0, ""))

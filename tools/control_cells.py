@@ -9,7 +9,7 @@ per (task, seed) runs the four learners on one dataset, so the oracle and floor 
 
 Usage, from the repository root at a clean commit::
 
-    python benchmarks/control_cells.py [-j 2] [--seeds 0-4] [--out results/runs]
+    python tools/control_cells.py [-j 2] [--seeds 0-4] [--out results/runs]
         [--tasks A,B] [--learners A,B] [--base rff]
 """
 
@@ -25,7 +25,7 @@ LEARNERS = ("single-step", "dad", "lagged-error", "bptt")
 
 
 def _cell(task: str, seed: int, out: str, learners=LEARNERS, base: str = "rff") -> str:
-    from dadbench.results.runner import run_many
+    from dadbench.results.running.runner import run_many
     from dadbench.threads import pin_blas
 
     t0 = time.perf_counter()

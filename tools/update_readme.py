@@ -16,7 +16,7 @@ import re
 import sys
 from pathlib import Path
 
-from dadbench.results.control_rank import PARAGRAPH_START as RANKING
+from dadbench.results.reporting.control_rank import PARAGRAPH_START as RANKING
 
 ROOT = Path(__file__).resolve().parent.parent
 BEGIN, END = "<!-- headline:begin -->", "<!-- headline:end -->"

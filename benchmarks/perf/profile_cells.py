@@ -1,6 +1,6 @@
 """(m) Where a sweep cell's time goes: cProfile of the costliest cells of one dataset.
 
-Each cell is one :func:`dadbench.results.runner.run_experiment`, run as a sweep worker
+Each cell is one :func:`dadbench.results.running.runner.run_experiment`, run as a sweep worker
 runs it (one BLAS thread, the shared-work memo in a fresh temporary folder, so the
 tuning is computed here once and reused by the later cells as in a sweep). Reported per
 cell: its CPU seconds under the profiler and the functions with the largest own time
@@ -47,8 +47,8 @@ def cell_profile_figure(task_ref: str = "helicopter", *, seed: int = 0, cells=CE
     from threadpoolctl import threadpool_limits
 
     from dadbench.model.tuning_cache import sharing
-    from dadbench.results.runner import run_experiment
-    from dadbench.results.sweep import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PARAMS
+    from dadbench.results.grids import TREE_BASE, TREE_BASE_PARAMS, TREE_LEARNER_PARAMS
+    from dadbench.results.running.runner import run_experiment
 
     out, load0 = [], loadavg()
     with tempfile.TemporaryDirectory(prefix="dadbench-profile-") as shared, \

@@ -10,7 +10,7 @@ from . import TARGETS
 
 
 def ray_figure(*, repeats: int = 2, seeds: int = 6, trajectories: int = 200) -> dict[str, Any]:
-    from dadbench.results.executors import require_ray
+    from dadbench.results.running.executors import require_ray
 
     from ..ray_scaling import measure
 

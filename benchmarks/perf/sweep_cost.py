@@ -3,7 +3,7 @@ objective's fast path against its plain loop, alternated.
 
 (h) runs every default cell of one (task, seed) (all learners and bases of
 ``dadbench sweep``) in this process, one after another in the sweep's dispatch order
-(:func:`dadbench.results.schedule.order_cells`), sharing tunings and single-step fits
+(:func:`dadbench.results.running.schedule.order_cells`), sharing tunings and single-step fits
 through a fresh memo folder as sweep workers do, with BLAS pinned to one thread (the
 sweep's default), and times each cell in process CPU seconds. Each cell's ratio to the
 committed record of the same cell (``results/runs``, its wall seconds, one BLAS thread)
@@ -50,9 +50,10 @@ def sweep_cost_figure(task_ref: str = "pendulum", *, seed: int = 0, runs="result
     from threadpoolctl import threadpool_limits
 
     from dadbench.model.tuning_cache import sharing
-    from dadbench.results.runner import run_experiment
-    from dadbench.results.schedule import order_cells
-    from dadbench.results.sweep import default_grids, plan
+    from dadbench.results.grids import default_grids
+    from dadbench.results.running.runner import run_experiment
+    from dadbench.results.running.schedule import order_cells
+    from dadbench.results.running.sweep import plan
 
     totals, committed = _committed(Path(runs))
     cells = order_cells(plan(default_grids(tasks=[task_ref], seeds=[seed],

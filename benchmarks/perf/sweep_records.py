@@ -12,7 +12,7 @@ made with ``--control`` also timed its control evaluation (``control.seconds``, 
 ``wall_seconds``); the default sweep scores no control, so that time is subtracted (and
 reported as ``control_seconds_excluded``).
 
-The grid is the default sweep's (:func:`dadbench.results.sweep.default_grids` over
+The grid is the default sweep's (:func:`dadbench.results.grids.default_grids` over
 :data:`~benchmarks.perf.sweep_wall.PAPER_TASKS`); a record belongs to a cell when its
 ``config_hash`` is the cell's (the sweep's own test of a finished cell). A cell without a
 record is projected at the median of the records of the same learner, base and task;
@@ -62,8 +62,9 @@ def records_figure(runs: str | Path = "results/runs", tasks=PAPER_TASKS, *,
                    cells=None) -> dict[str, Any]:
     """The table of the module docstring. ``cells``: the grid (default: the default
     sweep's over ``tasks``)."""
+    from dadbench.results.grids import default_grids
     from dadbench.results.records import load_records
-    from dadbench.results.sweep import default_grids, plan
+    from dadbench.results.running.sweep import plan
 
     runs = Path(runs)
     grid = list(cells) if cells is not None else plan(default_grids(tasks=list(tasks)))

@@ -9,7 +9,7 @@ time is reported as ``datasets_seconds``). A sweep already run by hand can be an
 instead: ``runs`` is its record folder and ``summary`` the file its ``--json`` output
 went to.
 
-The grid is the default sweep, ``dadbench.results.sweep.default_grids(tasks=PAPER_TASKS)``:
+The grid is the default sweep, ``dadbench.results.grids.default_grids(tasks=PAPER_TASKS)``:
 the paper's five tasks (pendulum, cartpole, helicopter and the two controlled ones) x 5
 seeds x every registered learner over RFF (single-step, dad, lagged-error, bptt,
 dad-paper, single-step-ms and the field's scheduled-sampling, multistep-nn, trajectory
@@ -125,7 +125,7 @@ def sweep_wall_figure(tasks=PAPER_TASKS, *, jobs: int = 2, seeds: int | None = N
                       committed=committed)
         res.update({"source": f"analysed: {runs}", "tasks": list(tasks)})
         return res
-    from dadbench.results.sweep import DEFAULT_SEEDS
+    from dadbench.results.grids import DEFAULT_SEEDS
 
     n_seeds = int(seeds or DEFAULT_SEEDS)
     cmd = [sys.executable, "-m", "dadbench.cli", "sweep", "--tasks", ",".join(tasks),

@@ -84,7 +84,7 @@ class IterationRecorder:
 
 
 class FitCollector:
-    """An ``on_fitted=`` hook for :func:`dadbench.results.runner.run_experiment`.
+    """An ``on_fitted=`` hook for :func:`dadbench.results.running.runner.run_experiment`.
 
     Attributes
     ----------

@@ -1,10 +1,10 @@
 """The leaderboard's own sections, from the ranked rows: the overview first, then the
 details.
 
-* :func:`overview_blocks`: one matrix per domain (:data:`~dadbench.results.rows.DOMAINS`):
+* :func:`overview_blocks`: one matrix per domain (:data:`~dadbench.results.reporting.rows.DOMAINS`):
   tasks are the columns, learner x base (x configuration) the rows, each cell the mean
   ± the 95 % Student-t half-width over seeds and the task's tie-aware rank
-  (:mod:`dadbench.results.ranking`); the best per task in bold, every entry the paired
+  (:mod:`dadbench.results.reporting.ranking`); the best per task in bold, every entry the paired
   test cannot tell from it in italics; the paper's number beside the cells it has;
 * :func:`best_blocks`: the best entry per task and the entries tied with it;
 * :func:`field_blocks`: DaD against the field, per task;
@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import re
 
-from dadbench.results.doc import Block, Cell, Heading, Para, Table, TRow, num, pm
-from dadbench.results.ranking import best_rows, field_results
-from dadbench.results.rows import DOMAINS, Row
-from dadbench.results.stats import ALPHA
+from dadbench.results.reporting.doc import Block, Cell, Heading, Para, Table, TRow, num, pm
+from dadbench.results.reporting.ranking import best_rows, field_results
+from dadbench.results.reporting.rows import DOMAINS, Row
+from dadbench.results.reporting.stats import ALPHA
 
 __all__ = ["anchor", "best_blocks", "channel_blocks", "detail_blocks", "field_blocks",
            "overview_blocks", "rank_text"]

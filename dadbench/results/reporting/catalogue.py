@@ -10,7 +10,7 @@ and assets), the installed versions of the libraries that build models and learn
 Python's version. A hit imports none of those libraries, so ``dadbench list`` starts at
 once; the warnings that loading the tasks gave are kept and shown again. Nothing is kept
 while a task file is invalid or while a learner plugin (an entry point) is installed,
-since their code is not in the key. :mod:`dadbench.results.catalogue_build` builds the
+since their code is not in the key. :mod:`dadbench.results.reporting.catalogue_build` builds the
 listing; this module imports it only on a miss, or for files named with ``--task``, which
 are always loaded. Only ``dataset_hash=True`` (``--hash``) generates a dataset.
 """
@@ -118,7 +118,7 @@ def cached_listing(*, use_cache: bool = True) -> dict[str, Any]:
     path = None if key is None else cache_dir() / "listing" / f"{key}.json"
     got = None if path is None else _read(path)
     if got is None:
-        from dadbench.results.catalogue_build import build_listing  # the slow part
+        from dadbench.results.reporting.catalogue_build import build_listing  # the slow part
 
         got = build_listing()
         if path is not None and got["valid"]:
@@ -138,7 +138,7 @@ def catalogue(task_files=(), *, dataset_hash: bool = False,
     """
     files = []
     if task_files:  # first: a bad file fails before the listing is kept
-        from dadbench.results.catalogue_build import file_entry  # loads the task
+        from dadbench.results.reporting.catalogue_build import file_entry  # loads the task
 
         files = [file_entry(f, dataset_hash=dataset_hash) for f in task_files]
     got = cached_listing(use_cache=use_cache)

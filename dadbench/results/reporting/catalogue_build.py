@@ -1,5 +1,5 @@
 """Building the listing of ``dadbench list``: it loads every task (mujoco, dm_control,
-Gymnasium) and every learner (scikit-learn). :mod:`dadbench.results.catalogue` keeps what
+Gymnasium) and every learner (scikit-learn). :mod:`dadbench.results.reporting.catalogue` keeps what
 this builds in the cache and imports this module only when the cache misses."""
 
 from __future__ import annotations

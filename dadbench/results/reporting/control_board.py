@@ -2,7 +2,7 @@
 
 From the records that carry them: the shifted test split's error beside the ordinary test
 error (a task's ``[shift]``), the control score (``dadbench run --control``) ranked by the
-cost ratio ``J_oracle / J_model`` (:mod:`dadbench.results.control_rank`: its interval over
+cost ratio ``J_oracle / J_model`` (:mod:`dadbench.results.reporting.control_rank`: its interval over
 seeds, the overview's tie-aware rank, and one generated paragraph per task saying which
 pairs a paired t-test over seeds separates), the normalised score beside it, a figure of
 multi-step test error against the ratio (one point per learner x seed, Lambert et al.
@@ -21,7 +21,14 @@ import numpy as np
 from scipy import stats
 
 from dadbench.fileio import writable_dir
-from dadbench.results.control_rank import (
+from dadbench.results.records import (
+    RunRecord,
+    base_label,
+    control_result,
+    shift_metrics,
+    test_metrics,
+)
+from dadbench.results.reporting.control_rank import (
     RATIO,
     ControlEntry,
     as_cost,
@@ -30,16 +37,9 @@ from dadbench.results.control_rank import (
     fmt_ratio,
     separation_paragraph,
 )
-from dadbench.results.doc import Block, Cell, Heading, Para, Table, TRow, cell, markdown
-from dadbench.results.plotting import pyplot, save_png
-from dadbench.results.records import (
-    RunRecord,
-    base_label,
-    control_result,
-    shift_metrics,
-    test_metrics,
-)
-from dadbench.results.stats import t_interval
+from dadbench.results.reporting.doc import Block, Cell, Heading, Para, Table, TRow, cell, markdown
+from dadbench.results.reporting.plotting import pyplot, save_png
+from dadbench.results.reporting.stats import t_interval
 
 __all__ = ["HEADING", "control_blocks", "control_points", "control_section", "mismatch_figure",
            "mismatch_paragraph", "summary_lines"]
@@ -84,7 +84,7 @@ def summary_lines(record: RunRecord) -> list[str]:
 
 def control_points(records: list[RunRecord]) -> dict[str, list[dict]]:
     """task -> one point per record with a control score: learner, base, ``name``
-    (``learner (base)``), seed, error, ratio (:func:`~dadbench.results.control_rank.cost_ratio`,
+    (``learner (base)``), seed, error, ratio (:func:`~dadbench.results.reporting.control_rank.cost_ratio`,
     ``score``) and the normalised score (``normalised``)."""
     out: dict[str, list[dict]] = defaultdict(list)
     for r in records:
@@ -167,7 +167,7 @@ def control_blocks(records: list[RunRecord], *, shift: bool = True) -> list[Bloc
 
     ``shift=False`` leaves out the records that have a shifted split but no control
     score (the leaderboard shows those in its overview and per-task tables). Per task,
-    the entries are ranked by :data:`~dadbench.results.control_rank.RATIO` and followed by
+    the entries are ranked by :data:`~dadbench.results.reporting.control_rank.RATIO` and followed by
     their separation paragraph."""
     chosen = [r for r in records
               if (shift and shift_metrics(r) is not None) or control_result(r) is not None]

@@ -1,9 +1,9 @@
 """The leaderboard as a list of blocks, rendered twice: Markdown here, HTML in
-:mod:`dadbench.results.html`.
+:mod:`dadbench.results.reporting.html`.
 
-Every section of the board (:mod:`dadbench.results.board`, the paper tables of
-:mod:`dadbench.results.headline` and :mod:`dadbench.results.table2`, the control section of
-:mod:`dadbench.results.control_board`) is built as :class:`Heading`, :class:`Para`,
+Every section of the board (:mod:`dadbench.results.reporting.board`, the paper tables of
+:mod:`dadbench.results.reporting.headline` and :mod:`dadbench.results.reporting.table2`, the control section of
+:mod:`dadbench.results.reporting.control_board`) is built as :class:`Heading`, :class:`Para`,
 :class:`Table`, :class:`Links` and :class:`Figure` blocks from the typed rows, so the
 Markdown file and the page show the same numbers without one being parsed into the
 other. A table cell may carry what only the page uses: a link (``href``), a tooltip, a

@@ -12,7 +12,7 @@ Per task:
   learner x base, mean over seeds.
 * ``<task>_rollout.png`` -- one test trajectory (the lowest seed's first), truth against
   each learner, for up to four channels.
-* video tasks only (:mod:`dadbench.results.video_figures`): ``<task>_fig3.png`` (truth,
+* video tasks only (:mod:`dadbench.results.reporting.video_figures`): ``<task>_fig3.png`` (truth,
   single-step and DaD frames) and ``<task>_fig6.png`` (their distance from the mean
   frame against the step).
 """
@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 
 from dadbench.fileio import writable_dir
-from dadbench.results.plotting import pyplot, save_png
 from dadbench.results.records import base_label, task_info, test_metrics
-from dadbench.results.video_figures import fig3_frames, fig6_mean_distance
+from dadbench.results.reporting.plotting import pyplot, save_png
+from dadbench.results.reporting.video_figures import fig3_frames, fig6_mean_distance
 
 MAX_CHANNELS = 4
 

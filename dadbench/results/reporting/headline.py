@@ -1,7 +1,7 @@
 """The leaderboard's headline beside the paper's Table 1: single-step, ``dad-paper`` (the
 authors' released loop) and ``dad`` (the variant chosen on validation), each DaD
 learner's change against single-step with its 95 % interval over seeds (the paired,
-per-seed change of :class:`dadbench.results.rows.Row`).
+per-seed change of :class:`dadbench.results.reporting.rows.Row`).
 
 A "match" is claimed only when the paper's change lies inside that interval; "gain >=
 paper" when the mean change is at least as large a reduction as the paper's.
@@ -11,9 +11,19 @@ from __future__ import annotations
 
 import math
 
-from dadbench.results.doc import Block, Heading, Para, Table, TRow, cell, interval, markdown, pm
-from dadbench.results.paper import PAPER_TABLE1
-from dadbench.results.stats import CONFIDENCE
+from dadbench.results.reporting.doc import (
+    Block,
+    Heading,
+    Para,
+    Table,
+    TRow,
+    cell,
+    interval,
+    markdown,
+    pm,
+)
+from dadbench.results.reporting.paper import PAPER_TABLE1
+from dadbench.results.reporting.stats import CONFIDENCE
 from dadbench.tasks.ids import task_name
 
 __all__ = ["HEADLINE_LEARNERS", "HEADING", "change_text", "match", "table1_blocks",
@@ -42,7 +52,7 @@ def match(r, paper_change: float) -> str:
 
 def table1_blocks(by: dict, tasks: list[str]) -> list[Block]:
     """The section; ``by`` maps (task id, learner) to the RFF row at its default
-    configuration (a :class:`~dadbench.results.rows.Row`)."""
+    configuration (a :class:`~dadbench.results.reporting.rows.Row`)."""
     pct = int(round(100 * CONFIDENCE))
     head = ("task", "paper single-step %", "ours single-step %", "paper DaD %",
             "paper change %", *(f"{n} {c}" for n in HEADLINE_LEARNERS

@@ -1,5 +1,5 @@
 """``leaderboard.html``: the leaderboard as one web page, built from the same blocks and
-typed rows as the Markdown (:func:`dadbench.results.report.board_blocks`).
+typed rows as the Markdown (:func:`dadbench.results.reporting.report.board_blocks`).
 
 * filters by task, learner and base (three menus; a hidden task also hides its column in
   the overview and its sections below);
@@ -22,7 +22,7 @@ from pathlib import Path
 
 from dadbench.errors import DadbenchError
 from dadbench.fileio import atomic_write_text
-from dadbench.results.doc import (
+from dadbench.results.reporting.doc import (
     Block,
     Bullets,
     Cell,
@@ -33,7 +33,7 @@ from dadbench.results.doc import (
     Table,
     TRow,
 )
-from dadbench.results.rows import Row
+from dadbench.results.reporting.rows import Row
 
 __all__ = ["render_html", "write_html"]
 

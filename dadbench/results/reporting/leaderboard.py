@@ -1,24 +1,24 @@
 """The leaderboard's rows from run records: filter, aggregate, rank.
 
 :func:`leaderboard_rows` is the one computation every view of the leaderboard shares
-(the Markdown, the CSV and the page of :mod:`dadbench.results.report` and
-:mod:`dadbench.results.html`): records of the current task specs
-(:func:`current_records`) grouped into typed :class:`~dadbench.results.rows.Row` s
-(:func:`~dadbench.results.rows.build_rows`: mean and 95 % Student-t interval over
+(the Markdown, the CSV and the page of :mod:`dadbench.results.reporting.report` and
+:mod:`dadbench.results.reporting.html`): records of the current task specs
+(:func:`current_records`) grouped into typed :class:`~dadbench.results.reporting.rows.Row` s
+(:func:`~dadbench.results.reporting.rows.build_rows`: mean and 95 % Student-t interval over
 seeds, change against single-step paired by seed on the same dataset, readable
 configurations) and ranked per task with a paired test
-(:func:`~dadbench.results.ranking.rank_rows`). :func:`aggregate` gives the same rows as
+(:func:`~dadbench.results.reporting.ranking.rank_rows`). :func:`aggregate` gives the same rows as
 dicts, for callers that read them by key.
 """
 
 from __future__ import annotations
 
 from dadbench.errors import DadbenchError
-from dadbench.results.paper import PAPER_TABLE1
-from dadbench.results.ranking import rank_rows
 from dadbench.results.records import RunRecord
-from dadbench.results.rows import Row, build_rows, paired_baseline, settings_key
-from dadbench.results.stats import CONFIDENCE, t_interval
+from dadbench.results.reporting.paper import PAPER_TABLE1
+from dadbench.results.reporting.ranking import rank_rows
+from dadbench.results.reporting.rows import Row, build_rows, paired_baseline, settings_key
+from dadbench.results.reporting.stats import CONFIDENCE, t_interval
 from dadbench.tasks.task import get_task
 
 __all__ = ["CONFIDENCE", "PAPER_TABLE1", "aggregate", "current_records", "leaderboard_rows",

@@ -1,8 +1,8 @@
 """Tie-aware ranks per task, the best entry per task, and DaD against the field.
 
-All comparisons are :func:`~dadbench.results.stats.paired_test` on the per-seed errors
+All comparisons are :func:`~dadbench.results.reporting.stats.paired_test` on the per-seed errors
 of two rows of the same task, over the seeds they share on the same dataset (dataset
-hashes equal), two-sided at :data:`~dadbench.results.stats.ALPHA`:
+hashes equal), two-sided at :data:`~dadbench.results.reporting.stats.ALPHA`:
 
 * the **best** row of a task is the one with the lowest mean error among the rows with at
   least two seeds (a row of one seed has no interval and is not ranked);
@@ -22,8 +22,8 @@ import math
 from collections import defaultdict
 from dataclasses import dataclass, replace
 
-from dadbench.results.rows import Row
-from dadbench.results.stats import Paired, paired_test
+from dadbench.results.reporting.rows import Row
+from dadbench.results.reporting.stats import Paired, paired_test
 
 __all__ = ["FieldResult", "best_rows", "compare", "field_results", "is_dad", "rank_rows"]
 

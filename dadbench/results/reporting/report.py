@@ -1,10 +1,10 @@
 """Reports from run records: the leaderboard's files and the summary of one run.
 
 :func:`write_leaderboard` computes the ranked rows once
-(:func:`dadbench.results.leaderboard.leaderboard_rows`), lays the board out as blocks
+(:func:`dadbench.results.reporting.leaderboard.leaderboard_rows`), lays the board out as blocks
 (:func:`board_blocks`) and writes them as ``results/leaderboard.md``, as the page
-``leaderboard.html`` (:mod:`dadbench.results.html`) and the rows as
-``leaderboard.csv``, with the figures of :mod:`dadbench.results.figures`. They are
+``leaderboard.html`` (:mod:`dadbench.results.reporting.html`) and the rows as
+``leaderboard.csv``, with the figures of :mod:`dadbench.results.reporting.figures`. They are
 generated, never hand-edited; the board ends with how (command, versions, machine, git
 commit). :func:`run_summary` is what ``dadbench run`` prints.
 """
@@ -22,32 +22,6 @@ from typing import Any
 
 from dadbench.errors import DadbenchError
 from dadbench.fileio import atomic_write_text
-from dadbench.results.board import (
-    best_blocks,
-    channel_blocks,
-    detail_blocks,
-    field_blocks,
-    overview_blocks,
-)
-from dadbench.results.control_board import control_blocks, mismatch_figure, summary_lines
-from dadbench.results.doc import (
-    Block,
-    Bullets,
-    Figure,
-    Heading,
-    Links,
-    Para,
-    Table,
-    TRow,
-    cell,
-    markdown,
-    pm,
-)
-from dadbench.results.figures import make_figures
-from dadbench.results.headline import table1_blocks
-from dadbench.results.html import write_html
-from dadbench.results.leaderboard import current_records, leaderboard_rows
-from dadbench.results.paper import PAPER_TABLE1
 from dadbench.results.records import (
     RESULTS_DIR,
     RUNS_DIR,
@@ -62,9 +36,35 @@ from dadbench.results.records import (
     scored_against,
     test_metrics,
 )
-from dadbench.results.rows import Row
-from dadbench.results.stats import CONFIDENCE
-from dadbench.results.table2 import table2_blocks
+from dadbench.results.reporting.board import (
+    best_blocks,
+    channel_blocks,
+    detail_blocks,
+    field_blocks,
+    overview_blocks,
+)
+from dadbench.results.reporting.control_board import control_blocks, mismatch_figure, summary_lines
+from dadbench.results.reporting.doc import (
+    Block,
+    Bullets,
+    Figure,
+    Heading,
+    Links,
+    Para,
+    Table,
+    TRow,
+    cell,
+    markdown,
+    pm,
+)
+from dadbench.results.reporting.figures import make_figures
+from dadbench.results.reporting.headline import table1_blocks
+from dadbench.results.reporting.html import write_html
+from dadbench.results.reporting.leaderboard import current_records, leaderboard_rows
+from dadbench.results.reporting.paper import PAPER_TABLE1
+from dadbench.results.reporting.rows import Row
+from dadbench.results.reporting.stats import CONFIDENCE
+from dadbench.results.reporting.table2 import table2_blocks
 from dadbench.tasks.ids import task_name
 
 
@@ -146,7 +146,7 @@ def _controlled_blocks(rows: list[Row], by: dict) -> list[Block]:
 def board_blocks(rows: list[Row], prov: dict, *, figures: list[dict] | None = None,
                  records: list[RunRecord] | None = None, dropped: int = 0,
                  confidence: float = CONFIDENCE) -> list[Block]:
-    """Every section of the leaderboard, in order, as blocks (:mod:`dadbench.results.doc`):
+    """Every section of the leaderboard, in order, as blocks (:mod:`dadbench.results.reporting.doc`):
     the overview, the best per task, DaD against the field, the paper's tables, the
     controlled tasks, the results per task, the per-channel errors, the figures, control
     and shift (from ``records``), then definitions and provenance."""
@@ -223,7 +223,7 @@ def write_leaderboard(runs_dir: str | Path = RUNS_DIR, out_dir: str | Path = RES
     Returns
     -------
     dict with ``markdown``, ``csv``, ``html`` (paths), ``figures`` (list), ``rows`` (the
-    :class:`~dadbench.results.rows.Row` s), ``records`` and ``dropped`` (records of an
+    :class:`~dadbench.results.reporting.rows.Row` s), ``records`` and ``dropped`` (records of an
     older task spec, left out).
 
     Raises

@@ -1,11 +1,11 @@
 """The leaderboard's rows: one typed :class:`Row` per task x learner x base x settings.
 
 Computed once from the run records (:func:`build_rows`) and shared by the Markdown, the
-CSV (:mod:`dadbench.results.report`) and the page (:mod:`dadbench.results.html`). A row
+CSV (:mod:`dadbench.results.reporting.report`) and the page (:mod:`dadbench.results.reporting.html`). A row
 holds
 
 * the per-seed test errors (normalized multi-step RMSE in %), keyed by seed, with their
-  mean and 95 % Student-t interval (:func:`~dadbench.results.stats.t_interval`);
+  mean and 95 % Student-t interval (:func:`~dadbench.results.reporting.stats.t_interval`);
 * the per-seed change against single-step *paired on the same dataset* (the
   ``single-step`` learner's record of the same task, seed, base and base parameters,
   dataset hash checked; without one, the record's own single-step baseline, DaD's
@@ -14,7 +14,7 @@ holds
 * its readable configuration (:func:`config_label`): the parameters in which it
   differs from its learner's default grid (``dad (mlp, max_aggregate=50000,
   update=refit)``), never a hash;
-* its rank on the task (:mod:`dadbench.results.ranking`) and the paper's number.
+* its rank on the task (:mod:`dadbench.results.reporting.ranking`) and the paper's number.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ import numpy as np
 
 from dadbench.errors import DadbenchError
 from dadbench.learners import get_learner_class
-from dadbench.results.paper import paper_number
+from dadbench.results.grids import default_grids
 from dadbench.results.records import (
     RunRecord,
     base_label,
@@ -39,8 +39,8 @@ from dadbench.results.records import (
     task_info,
     test_metrics,
 )
-from dadbench.results.stats import CONFIDENCE, t_interval
-from dadbench.results.sweep import default_grids
+from dadbench.results.reporting.paper import paper_number
+from dadbench.results.reporting.stats import CONFIDENCE, t_interval
 from dadbench.tasks.task import get_task
 
 __all__ = ["DOMAINS", "Row", "build_rows", "config_label", "pair_key", "paired_baseline",
@@ -245,7 +245,7 @@ def _diff(have: dict, want: dict, resolved: dict, prefix: str = "") -> list[str]
 
 def config_label(config: dict, *, with_k: bool = True) -> str:
     """The parameters in which ``config`` differs from its learner's default grid
-    (:func:`dadbench.results.sweep.default_grids`), ``"k=N"`` first when it ran another
+    (:func:`dadbench.results.grids.default_grids`), ``"k=N"`` first when it ran another
     number of trajectories than the task's default (and ``with_k``: the leaderboard names
     k only on a task whose rows differ in it); ``""`` at the default."""
     dl, db = (json.loads(s) for s in _defaults(config["learner"], config["base"]))
@@ -370,7 +370,7 @@ def build_rows(records: list[RunRecord], *, confidence: float = CONFIDENCE) -> l
 
     One :class:`Row` per group, sorted by task, then the paper's base (RFF) first, then
     learner (single-step, dad, the others by name), base and configuration; ranks are
-    are set afterwards (:func:`dadbench.results.ranking.rank_rows`). When a seed has several records
+    are set afterwards (:func:`dadbench.results.reporting.ranking.rank_rows`). When a seed has several records
     (it cannot after a sweep: one file per cell) the newest is used.
     """
     groups: dict[tuple, dict[int, dict]] = defaultdict(dict)

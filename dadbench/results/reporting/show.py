@@ -15,7 +15,7 @@ from dadbench.results.records import (
     timings_of,
     val_metrics,
 )
-from dadbench.results.report import run_summary
+from dadbench.results.reporting.report import run_summary
 
 
 def load_shown_record(path: str | Path) -> dict:

@@ -10,9 +10,19 @@ irregular scenes, small ones on periodic), not the numbers.
 
 from __future__ import annotations
 
-from dadbench.results.doc import Block, Heading, Para, Table, TRow, cell, markdown, num, pm
-from dadbench.results.headline import change_text
-from dadbench.results.paper import PAPER_TABLE2
+from dadbench.results.reporting.doc import (
+    Block,
+    Heading,
+    Para,
+    Table,
+    TRow,
+    cell,
+    markdown,
+    num,
+    pm,
+)
+from dadbench.results.reporting.headline import change_text
+from dadbench.results.reporting.paper import PAPER_TABLE2
 from dadbench.tasks.ids import task_name
 
 __all__ = ["HEADING", "PAPER_TABLE2", "table2_blocks", "table2_section"]

@@ -25,7 +25,7 @@ import numpy as np
 from dadbench.data.cache import load_or_generate
 from dadbench.data.video import frames_of, mean_distance
 from dadbench.errors import DadbenchError
-from dadbench.results.plotting import pyplot, save_png
+from dadbench.results.reporting.plotting import pyplot, save_png
 from dadbench.tasks.ids import task_name
 from dadbench.tasks.task import get_task
 

@@ -1,6 +1,6 @@
 """Where sweep cells run: in this process, on a process pool, or as Ray tasks.
 
-:func:`dadbench.results.sweep.run_sweep` picks the executor. Every executor reports each
+:func:`dadbench.results.running.sweep.run_sweep` picks the executor. Every executor reports each
 finished cell to a :class:`Tracker` and never raises for a failing cell (the failure is
 reported); a worker that dies (killed, out of memory, a segfault) costs only the cells
 it was running, which are rerun at most ``max_crashes`` times.
@@ -24,11 +24,11 @@ from dadbench.errors import DadbenchError, first_line
 from dadbench.model.tuning_cache import sharing
 from dadbench.paths import cache_dir
 from dadbench.results.records import is_complete_file, write_record
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 from dadbench.threads import pin_blas
 
 if TYPE_CHECKING:
-    from dadbench.results.sweep import Cell
+    from dadbench.results.grids import Cell
 
 
 # --------------------------------------------------------------------------------------

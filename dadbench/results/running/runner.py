@@ -30,7 +30,6 @@ from dadbench.learners import SingleStep, get_learner_class, make_learner
 from dadbench.learners.trial import check_base, check_learner, validate_learner
 from dadbench.model.metrics import evaluate
 from dadbench.paths import CACHE_FLAG, explicit_cache_dir
-from dadbench.results.config import learner_spec, run_config
 from dadbench.results.records import (
     RUNS_DIR,
     RunContext,
@@ -39,7 +38,8 @@ from dadbench.results.records import (
     check_record_name,
     write_record,
 )
-from dadbench.results.scorers import SCORERS, Scorer, channel_names
+from dadbench.results.running.config import learner_spec, run_config
+from dadbench.results.running.scorers import SCORERS, Scorer, channel_names
 from dadbench.tasks.task import get_task
 
 
@@ -167,7 +167,7 @@ def run_experiment(task_ref, learner, *, seed: int = 0, trajectories: int | None
         trajectory count then join the config, so the record never collides with those
         of generated data.
     scorers : list of Scorer, optional
-        The extra scores to add (:mod:`dadbench.results.scorers`); default: every
+        The extra scores to add (:mod:`dadbench.results.running.scorers`); default: every
         registered scorer that applies to the run.
     control : bool
         Also score the fitted model as a controller in the true system (the ``control``

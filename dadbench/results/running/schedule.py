@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from dadbench.results.sweep import Cell
+    from dadbench.results.grids import Cell
 
 #: Relative cost of a cell by learner when no record tells (seconds per RFF cell of the
 #: default sweep at commit 4184a2f: the committed records' mean wall time; dad-paper,

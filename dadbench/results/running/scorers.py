@@ -13,7 +13,7 @@ it fills. :data:`SCORERS` holds the built-in ones, in the order they run:
 * ``uncertainty``: the NLL and CRPS of the true test states under a bootstrap ensemble's
   member rollouts, for a run over ``--base ensemble`` (``uncertainty``).
 
-:func:`dadbench.results.runner.run_experiment` runs every registered scorer that
+:func:`dadbench.results.running.runner.run_experiment` runs every registered scorer that
 applies, or the list it is given.
 """
 
@@ -26,7 +26,7 @@ from dadbench.control import evaluate_control
 from dadbench.data.video import video_scores
 from dadbench.model.metrics import evaluate
 from dadbench.registry import Registry
-from dadbench.results.uncertainty import UncertaintyScorer
+from dadbench.results.running.uncertainty import UncertaintyScorer
 
 __all__ = ["SCORERS", "ControlScorer", "Scorer", "ShiftScorer", "UncertaintyScorer",
            "VideoScorer",

@@ -1,7 +1,7 @@
 """Sweeps: a resumable grid of (task, learner, base, seed) cells on processes or Ray.
 
-A *cell* is one :func:`dadbench.results.runner.run_experiment` call. Its configuration
-(:func:`dadbench.results.runner.run_config`) is hashed into the record's file name, so a
+A *cell* is one :func:`dadbench.results.running.runner.run_experiment` call. Its configuration
+(:func:`dadbench.results.running.runner.run_config`) is hashed into the record's file name, so a
 cell is done exactly when ``<runs>/<name>__<hash>.json`` exists and holds that hash
 (:func:`dadbench.results.records.is_complete`).
 Records are written atomically (``os.replace``), therefore:
@@ -16,8 +16,9 @@ by the driver *before* their cells are dispatched, so parallel workers never rac
 cache file and no learner regenerates data. With Ray the driver puts each dataset into
 the object store once and every cell of that (task, seed) receives the same object.
 
-This module plans (:class:`Grid`, :func:`plan`, :func:`preflight`) and drives
-(:func:`run_sweep`); :mod:`dadbench.results.executors` runs the cells. Library code does
+This module plans (:func:`plan` expands the grids of :mod:`dadbench.results.grids` into
+cells; :func:`preflight`) and drives
+(:func:`run_sweep`); :mod:`dadbench.results.running.executors` runs the cells. Library code does
 not print: pass a ``progress`` object (:mod:`dadbench.progress`).
 """
 
@@ -27,141 +28,45 @@ import json
 import os
 import time
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from dadbench.data.cache import load_or_generate
 from dadbench.errors import DadbenchError
 from dadbench.fileio import writable_dir
-from dadbench.learners import available_learners, broken_learners, get_learner_class
+from dadbench.learners import get_learner_class
 from dadbench.paths import CACHE_FLAG, explicit_cache_dir
-from dadbench.results.executors import (
+from dadbench.results.grids import (
+    DEFAULT_SEEDS,
+    Cell,
+    Grid,
+    default_grids,
+    default_task_ids,
+    registered_learners,
+)
+from dadbench.results.records import RUNS_DIR, config_hash
+from dadbench.results.running.executors import (
     SweepResult,
     Tracker,
     is_done,
-    run_cell,
     run_pool,
     run_ray,
     run_serial,
 )
-from dadbench.results.records import RUNS_DIR, config_hash, record_filename
-from dadbench.results.runner import preflight as preflight_run
-from dadbench.results.runner import run_config
-from dadbench.results.schedule import order_cells, recorded_costs
-from dadbench.tasks.ids import task_name
-from dadbench.tasks.task import discover_tasks, get_task
+from dadbench.results.running.runner import preflight as preflight_run
+from dadbench.results.running.runner import run_config
+from dadbench.results.running.schedule import order_cells, recorded_costs
+from dadbench.tasks.task import get_task
 
-__all__ = ["Cell", "Grid", "SweepResult", "check_learner_params", "default_grids",
-           "default_task_ids", "format_status", "is_done", "make_grids", "plan", "preflight",
-           "registered_learners", "run_cell", "run_sweep", "status"]
+__all__ = ["EXECUTORS", "check_learner_params", "format_status", "make_grids", "plan",
+           "preflight", "run_sweep", "status"]
 
-DEFAULT_SEEDS = 5
-#: The tree-based base regressor of the default sweep (DaD needs no gradients).
-TREE_BASE = "sklearn.ensemble:ExtraTreesRegressor"
-TREE_BASE_PARAMS: dict[str, Any] = {"n_estimators": 30, "min_samples_leaf": 3, "n_jobs": 1}
-#: Learner parameters for the tree grid (applied only to learners that take them): DaD
-#: refits on at most 50k aggregate rows, and refits 6 of its 30 trees an iteration
-#: (``refresh``, :func:`dadbench.learners.aggregate.refit`). Measured against a full refit
-#: (5 tasks x 5 seeds, ``results/bench/tree_refresh20.md``): 1.6-4.2x faster cells, test
-#: error -2.4 to +2.2 points, every interval containing 0; refresh 0.34 and a 20k cap in
-#: ``tree_refresh34.md`` and ``tree_aggregate_cap.md`` (the cap: up to +14.9 points).
-TREE_LEARNER_PARAMS: dict[str, Any] = {"max_aggregate": 50_000, "refresh": 0.2}
-#: The field's base regressors the default sweep runs single-step and DaD over.
-PEER_BASES = ("sindy", "ensemble")
 EXECUTORS = ("local", "ray")
 
 
 # --------------------------------------------------------------------------------------
 # the plan
 # --------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Cell:
-    """One sweep cell: the arguments of one run and the config they hash to."""
-
-    task_ref: str
-    learner: str
-    base: str
-    seed: int
-    trajectories: int | None
-    iterations: int | None
-    base_params: dict = field(default_factory=dict, hash=False)
-    learner_params: dict = field(default_factory=dict, hash=False)
-    config: dict = field(default_factory=dict, hash=False, compare=False)
-    config_hash: str = ""
-
-    @property
-    def filename(self) -> str:
-        return record_filename(self.config)
-
-    @property
-    def label(self) -> str:
-        return f"{self.config['task_id']}/{self.learner}/{self.base}/seed{self.seed}"
-
-    @property
-    def dataset_key(self) -> tuple[str, int, int]:
-        return (self.config["task_id"], self.config["seed"], self.config["trajectories"])
-
-    def run_kwargs(self) -> dict:
-        """Keyword arguments of :func:`run_experiment` (besides task and learner)."""
-        return {"seed": self.seed, "trajectories": self.trajectories,
-                "iterations": self.iterations, "base": self.base,
-                "base_params": dict(self.base_params),
-                "learner_params": dict(self.learner_params)}
-
-
-@dataclass
-class Grid:
-    """A product of tasks x learners x bases x seeds with shared settings.
-
-    ``tasks=None`` means every default task and ``learners=None`` every registered
-    learner, both discovered when the plan is made (so new ones join automatically).
-    ``learner_params`` and ``iterations`` go to the learners that accept them.
-    """
-
-    tasks: Sequence[str] | None = None
-    learners: Sequence[str] | None = None
-    bases: Sequence[str] = ("rff",)
-    seeds: Sequence[int] = tuple(range(DEFAULT_SEEDS))
-    trajectories: int | None = None
-    iterations: int | None = None
-    base_params: dict = field(default_factory=dict)
-    learner_params: dict = field(default_factory=dict)
-
-
-def default_task_ids() -> list[str]:
-    """The tasks a default sweep covers: every bundled task except the ``-clean``
-    variants (``pendulum-clean-v0`` repeats ``pendulum-v0`` without noise); name those
-    with ``--tasks`` to include them."""
-    return [t for t in discover_tasks() if not task_name(t).endswith("-clean")]
-
-
-def registered_learners() -> list[str]:
-    """Every learner that loads (a broken plugin is left out; ``dadbench list`` shows it)."""
-    broken = broken_learners()
-    return [n for n in available_learners() if n not in broken]
-
-
-def default_grids(*, tasks: Sequence[str] | None = None, seeds: Sequence[int] | None = None,
-                  trajectories: int | None = None, iterations: int | None = None,
-                  learners: Sequence[str] | None = None) -> list[Grid]:
-    """The default leaderboard: tasks x all learners x ``rff``, plus single-step and DaD
-    over extremely randomized trees (:data:`TREE_BASE`) and over the field's bases
-    (:data:`PEER_BASES`: SINDy and a bootstrap ensemble of RFF ridge)."""
-    seeds = tuple(range(DEFAULT_SEEDS)) if seeds is None else tuple(seeds)
-    names = list(learners) if learners is not None else registered_learners()
-    common = {"tasks": tasks, "seeds": seeds, "trajectories": trajectories,
-              "iterations": iterations}
-    grids = [Grid(learners=names, bases=("rff",), **common)]
-    tree_learners = [n for n in ("single-step", "dad") if n in names]
-    if tree_learners:
-        grids.append(Grid(learners=tree_learners, bases=(TREE_BASE,),
-                          base_params=dict(TREE_BASE_PARAMS),
-                          learner_params=dict(TREE_LEARNER_PARAMS), **common))
-        grids.append(Grid(learners=tree_learners, bases=PEER_BASES, **common))
-    return grids
-
-
 def _accepted(cls, params: dict) -> dict:
     names = set(cls._get_param_names())
     return {k: v for k, v in params.items() if k in names}
@@ -234,7 +139,7 @@ def make_grids(*, tasks: Sequence[str] | None = None, learners: Sequence[str] | 
                base_params: dict | None = None,
                learner_params: dict | None = None) -> list[Grid]:
     """The grids of ``dadbench sweep``: :func:`default_grids` without ``bases``, else one
-    :class:`Grid` of those bases (``None`` for tasks / learners: every default one)."""
+    :class:`~dadbench.results.grids.Grid` of those bases (``None`` for tasks / learners: every default one)."""
     bp, lp = dict(base_params or {}), dict(learner_params or {})
     if bp and bases is None:
         raise DadbenchError("--base-param needs --bases (the default sweep has several "
@@ -255,7 +160,7 @@ def make_grids(*, tasks: Sequence[str] | None = None, learners: Sequence[str] | 
 
 def preflight(cells: Iterable[Cell]) -> None:
     """Check every distinct configuration of ``cells`` (seeds aside) before any data is
-    generated (:func:`dadbench.results.runner.preflight`): a bad base or parameter fails
+    generated (:func:`dadbench.results.running.runner.preflight`): a bad base or parameter fails
     the whole sweep at once."""
     tasks, seen = {}, set()
     for c in cells:
@@ -316,7 +221,7 @@ def run_sweep(cells: Sequence[Cell], *, out_dir: str | Path = RUNS_DIR,
         each other (``docs/measured.md``).
     max_crashes : a cell whose worker process dies this many times is reported failed.
 
-    The cells are dispatched in :func:`dadbench.results.schedule.order_cells` order (seed
+    The cells are dispatched in :func:`dadbench.results.running.schedule.order_cells` order (seed
     major, one dataset's cells together, longest first); they share each dataset's RFF
     tuning and single-step fit through ``<cache>/shared`` (bit-identical records).
 

@@ -18,12 +18,12 @@ separates them (``results/control_separation.md``, ``docs/control.md``).
   J_oracle = 0`` is 1.
 * :func:`control_entries`: the records grouped per task x learner x base (x settings),
   one :class:`ControlEntry` each, with the per-seed ratios, their mean and 95 % Student-t
-  interval (:func:`~dadbench.results.stats.t_interval`) and the overview's tie-aware rank
-  (:func:`~dadbench.results.ranking.rank_rows`, applied to the negated ratio: higher is
+  interval (:func:`~dadbench.results.reporting.stats.t_interval`) and the overview's tie-aware rank
+  (:func:`~dadbench.results.reporting.ranking.rank_rows`, applied to the negated ratio: higher is
   better), so a rank here means what it means in the overview.
 * :func:`pair_tests` / :func:`separation_paragraph`: every pair of a task's entries under
   the overview's paired t-test over the seeds they share on the same datasets
-  (:func:`~dadbench.results.ranking.compare`), and one generated sentence per task saying
+  (:func:`~dadbench.results.reporting.ranking.compare`), and one generated sentence per task saying
   which pairs it separates and which it cannot.
 
 ``benchmarks/control_separation.py`` uses the same ratio, interval and test.
@@ -36,10 +36,10 @@ import math
 from collections import defaultdict
 from dataclasses import dataclass
 
-from dadbench.results.ranking import compare, rank_rows
 from dadbench.results.records import RunRecord, base_label, control_result
-from dadbench.results.rows import config_label, settings_key
-from dadbench.results.stats import ALPHA, Paired, t_interval
+from dadbench.results.reporting.ranking import compare, rank_rows
+from dadbench.results.reporting.rows import config_label, settings_key
+from dadbench.results.reporting.stats import ALPHA, Paired, t_interval
 
 __all__ = ["PARAGRAPH_START", "RATIO", "ControlEntry", "as_cost", "control_entries", "cost_ratio",
            "fmt_ratio", "pair_tests", "separation_paragraph"]
