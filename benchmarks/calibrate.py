@@ -28,7 +28,10 @@ from dadbench.model.metrics import evaluate
 from dadbench.tasks import get_task, resolve_task_id
 
 
-def _dump_toml(d, prefix=""):
+def dump_toml(d, prefix=""):
+    """``d`` (a parsed task file) as TOML text: scalars first, then its tables and arrays of
+    tables (``[prefix.key]``, ``[[prefix.key]]``); also used by ``helicopter_calibrate`` and
+    ``video_calibrate``."""
     lines, tables = [], []
     for k, v in d.items():
         if isinstance(v, dict):
@@ -95,7 +98,7 @@ def main(argv=None):
             r["model"] = str((path.parent.parent / "models" / r["model"]).resolve())
         with tempfile.TemporaryDirectory() as tmp:
             p = Path(tmp) / "variant.toml"
-            p.write_text(_dump_toml(r))
+            p.write_text(dump_toml(r))
             task = get_task(str(p))
             ds = generate(task, seed=a.seed, trajectories=a.trajectories)
         ss = make_learner("single-step", random_state=a.seed).fit(

@@ -29,7 +29,7 @@ from dadbench.model.metrics import evaluate
 from dadbench.tasks import get_task, resolve_task_id
 
 sys.path.insert(0, str(Path(__file__).parent))
-from calibrate import _dump_toml  # noqa: E402
+from calibrate import dump_toml  # noqa: E402
 
 
 def _scale(r, s):
@@ -68,7 +68,7 @@ def main(argv=None):
         for seed in a.seeds:
             with tempfile.TemporaryDirectory() as tmp:
                 p = Path(tmp) / "variant.toml"
-                p.write_text(_dump_toml(r))
+                p.write_text(dump_toml(r))
                 task = get_task(str(p))
                 t0 = time.perf_counter()
                 ds = generate(task, seed=seed, trajectories=a.trajectories)

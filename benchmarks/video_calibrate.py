@@ -5,7 +5,7 @@ Each variant is a ``;``-separated list of ``dotted.key=JSON`` overrides of the t
 For each it generates the dataset, fits the tuned single-step RFF baseline and prints
 its test normalized error (the paper's metric on the PCA coefficients):
 
-    python benchmarks/video_calibrate.py flag "" "drive.0.tau=3" "drive.0.std=[1,1,0.3]"
+    python -m benchmarks.video_calibrate flag "" "drive.0.tau=3" "drive.0.std=[1,1,0.3]"
 
 The chosen values and the measured errors go into the task file's comments.
 """
@@ -19,7 +19,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from benchmarks.calibrate import _dump_toml
+from benchmarks.calibrate import dump_toml
 from dadbench.data.generate import generate
 from dadbench.learners import make_learner
 from dadbench.model.metrics import evaluate
@@ -51,7 +51,7 @@ def main(argv=None):
     for v in a.variants or [""]:
         with tempfile.TemporaryDirectory() as tmp:
             p = Path(tmp) / "variant.toml"
-            p.write_text(_dump_toml(apply(raw, v)))
+            p.write_text(dump_toml(apply(raw, v)))
             task = get_task(str(p))
             t0 = time.perf_counter()
             ds = generate(task, seed=a.seed)

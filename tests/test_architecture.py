@@ -284,6 +284,90 @@ def test_the_private_check_sees_one():
                                                      "dad._x"]
 
 
+#: The repository's script folders: measurements and maintenance tools.
+SCRIPT_DIRS = ("benchmarks", "tools")
+
+
+def _scripts() -> dict[str, Path]:
+    root = PKG.parent
+    out = {}
+    for d in SCRIPT_DIRS:
+        for p in (root / d).rglob("*.py"):
+            out[".".join(p.relative_to(root).with_suffix("").parts).removesuffix(
+                ".__init__")] = p
+    return out
+
+
+SCRIPTS = _scripts()
+
+
+def script_private_imports(mod: str, src: str, scripts, *, package: bool = False) -> list[str]:
+    """The private names ``mod`` (a script module) takes from another script module:
+    ``from benchmarks.x import _y``, ``from .common import _y``, ``from x import _y`` (a
+    sibling put on ``sys.path``), and ``m._y`` on an imported script module."""
+    here = mod.split(".") if package else mod.split(".")[:-1]
+
+    def resolve(node: ast.ImportFrom) -> str:
+        if node.level:
+            base = here[: len(here) - node.level + 1]
+            return ".".join(base + ([node.module] if node.module else []))
+        sibling = ".".join([*here, node.module or ""])
+        return sibling if node.module not in scripts and sibling in scripts else node.module
+
+    tree = ast.parse(src)
+    out, modules = [], set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom):
+            owner = resolve(node)
+            for a in node.names:
+                if f"{owner}.{a.name}" in scripts:
+                    modules.add(a.asname or a.name)
+                elif owner in scripts and owner != mod and _private(a.name):
+                    out.append(f"{owner}.{a.name}")
+        elif isinstance(node, ast.Import):
+            for a in node.names:
+                sibling = ".".join([*here, a.name])
+                if a.name in scripts or sibling in scripts:
+                    modules.add(a.asname or a.name)
+    for node in ast.walk(tree):
+        if (isinstance(node, ast.Attribute) and _private(node.attr)
+                and ast.unparse(node.value) in modules):
+            out.append(f"{ast.unparse(node.value)}.{node.attr}")
+    return out
+
+
+@pytest.mark.parametrize("mod", sorted(SCRIPTS))
+def test_no_script_imports_another_scripts_private_name(mod):
+    path = SCRIPTS[mod]
+    found = script_private_imports(mod, path.read_text(encoding="utf-8"), SCRIPTS,
+                                   package=path.name == "__init__.py")
+    assert not found, (f"{path.relative_to(PKG.parent)} uses private names of other "
+                       f"scripts: {', '.join(found)}: make the shared helper public in one "
+                       "module (e.g. benchmarks/perf/common.py)")
+
+
+def test_the_script_private_check_sees_one():
+    scripts = {"benchmarks", "benchmarks.calibrate", "benchmarks.perf",
+               "benchmarks.perf.common", "benchmarks.perf.roofline", "tools",
+               "tools.update_readme"}
+    src = ("from calibrate import _dump_toml\n"
+           "from benchmarks.calibrate import _dump_toml, dump\n"
+           "from benchmarks import calibrate as cal\ncal._dump_toml\ncal.dump\n"
+           "import benchmarks.perf.common as common\ncommon._t\n"
+           "from tools.update_readme import headline\nfrom dadbench.x import _ok\n")
+    assert script_private_imports("benchmarks.video_calibrate", src, scripts) == [
+        "benchmarks.calibrate._dump_toml", "benchmarks.calibrate._dump_toml",
+        "cal._dump_toml", "common._t"]
+    assert script_private_imports("benchmarks.perf.roofline",
+                                  "from .common import _t, timed\nfrom . import _X\n",
+                                  scripts) == ["benchmarks.perf.common._t",
+                                               "benchmarks.perf._X"]
+    assert script_private_imports("benchmarks.perf", "from .common import _t\n", scripts,
+                                  package=True) == ["benchmarks.perf.common._t"]
+    assert script_private_imports("benchmarks.calibrate", "def _d(): pass\n_d()\n",
+                                  scripts) == []
+
+
 _RNG_CALLS = {"default_rng", "SeedSequence", "RandomState", "PCG64", "Generator", "seed",
               "manual_seed"}
 _SEED_KEYWORDS = {"seed", "random_state", "entropy"}

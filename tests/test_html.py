@@ -1,5 +1,5 @@
 """``leaderboard.html``: its structure, checked with a parser (no browser; the check in
-Chromium is ``benchmarks/leaderboard_screenshot.py --check``, docs/leaderboard-page.md)."""
+Chromium is ``tools/leaderboard_screenshot.py --check``, docs/leaderboard-page.md)."""
 
 from __future__ import annotations
 

@@ -31,11 +31,12 @@ def test_wheel_contains_models_and_tasks(wheel):
 
 
 def test_wheel_holds_every_stage_and_no_benchmark(wheel):
-    """Every module of the source tree ships; the performance harness does not."""
+    """Every module of the source tree ships; the scripts (benchmarks/, tools/) do not."""
     names = set(zipfile.ZipFile(wheel).namelist())
     for p in sorted((ROOT / "dadbench").rglob("*.py")):
         assert p.relative_to(ROOT).as_posix() in names
-    assert not any(n.startswith("benchmarks/") or n.endswith("/bench.py") for n in names)
+    assert not any(n.startswith(("benchmarks/", "tools/")) or n.endswith("/bench.py")
+                   for n in names)
 
 
 def test_installed_wheel_finds_tasks_from_any_directory(wheel, tmp_path):

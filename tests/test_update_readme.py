@@ -1,7 +1,7 @@
-"""benchmarks/update_readme.py copies the leaderboard's headline sections and the
+"""tools/update_readme.py copies the leaderboard's headline sections and the
 generated control paragraph into the README, never typed numbers."""
 
-from benchmarks.update_readme import headline
+from tools.update_readme import headline
 
 LB = """# Leaderboard
 

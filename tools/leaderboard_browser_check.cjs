@@ -4,7 +4,7 @@
 //
 //   apt-get install -y chromium && (cd /tmp/pw && npm install playwright-core)
 //   dadbench leaderboard --runs results/runs --out /tmp/lb
-//   NODE_PATH=/tmp/pw/node_modules node benchmarks/leaderboard_browser_check.cjs \
+//   NODE_PATH=/tmp/pw/node_modules node tools/leaderboard_browser_check.cjs \
 //       /tmp/lb/leaderboard.html /tmp/lb/overview.png
 //
 // Prints one line per check and exits 1 if any fails. docs/leaderboard-page.md describes it.

@@ -6,11 +6,11 @@ domain), so the first ``--height`` CSS pixels of the page are the overview. From
 committed records, without touching ``results/``::
 
     dadbench leaderboard --runs results/runs --out /tmp/lb
-    python benchmarks/leaderboard_screenshot.py /tmp/lb/leaderboard.html -o docs/leaderboard.png
+    python tools/leaderboard_screenshot.py /tmp/lb/leaderboard.html -o docs/leaderboard.png
 
 The suite checks the page's structure with a parser (``tests/test_html.py``); the page's
 behaviour in the browser (filter, sort, links) is checked by
-``benchmarks/leaderboard_browser_check.cjs`` (docs/leaderboard-page.md), which can also
+``tools/leaderboard_browser_check.cjs`` (docs/leaderboard-page.md), which can also
 write the overview cropped to its last matrix.
 
 Needs ``apt-get install -y chromium``. The browser gets a new, empty profile folder and

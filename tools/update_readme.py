@@ -1,6 +1,6 @@
 """Copy the headline tables of results/leaderboard.md into README.md, between markers.
 
-    dadbench sweep && dadbench leaderboard && python benchmarks/update_readme.py
+    dadbench sweep && dadbench leaderboard && python tools/update_readme.py
 
 The README's numbers are therefore never typed by hand: they are the leaderboard's own
 "Beside the paper's Table 1", "Beside the paper's Table 2", "Controlled tasks" and "Best

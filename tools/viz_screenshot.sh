@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Screenshot of a dadbench recording open in the rerun *web* viewer, on a headless machine.
 #
-#   benchmarks/viz_screenshot.sh REC.rrd OUT.png [WAIT_SECONDS]
+#   tools/viz_screenshot.sh REC.rrd OUT.png [WAIT_SECONDS]
 #
 # How: Xvfb (a virtual X display) + Debian's chromium rendering WebGL with SwiftShader
 # (CPU) + the web viewer that the installed rerun-sdk serves itself (`rerun --serve-web`,
