@@ -1,5 +1,4 @@
-"""The grid of a sweep: its cells (:class:`Cell`), grids of cells (:class:`Grid`) and the
-default leaderboard's grids (:func:`default_grids`).
+"""The grid of a sweep: its cells, grids of cells and the default leaderboard's grids.
 
 Both halves of :mod:`dadbench.results` speak these types: running plans a grid into
 cells and runs them (:mod:`dadbench.results.running.sweep`, ``executors``,
@@ -56,18 +55,27 @@ class Cell:
 
     @property
     def filename(self) -> str:
+        """The cell's record file name (:func:`~dadbench.results.records.record_filename`)."""
         return record_filename(self.config)
 
     @property
     def label(self) -> str:
+        """``<task id>/<learner>/<base>/seed<n>``, for progress and failures."""
         return f"{self.config['task_id']}/{self.learner}/{self.base}/seed{self.seed}"
 
     @property
     def dataset_key(self) -> tuple[str, int, int]:
+        """``(task id, seed, trajectories)``: the cells of one key share a dataset."""
         return (self.config["task_id"], self.config["seed"], self.config["trajectories"])
 
     def run_kwargs(self) -> dict:
-        """Keyword arguments of :func:`~dadbench.results.running.runner.run_experiment` (besides task and learner)."""
+        """Keyword arguments of a run, besides task and learner.
+
+        Returns
+        -------
+        dict
+            For :func:`~dadbench.results.running.runner.run_experiment`.
+        """
         return {"seed": self.seed, "trajectories": self.trajectories,
                 "iterations": self.iterations, "base": self.base,
                 "base_params": dict(self.base_params),
@@ -94,14 +102,25 @@ class Grid:
 
 
 def default_task_ids() -> list[str]:
-    """The tasks a default sweep covers: every bundled task except the ``-clean``
-    variants (``pendulum-clean-v0`` repeats ``pendulum-v0`` without noise); name those
-    with ``--tasks`` to include them."""
+    """The tasks a default sweep covers: every bundled task except the ``-clean`` ones.
+
+    ``pendulum-clean-v0`` repeats ``pendulum-v0`` without noise; name those with
+    ``--tasks`` to include them.
+
+    Returns
+    -------
+    list of str
+    """
     return [t for t in discover_tasks() if not task_name(t).endswith("-clean")]
 
 
 def registered_learners() -> list[str]:
-    """Every learner that loads (a broken plugin is left out; ``dadbench list`` shows it)."""
+    """Every learner that loads (a broken plugin is left out; ``dadbench list`` shows it).
+
+    Returns
+    -------
+    list of str
+    """
     broken = broken_learners()
     return [n for n in available_learners() if n not in broken]
 
@@ -109,9 +128,29 @@ def registered_learners() -> list[str]:
 def default_grids(*, tasks: Sequence[str] | None = None, seeds: Sequence[int] | None = None,
                   trajectories: int | None = None, iterations: int | None = None,
                   learners: Sequence[str] | None = None) -> list[Grid]:
-    """The default leaderboard: tasks x all learners x ``rff``, plus single-step and DaD
-    over extremely randomized trees (:data:`TREE_BASE`) and over the field's bases
-    (:data:`PEER_BASES`: SINDy and a bootstrap ensemble of RFF ridge)."""
+    """The default leaderboard's grids.
+
+    Tasks x all learners x ``rff``, plus single-step and DaD over extremely randomized
+    trees (:data:`TREE_BASE`) and over the field's bases (:data:`PEER_BASES`: SINDy and a
+    bootstrap ensemble of RFF ridge).
+
+    Parameters
+    ----------
+    tasks : sequence of str, optional
+        Task ids (default: :func:`default_task_ids`, when the plan is made).
+    seeds : sequence of int, optional
+        Seeds (default: ``range(DEFAULT_SEEDS)``).
+    trajectories : int, optional
+        Trajectories per dataset (default: each task's).
+    iterations : int, optional
+        An iterative learner's iterations (default: each learner's).
+    learners : sequence of str, optional
+        Learner names (default: :func:`registered_learners`).
+
+    Returns
+    -------
+    list of Grid
+    """
     seeds = tuple(range(DEFAULT_SEEDS)) if seeds is None else tuple(seeds)
     names = list(learners) if learners is not None else registered_learners()
     common = {"tasks": tasks, "seeds": seeds, "trajectories": trajectories,

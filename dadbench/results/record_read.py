@@ -88,7 +88,20 @@ _MISSING = object()
 
 
 def field(obj: Any, path: str) -> Any:
-    """``obj["a"]["b"]`` for ``path = "a.b"``, or a sentinel when a part is missing."""
+    """``obj["a"]["b"]`` for ``path = "a.b"``, or a sentinel when a part is missing.
+
+    Parameters
+    ----------
+    obj : Any
+        Parsed JSON.
+    path : str
+        Dotted keys.
+
+    Returns
+    -------
+    Any
+        The value, or the module's missing-field sentinel.
+    """
     for part in path.split("."):
         if not isinstance(obj, dict) or part not in obj:
             return _MISSING
@@ -98,6 +111,16 @@ def field(obj: Any, path: str) -> Any:
 
 def read_record(path: str | Path) -> Any:
     """The parsed JSON of one record file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The record file.
+
+    Returns
+    -------
+    Any
+        The parsed JSON (not yet checked: :func:`record_defect`).
 
     Raises
     ------
@@ -116,6 +139,16 @@ def record_defect(obj: Any) -> str | None:
 
     The version is checked first: a newer record is named by its version, whatever its
     layout. Then every :data:`REQUIRED` field.
+
+    Parameters
+    ----------
+    obj : Any
+        Parsed JSON.
+
+    Returns
+    -------
+    str or None
+        The defect in one phrase, or ``None`` for a readable record.
     """
     if not isinstance(obj, dict):
         return f"it is JSON {type(obj).__name__}, not a dadbench run record"
@@ -144,13 +177,40 @@ def record_defect(obj: Any) -> str | None:
 
 
 def is_run_record(obj: Any) -> bool:
-    """Whether parsed JSON looks like a run record (it has a config and metrics); whether
-    this dadbench can read it is :func:`record_defect`'s answer."""
+    """Whether parsed JSON looks like a run record (it has a config and metrics).
+
+    Whether this dadbench can read it is :func:`record_defect`'s answer.
+
+    Parameters
+    ----------
+    obj : Any
+        Parsed JSON.
+
+    Returns
+    -------
+    bool
+    """
     return isinstance(obj, dict) and "config" in obj and "metrics" in obj
 
 
 def checked_record(path: str | Path) -> dict:
-    """The record at ``path``, checked; any problem is one :class:`DadbenchError` line."""
+    """The record at ``path``, checked; any problem is one :class:`DadbenchError` line.
+
+    Parameters
+    ----------
+    path : str or Path
+        The record file.
+
+    Returns
+    -------
+    dict
+        The record.
+
+    Raises
+    ------
+    DadbenchError
+        The file cannot be read or is no readable run record.
+    """
     p = Path(path)
     if not p.exists():
         raise DadbenchError(f"record {str(p)!r} does not exist: pass a run record .json "
@@ -173,13 +233,37 @@ def checked_record(path: str | Path) -> dict:
 
 
 def is_complete(record: Any, config_hash: str) -> bool:
-    """Whether ``record`` is finished (it has metrics) and carries ``config_hash``."""
+    """Whether ``record`` is finished (it has metrics) and carries ``config_hash``.
+
+    Parameters
+    ----------
+    record : Any
+        Parsed JSON.
+    config_hash : str
+        The configuration hash the record must carry.
+
+    Returns
+    -------
+    bool
+    """
     return (isinstance(record, dict) and record.get("config_hash") == config_hash
             and "metrics" in record)
 
 
 def is_complete_file(path: str | Path, config_hash: str) -> bool:
-    """:func:`is_complete` for the record file at ``path`` (missing or torn: ``False``)."""
+    """:func:`is_complete` for the record file at ``path`` (missing or torn: ``False``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The record file.
+    config_hash : str
+        The configuration hash the record must carry.
+
+    Returns
+    -------
+    bool
+    """
     path = Path(path)
     if not path.is_file():
         return False
@@ -190,8 +274,21 @@ def is_complete_file(path: str | Path, config_hash: str) -> bool:
 
 
 def load_records(runs_dir: str | Path) -> list[dict]:
-    """Every readable record in ``runs_dir``; each other file is skipped with ONE warning
-    naming its version or its defect (temporary ``.*`` files are ignored silently)."""
+    """Every readable record in ``runs_dir``.
+
+    Each other file is skipped with ONE warning naming its version or its defect
+    (temporary ``.*`` files are ignored silently).
+
+    Parameters
+    ----------
+    runs_dir : str or Path
+        The runs folder.
+
+    Returns
+    -------
+    list of dict
+        The records, in file-name order, each with its ``path``.
+    """
     out = []
     for p in sorted(Path(runs_dir).glob("*.json")):
         if p.name.startswith("."):
@@ -221,6 +318,18 @@ SIMULATORS = (("mujoco", ""), ("dm-control", "dm_control:"), ("gymnasium", "gymn
 
 
 def installed_version(package: str) -> str | None:
+    """The installed version of ``package``.
+
+    Parameters
+    ----------
+    package : str
+        A distribution name.
+
+    Returns
+    -------
+    str or None
+        ``None`` when it is not installed.
+    """
     try:
         return metadata.version(package)
     except metadata.PackageNotFoundError:
@@ -228,8 +337,19 @@ def installed_version(package: str) -> str | None:
 
 
 def version_mismatches(records: list[dict]) -> dict[tuple[str, str, str | None], int]:
-    """``(package, recorded version, installed version) -> number of records`` for the
-    simulators a record's dataset depends on, where the versions differ."""
+    """The simulator versions the records were made with that differ from this install.
+
+    Parameters
+    ----------
+    records : list of dict
+        Run records.
+
+    Returns
+    -------
+    dict
+        ``(package, recorded version, installed version) -> number of records``, for the
+        simulators a record's dataset depends on, where the versions differ.
+    """
     installed = {pkg: installed_version(pkg) for pkg, _ in SIMULATORS}
     out: dict[tuple[str, str, str | None], int] = {}
     for rec in records:
@@ -246,7 +366,13 @@ def version_mismatches(records: list[dict]) -> dict[tuple[str, str, str | None],
 
 
 def warn_versions(records: list[dict]) -> None:
-    """One warning per distinct (package, recorded, installed) version pair."""
+    """One warning per distinct (package, recorded, installed) version pair.
+
+    Parameters
+    ----------
+    records : list of dict
+        Run records (:func:`version_mismatches`).
+    """
     for (pkg, got, have), n in sorted(version_mismatches(records).items()):
         warnings.warn(
             f"{n} record(s) were made with {pkg} {got}, and {pkg} {have or 'is not'} "

@@ -95,6 +95,8 @@ class Baseline(TypedDict):
 
 
 class Metrics(TypedDict):
+    """The record's scores: test, validation, the single-step baseline, the change."""
+
     scored_against: str
     test: SplitMetrics
     val: SplitMetrics  # nrmse_pct and diverged_fraction only
@@ -104,6 +106,8 @@ class Metrics(TypedDict):
 
 
 class Timings(TypedDict):
+    """The run's timings in seconds: dataset, fit, baseline fit, wall."""
+
     dataset_seconds: float
     fit_seconds: float
     baseline_seconds: float
@@ -111,6 +115,8 @@ class Timings(TypedDict):
 
 
 class DatasetInfo(TypedDict, total=False):
+    """The dataset's hash, shape, split sizes and where it came from (cache, file)."""
+
     hash: str
     shape: list[int]
     split_sizes: dict[str, int]
@@ -197,13 +203,34 @@ def machine_info() -> dict[str, Any]:
 
 
 def config_hash(config: dict[str, Any]) -> str:
-    """Hash of a run's configuration (what defines a sweep cell), 12 hex digits."""
+    """Hash of a run's configuration (what defines a sweep cell).
+
+    Parameters
+    ----------
+    config : dict
+        A run's configuration (:func:`~dadbench.results.running.config.run_config`).
+
+    Returns
+    -------
+    str
+        12 hex digits of the SHA-256 of the configuration's canonical JSON.
+    """
     text = json.dumps(to_jsonable(config), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:12]
 
 
 def record_filename(config: dict[str, Any]) -> str:
-    """``<task>__<learner>__<base>__seed<n>__<config hash>.json``."""
+    """The record's file name: ``<task>__<learner>__<base>__seed<n>__<hash>.json``.
+
+    Parameters
+    ----------
+    config : dict
+        A run's configuration (:func:`~dadbench.results.running.config.run_config`).
+
+    Returns
+    -------
+    str
+    """
     base = str(config.get("base", "rff")).replace(":", "-").replace("/", "-").replace(".", "-")
     return (f"{config['task_id']}__{config['learner']}__{base}__seed{config['seed']}"
             f"__{config_hash(config)}.json")
@@ -216,7 +243,19 @@ TEMP_NAME_EXTRA = 14
 
 
 def check_record_name(config: dict[str, Any]) -> None:
-    """Refuse, before any work, a config whose record file name would be too long to write."""
+    """Refuse, before any work, a config whose record file name is too long to write.
+
+    Parameters
+    ----------
+    config : dict
+        A run's configuration (:func:`~dadbench.results.running.config.run_config`).
+
+    Raises
+    ------
+    DadbenchError
+        The file name would be longer than :data:`MAX_NAME_BYTES` less
+        :data:`TEMP_NAME_EXTRA` bytes.
+    """
     name = record_filename(config)
     most = MAX_NAME_BYTES - TEMP_NAME_EXTRA
     if len(name.encode()) > most:
@@ -239,11 +278,15 @@ def now_iso() -> str:
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class RunContext:
-    """What a run's record is built from (:func:`build_record`): the run's ``config``, the
-    fitted ``est`` and its registered name ``learner``, ``Task.describe()``, the dataset and
-    its ``cache_info``, the scores (``test``, ``val``, the single-step ``baseline`` and its
-    source), the example rollout, and the scorers' ``extras`` (``shift``/``baseline_shift``
-    go to ``metrics``, ``control``/``video`` to the top level; :mod:`~.scorers`)."""
+    """What a run's record is built from (:func:`build_record`).
+
+    The run's ``config``, the fitted ``est`` and its registered name ``learner``,
+    ``Task.describe()``, the dataset and its ``cache_info``, the scores (``test``, ``val``,
+    the single-step ``baseline`` and its source), the example rollout, and the scorers'
+    ``extras`` (``shift``/``baseline_shift`` go to ``metrics``, ``control``/``video`` to the
+    top level; :mod:`dadbench.results.running.scorers`).
+    """
+
     config: Config
     est: Any
     learner: str
@@ -260,7 +303,19 @@ class RunContext:
 
 
 def build_record(ctx: RunContext, *, timings: Timings) -> RunRecord:
-    """Assemble a run's record; provenance (versions, commit, machine) is added here."""
+    """Assemble a run's record; provenance (versions, commit, machine) is added here.
+
+    Parameters
+    ----------
+    ctx : RunContext
+        What the run made.
+    timings : Timings
+        Its timings.
+
+    Returns
+    -------
+    RunRecord
+    """
     est, dataset, b = ctx.est, ctx.dataset, ctx.baseline["nrmse_pct"]
     rel = (ctx.test["nrmse_pct"] - b) / b if b > 0 else 0.0
     record: RunRecord = {
@@ -310,7 +365,20 @@ def build_record(ctx: RunContext, *, timings: Timings) -> RunRecord:
 
 
 def write_record(record: RunRecord, out_dir: str | Path) -> Path:
-    """Write ``record`` atomically into ``out_dir`` under :func:`record_filename`."""
+    """Write ``record`` atomically into ``out_dir`` under :func:`record_filename`.
+
+    Parameters
+    ----------
+    record : RunRecord
+        The record to write.
+    out_dir : str or Path
+        The runs folder.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
     path = Path(out_dir) / record_filename(record["config"])
     return atomic_write_json(path, record)
 
@@ -319,7 +387,17 @@ def write_record(record: RunRecord, out_dir: str | Path) -> Path:
 # accessors
 # --------------------------------------------------------------------------------------
 def test_metrics(record: RunRecord) -> SplitMetrics:
-    """The learner's scores on the clean test states."""
+    """The learner's scores on the clean test states.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    SplitMetrics
+    """
     return record["metrics"]["test"]
 
 
@@ -327,70 +405,211 @@ test_metrics.__test__ = False  # type: ignore[attr-defined]  # not a pytest test
 
 
 def shift_metrics(record: RunRecord, *, baseline: bool = False) -> SplitMetrics | None:
-    """The learner's (or the baseline's) scores on the shifted test split, or ``None``."""
+    """The learner's (or the baseline's) scores on the shifted test split.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+    baseline : bool
+        The single-step baseline's scores instead of the learner's.
+
+    Returns
+    -------
+    SplitMetrics or None
+        ``None`` for a task without a shifted test split.
+    """
     m = record["metrics"]["baseline"] if baseline else record["metrics"]
     return m.get("shift")
 
 
 def control_result(record: RunRecord) -> dict[str, Any] | None:
-    """The record's control evaluation (:mod:`dadbench.control`), or ``None``."""
+    """The record's control evaluation (:mod:`dadbench.control`).
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    dict or None
+        ``None`` for a run without a control score.
+    """
     return record.get("control")
 
 
 def val_metrics(record: RunRecord) -> SplitMetrics:
-    """The learner's validation error and diverged share."""
+    """The learner's validation error and diverged share.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    SplitMetrics
+    """
     return record["metrics"]["val"]
 
 
 def baseline_metrics(record: RunRecord) -> SplitMetrics:
-    """The single-step baseline's scores on the clean test states."""
+    """The single-step baseline's scores on the clean test states.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    SplitMetrics
+    """
     return record["metrics"]["baseline"]["test"]
 
 
 def baseline_source(record: RunRecord) -> str:
-    """Where the record's own baseline came from ("itself", "iterate 0", "separate fit")."""
+    """Where the record's own baseline came from.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    str
+        ``"itself"``, ``"iterate 0"`` or ``"separate fit"``.
+    """
     return record["metrics"]["baseline"]["source"]
 
 
 def relative_change(record: RunRecord) -> float:
-    """(test error - baseline error) / baseline error, as a fraction."""
+    """The change of the test error against the record's own baseline.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    float
+        (test error - baseline error) / baseline error, as a fraction.
+    """
     return record["metrics"]["relative_change"]
 
 
 def scored_against(record: RunRecord) -> str:
-    """What the test rollouts were scored against."""
+    """What the test rollouts were scored against.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    str
+    """
     return record["metrics"]["scored_against"]
 
 
 def config_of(record: RunRecord) -> Config:
-    """What defines the run (task, learner, base, seed, parameters)."""
+    """What defines the run (task, learner, base, seed, parameters).
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    Config
+    """
     return record["config"]
 
 
 def learner_info(record: RunRecord) -> dict[str, Any]:
-    """The fitted learner's entry (empty for records that lack it)."""
+    """The fitted learner's entry.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    dict
+        Empty for records that lack it.
+    """
     got = record.get("learner")
     return got if isinstance(got, dict) else {}
 
 
 def dataset_info(record: RunRecord) -> DatasetInfo:
-    """The dataset's hash, shape and split sizes (empty for records that lack it)."""
+    """The dataset's hash, shape and split sizes.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    DatasetInfo
+        Empty for records that lack it.
+    """
     got = record.get("dataset")
     return got if isinstance(got, dict) else {}
 
 
 def timings_of(record: RunRecord) -> dict[str, float]:
-    """The run's timings, numbers only (seconds)."""
+    """The run's timings, numbers only.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    dict of str to float
+        Seconds.
+    """
     got = record.get("timings")
     return {k: v for k, v in (got or {}).items() if isinstance(v, int | float)
             and not isinstance(v, bool)} if isinstance(got, dict) else {}
 
 
 def task_info(record: RunRecord) -> dict[str, Any]:
-    """The record's task description (empty for records that lack it)."""
+    """The record's task description.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record (:func:`read_record`, :func:`load_records`).
+
+    Returns
+    -------
+    dict
+        Empty for records that lack it.
+    """
     return record.get("task", {})
 
 
 def base_label(base: str) -> str:
-    """Short display name: ``sklearn.ensemble:ExtraTreesRegressor`` -> ``ExtraTreesRegressor``."""
+    """Short display name of a base regressor.
+
+    Parameters
+    ----------
+    base : str
+        A base name or an import path (``sklearn.ensemble:ExtraTreesRegressor``).
+
+    Returns
+    -------
+    str
+        The part after the last ``:`` or ``.`` (``ExtraTreesRegressor``).
+    """
     return base.replace(":", ".").rsplit(".", 1)[-1]

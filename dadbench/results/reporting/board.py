@@ -119,7 +119,8 @@ def best_blocks(rows: list[Row]) -> list[Block]:
 
 def field_blocks(rows: list[Row]) -> list[Block]:
     """DaD against the field: per task, the best DaD row (any base) against the best row
-    of a learner that is not DaD, by the paired test."""
+    of a learner that is not DaD, by the paired test.
+    """
     body = []
     for f in field_results(rows):
         d, o, t = f.dad, f.field, f.test
@@ -178,7 +179,8 @@ def _detail_row(r: Row, shifted: bool, with_test: bool) -> TRow:
 
 def detail_blocks(rows: list[Row]) -> list[Block]:
     """One table per task: every row, its per-seed values (each linked to its record on
-    the page), and against single-step."""
+    the page), and against single-step.
+    """
     out: list[Block] = [
         Heading("Results per task", anchor="details"),
         Para("Every entry of every task. *per seed*: `seed: error` (on the page each links "

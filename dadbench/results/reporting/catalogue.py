@@ -55,7 +55,8 @@ def _model_files(toml: Path, text: str) -> list[Path]:
 
 def listing_key() -> str | None:
     """The cache key of the listing as it would be built now; ``None`` while a plugin is
-    installed (its code is outside the key, so the listing is built every time)."""
+    installed (its code is outside the key, so the listing is built every time).
+    """
     if any(entry_points(group=g) for g in PLUGIN_GROUPS):
         return None
     h = hashlib.sha256()
@@ -99,7 +100,8 @@ def _read(path: Path) -> dict[str, Any] | None:
 
 def _store(path: Path, listing: dict[str, Any]) -> None:
     """Keep ``listing`` at ``path`` and drop all but the newest :data:`KEEP`; the cache is
-    an optimisation, so a folder that cannot be written is not an error."""
+    an optimisation, so a folder that cannot be written is not an error.
+    """
     from dadbench.fileio import atomic_write_json  # numpy: only on a miss
 
     try:
@@ -113,7 +115,8 @@ def _store(path: Path, listing: dict[str, Any]) -> None:
 
 def cached_listing(*, use_cache: bool = True) -> dict[str, Any]:
     """``{"catalogue": ..., "warnings": [...], "valid": bool}`` of the discovered tasks, the
-    learners and the bases: from the cache when its key matches, else built (and kept)."""
+    learners and the bases: from the cache when its key matches, else built (and kept).
+    """
     key = listing_key() if use_cache else None
     path = None if key is None else cache_dir() / "listing" / f"{key}.json"
     got = None if path is None else _read(path)

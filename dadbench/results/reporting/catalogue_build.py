@@ -1,6 +1,7 @@
 """Building the listing of ``dadbench list``: it loads every task (mujoco, dm_control,
 Gymnasium) and every learner (scikit-learn). :mod:`dadbench.results.reporting.catalogue` keeps what
-this builds in the cache and imports this module only when the cache misses."""
+this builds in the cache and imports this module only when the cache misses.
+"""
 
 from __future__ import annotations
 
@@ -41,7 +42,8 @@ def listed_task(path, *, details: bool = False, dataset_hash: bool = False) -> d
 
 def file_details(task) -> dict[str, Any]:
     """What ``dadbench list --task FILE --hash`` adds for a file: the split sizes and the
-    hash of its first dataset (seed 0, generated into the cache if it is not there yet)."""
+    hash of its first dataset (seed 0, generated into the cache if it is not there yet).
+    """
     ds, info = load_or_generate(task, seed=0)
     return {"splits": {k: int(len(v)) for k, v in ds.splits.items()},
             "dataset_hash": ds.hash, "dataset_cache_path": info["cache_path"]}
@@ -49,7 +51,8 @@ def file_details(task) -> dict[str, Any]:
 
 def build_listing() -> dict[str, Any]:
     """The discovered tasks, the learners and the bases, and the warnings that loading the
-    tasks gave (``{"catalogue": ..., "warnings": [text, ...], "valid": bool}``)."""
+    tasks gave (``{"catalogue": ..., "warnings": [text, ...], "valid": bool}``).
+    """
     with warnings.catch_warnings(record=True) as got:
         warnings.simplefilter("always")
         tasks = {tid: listed_task(p) for tid, p in discover_tasks().items()}

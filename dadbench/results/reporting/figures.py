@@ -57,7 +57,8 @@ def _groups(recs):
 
 def _stack(seqs):
     """Stack ragged per-seed sequences, NaN-padded to the longest (a seed that stopped
-    early, e.g. ``dad``'s early stopping, leaves the mean of the others): (n_seeds, L)."""
+    early, e.g. ``dad``'s early stopping, leaves the mean of the others): (n_seeds, L).
+    """
     L = max(len(s) for s in seqs)
     return np.array([[np.nan if v is None else float(v) for v in s] + [np.nan] * (L - len(s))
                      for s in seqs])

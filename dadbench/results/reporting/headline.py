@@ -41,7 +41,8 @@ def change_text(r) -> str:
 
 def match(r, paper_change: float) -> str:
     """``"yes"`` when ``paper_change`` is inside the row's interval, ``"no"``, or ``"—"``
-    (no row, or one seed: no interval)."""
+    (no row, or one seed: no interval).
+    """
     if r is None:
         return "—"
     lo, hi = r.change_lo, r.change_hi
@@ -52,7 +53,8 @@ def match(r, paper_change: float) -> str:
 
 def table1_blocks(by: dict, tasks: list[str]) -> list[Block]:
     """The section; ``by`` maps (task id, learner) to the RFF row at its default
-    configuration (a :class:`~dadbench.results.reporting.rows.Row`)."""
+    configuration (a :class:`~dadbench.results.reporting.rows.Row`).
+    """
     pct = int(round(100 * CONFIDENCE))
     head = ("task", "paper single-step %", "ours single-step %", "paper DaD %",
             "paper change %", *(f"{n} {c}" for n in HEADLINE_LEARNERS

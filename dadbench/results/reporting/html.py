@@ -193,7 +193,8 @@ _NAV = (("overview", "Overview"), ("best", "Best per task"), ("field", "DaD agai
 
 def render_html(blocks: list[Block], rows: list[Row], *, out_dir: str | Path) -> str:
     """The page for the board's ``blocks`` and ``rows``, to be written into ``out_dir``
-    (links to records and figures are made relative to it)."""
+    (links to records and figures are made relative to it).
+    """
     page = _Page(Path(out_dir))
     ids = {b.anchor for b in blocks if isinstance(b, Heading)}
     nav = "<nav>" + "".join(f'<a href="#{a}">{t}</a>' for a, t in _NAV if a in ids) + (

@@ -31,7 +31,8 @@ PAPER_TABLE2: dict[str, tuple[str, float, float]] = {
 
 def paper_number(task_id: str, learner: str, base: str) -> float | None:
     """The paper's error for ``learner`` (``single-step`` or ``dad``) on ``task_id`` with
-    the paper's base (RFF ridge), from Table 1 or Table 2; ``None`` where it has none."""
+    the paper's base (RFF ridge), from Table 1 or Table 2; ``None`` where it has none.
+    """
     if base != "rff" or learner not in ("single-step", "dad"):
         return None
     name = task_name(task_id)

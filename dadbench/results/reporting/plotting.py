@@ -22,7 +22,8 @@ def pyplot():
 
 def save_png(fig, path: Path, *, tight: bool = True, dpi: int = 110) -> Path:
     """Write ``fig`` as a PNG (atomically), without the matplotlib version in its
-    metadata when ``tight`` (so a redraw of the same numbers gives the same bytes)."""
+    metadata when ``tight`` (so a redraw of the same numbers gives the same bytes).
+    """
     buf = io.BytesIO()
     if tight:
         fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight", metadata={"Software": None})

@@ -30,7 +30,8 @@ __all__ = ["FieldResult", "best_rows", "compare", "field_results", "is_dad", "ra
 
 def compare(a: Row, b: Row) -> Paired:
     """:func:`paired_test` of ``a``'s against ``b``'s ranked errors (:attr:`Row.score`),
-    on the seeds whose datasets are the same."""
+    on the seeds whose datasets are the same.
+    """
     same = {s: a.dataset_hashes.get(s) == b.dataset_hashes.get(s) for s in a.score}
     return paired_test(a.score, b.score, same=same)
 
@@ -63,7 +64,8 @@ def _rank_task(rows: list[Row]) -> list[Row]:
 
 def rank_rows(rows: list[Row]) -> list[Row]:
     """``rows`` with ``rank``, ``best``, ``tie_with_best`` and ``p_vs_best`` set, per
-    task (order kept)."""
+    task (order kept).
+    """
     by_task: dict[str, list[int]] = defaultdict(list)
     for i, r in enumerate(rows):
         by_task[r.task].append(i)
@@ -75,7 +77,7 @@ def rank_rows(rows: list[Row]) -> list[Row]:
 
 
 def best_rows(rows: list[Row]) -> dict[str, list[Row]]:
-    """task -> its best row first, then the rows tied with it (by mean error)."""
+    """Task -> its best row first, then the rows tied with it (by mean error)."""
     out: dict[str, list[Row]] = defaultdict(list)
     for r in rows:
         if r.tie_with_best:
@@ -123,7 +125,8 @@ def _lowest(cands: list[Row]) -> Row | None:
 
 def field_results(rows: list[Row]) -> list[FieldResult]:
     """Per task (in order): the best entry, the best DaD entry, the best other learner's,
-    and the paired test between the last two."""
+    and the paired test between the last two.
+    """
     by_task: dict[str, list[Row]] = defaultdict(list)
     for r in rows:
         by_task[r.task].append(r)

@@ -149,7 +149,8 @@ def board_blocks(rows: list[Row], prov: dict, *, figures: list[dict] | None = No
     """Every section of the leaderboard, in order, as blocks (:mod:`dadbench.results.reporting.doc`):
     the overview, the best per task, DaD against the field, the paper's tables, the
     controlled tasks, the results per task, the per-channel errors, the figures, control
-    and shift (from ``records``), then definitions and provenance."""
+    and shift (from ``records``), then definitions and provenance.
+    """
     out = _intro(rows, prov)
     if not rows:
         return out + [Para("_No records yet: run `dadbench sweep`._")] + _about(
@@ -195,7 +196,8 @@ CSV_COLUMNS = ["task", "domain", "learner", "base", "base_full", "config", "name
 
 def render_csv(rows: list[Row]) -> str:
     """One line per row (:meth:`Row.as_dict`); dicts and lists as JSON, missing numbers
-    empty."""
+    empty.
+    """
     buf = io.StringIO()
     wr = csv.writer(buf, lineterminator="\n")
     wr.writerow(CSV_COLUMNS)

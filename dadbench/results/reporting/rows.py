@@ -59,7 +59,8 @@ _ORDER = {"single-step": 0, "dad": 1}
 @dataclass(frozen=True)
 class Row:
     """One leaderboard row (see the module docstring). Per-seed values are dicts keyed
-    by seed; ``records`` maps each seed to its record file."""
+    by seed; ``records`` maps each seed to its record file.
+    """
 
     task: str
     domain: str
@@ -131,7 +132,8 @@ class Row:
     @property
     def score(self) -> dict[int, float]:
         """The per-seed errors the task is ranked on: the shifted split's on a shifted
-        task, else the test errors."""
+        task, else the test errors.
+        """
         return self.shift if self.domain == "shifted" else self.values
 
     @property
@@ -208,7 +210,8 @@ def paired_baseline(record: dict, ss_index: dict[str, dict]) -> tuple[float, str
 @cache
 def _defaults(learner: str, base: str) -> tuple[str, str]:
     """The learner and base parameters of the default grid that runs ``learner`` over
-    ``base`` (JSON, for the cache), ``{}`` for a pair no default grid runs."""
+    ``base`` (JSON, for the cache), ``{}`` for a pair no default grid runs.
+    """
     try:
         names = set(get_learner_class(learner)._get_param_names())
         grids = default_grids(learners=[learner])
@@ -247,7 +250,8 @@ def config_label(config: dict, *, with_k: bool = True) -> str:
     """The parameters in which ``config`` differs from its learner's default grid
     (:func:`dadbench.results.grids.default_grids`), ``"k=N"`` first when it ran another
     number of trajectories than the task's default (and ``with_k``: the leaderboard names
-    k only on a task whose rows differ in it); ``""`` at the default."""
+    k only on a task whose rows differ in it); ``""`` at the default.
+    """
     dl, db = (json.loads(s) for s in _defaults(config["learner"], config["base"]))
     lp, bp = config.get("learner_params") or {}, config.get("base_params") or {}
     parts = []
@@ -274,8 +278,9 @@ def _flat(config: dict) -> dict[str, str]:
 
 
 def _distinct_labels(configs: dict[str, dict], with_k: bool) -> dict[str, str]:
-    """settings key -> label, made distinct among one (task, learner, base)'s variants by
-    the keys in which same-labelled variants differ."""
+    """Settings key -> label, made distinct among one (task, learner, base)'s variants by
+    the keys in which same-labelled variants differ.
+    """
     labels = {s: config_label(c, with_k=with_k) for s, c in configs.items()}
     by_label = defaultdict(list)
     for s, lab in labels.items():
@@ -354,7 +359,8 @@ def _row(tid: str, domain: str, by_seed: dict[int, dict], skey: str, label: str,
 
 def _mark_repeats(rows: list[Row]) -> list[Row]:
     """A shifted task's row whose test errors are another task's row's (the same
-    learner, base and configuration, seed by seed) says so (``repeats``)."""
+    learner, base and configuration, seed by seed) says so (``repeats``).
+    """
     index = {(r.entry, tuple(sorted(r.values.items()))): r.task for r in rows
              if r.domain != "shifted"}
     out = []

@@ -20,7 +20,8 @@ from dadbench.results.reporting.report import run_summary
 
 def load_shown_record(path: str | Path) -> dict:
     """The record at ``path``, checked (its version first, then every field this reads):
-    a missing, torn, foreign, future or defective file is one clear error."""
+    a missing, torn, foreign, future or defective file is one clear error.
+    """
     return checked_record(path)
 
 

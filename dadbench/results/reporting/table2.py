@@ -41,7 +41,8 @@ def _px(r, key: str = "pixel_rmse") -> str:
 
 def table2_blocks(by: dict, tasks: list[str]) -> list[Block]:
     """The section; ``by`` maps (task id, learner) to the RFF row at its default
-    configuration, ``tasks`` the task ids with records (the video scenes are kept)."""
+    configuration, ``tasks`` the task ids with records (the video scenes are kept).
+    """
     tasks = [t for t in tasks if task_name(t) in PAPER_TABLE2]
     if not tasks:
         return []

@@ -108,7 +108,8 @@ def fig6_curves(recs: list[dict]) -> tuple[dict[str, np.ndarray], str]:
     distance from the mean frame, averaged over seeds, and what was averaged (text).
 
     A record's ``video.mean_distance`` (all its test windows) when every record has one,
-    else :func:`~dadbench.data.video.mean_distance` of each record's example window."""
+    else :func:`~dadbench.data.video.mean_distance` of each record's example window.
+    """
     seeds = len(recs)
     if all((r.get("video") or {}).get("mean_distance") for r in recs):
         per = {lab: [_coeffs([r["video"]["mean_distance"][key]])[0] for r in recs]

@@ -32,7 +32,23 @@ HASH_NEUTRAL: dict[tuple[type, str], Any] = {
 
 
 def hash_neutral(cls: type, param: str, value: Any) -> bool:
-    """Whether ``param = value`` of learner class ``cls`` stays out of the run config."""
+    """Whether ``param = value`` of learner class ``cls`` stays out of the run config.
+
+    Parameters
+    ----------
+    cls : type
+        A learner class.
+    param : str
+        A parameter name.
+    value : Any
+        Its value.
+
+    Returns
+    -------
+    bool
+        True when ``value`` equals the one :data:`HASH_NEUTRAL` lists for ``param`` of
+        ``cls`` or a class it derives from.
+    """
     for k in cls.__mro__:
         if (k, param) in HASH_NEUTRAL:
             return bool(value == HASH_NEUTRAL[(k, param)])
@@ -42,7 +58,33 @@ def hash_neutral(cls: type, param: str, value: Any) -> bool:
 def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = None,
                iterations: int | None = None, base: Any = "rff",
                base_params: dict | None = None, learner_params: dict | None = None) -> dict:
-    """The configuration that defines a run (and a sweep cell); hashed into its name."""
+    """The configuration that defines a run (and a sweep cell); hashed into its name.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    learner : str
+        The learner's registered name.
+    seed : int
+        Seeds the dataset and the learner.
+    trajectories : int, optional
+        The dataset's trajectory count (default: the task's).
+    iterations : int, optional
+        An iterative learner's iterations (default: the learner's).
+    base : str or estimator
+        The base regressor: a name, an import path or an object.
+    base_params : dict, optional
+        The base regressor's parameters.
+    learner_params : dict, optional
+        The learner's parameters (``--param``).
+
+    Returns
+    -------
+    dict
+        Task id and spec hash, learner, base and parameters (hash-neutral values left
+        out), the resolved parameters, dadbench's version, seed and trajectory count.
+    """
     cls = get_learner_class(learner)
     lp = dict(learner_params or {})
     if iterations is not None and "iterations" in cls._get_param_names():
@@ -75,10 +117,34 @@ def run_config(task, learner: str, *, seed: int = 0, trajectories: int | None = 
 
 def learner_spec(learner, *, base: Any = "rff", base_params: dict | None = None,
                  learner_params: dict | None = None) -> tuple[str, Any, dict | None, dict]:
-    """``(name, base, base_params, learner_params)`` of a learner given by its registered
-    name (with those options) or as an unfitted instance (its parameters; the options then
-    stay at their defaults). An instance's ``learner_params`` are the parameters it sets
-    away from its class's defaults, as ``dadbench run --param`` would pass them."""
+    """The run options of a learner given by name (with options) or as an instance.
+
+    An instance's own parameters are used and the options stay at their defaults; its
+    ``learner_params`` are the parameters it sets away from its class's defaults, as
+    ``dadbench run --param`` would pass them.
+
+    Parameters
+    ----------
+    learner : str or Learner
+        A registered name, or an unfitted learner instance.
+    base : str or estimator
+        The base regressor: a name, an import path or an object.
+    base_params : dict, optional
+        The base regressor's parameters.
+    learner_params : dict, optional
+        The learner's parameters (``--param``).
+
+    Returns
+    -------
+    tuple
+        ``(name, base, base_params, learner_params)``.
+
+    Raises
+    ------
+    DadbenchError
+        Not a name or a dadbench Learner, an unregistered instance, or an instance
+        given options as well.
+    """
     if isinstance(learner, str):
         return learner, base, base_params, dict(learner_params or {})
     if not isinstance(learner, Learner):

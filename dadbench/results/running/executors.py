@@ -38,13 +38,29 @@ def run_cell(cell: Cell, *, out_dir: str | Path | None, cache: str | Path | None
              command: str | None = None, dataset=None) -> dict:
     """Run one cell and return an outcome dict (never raises for a failing cell).
 
-    ``{"status": "ok", "record": ...}`` or ``{"status": "failed", "error": ...,
-    "traceback": ...}``. With ``out_dir`` the record is written there (atomically) by
-    the worker itself, so a finished cell survives whatever happens to the driver.
+    With ``out_dir`` the record is written there (atomically) by the worker itself, so a
+    finished cell survives whatever happens to the driver. The cells of one dataset share
+    their RFF tuning and single-step fit through ``<cache dir>/shared``
+    (:mod:`dadbench.model.tuning_cache`); records are bit-identical to unshared runs.
 
-    The cells of one dataset share their RFF tuning and single-step fit through
-    ``<cache dir>/shared`` (:mod:`dadbench.model.tuning_cache`); records are bit-identical
-    to unshared runs.
+    Parameters
+    ----------
+    cell : Cell
+        The cell (:class:`~dadbench.results.grids.Cell`).
+    out_dir : str or Path or None
+        The runs folder; ``None`` writes nothing.
+    cache : str or Path, optional
+        The dataset cache (default: ``DADBENCH_CACHE`` or the user cache).
+    command : str, optional
+        The command line, kept in each record.
+    dataset : Dataset, optional
+        The cell's dataset, when the driver made it (Ray).
+
+    Returns
+    -------
+    dict
+        ``{"status": "ok", "record": ...}`` or ``{"status": "failed", "error": ...,
+        "traceback": ...}``.
     """
     t0 = time.perf_counter()
     try:
@@ -61,7 +77,18 @@ def run_cell(cell: Cell, *, out_dir: str | Path | None, cache: str | Path | None
 
 
 def shared_dir(cache: str | Path | None = None) -> Path:
-    """The folder of the work the cells of a dataset share (tunings, single-step fits)."""
+    """The folder of the work the cells of a dataset share (tunings, single-step fits).
+
+    Parameters
+    ----------
+    cache : str or Path, optional
+        The dataset cache (default: ``DADBENCH_CACHE`` or the user cache).
+
+    Returns
+    -------
+    Path
+        ``<cache dir>/shared``.
+    """
     return cache_dir(cache) / "shared"
 
 
@@ -73,7 +100,19 @@ def _pool_cell(cell: Cell, out_dir: str, cache, command) -> dict:
 
 
 def is_done(cell: Cell, out_dir: str | Path) -> bool:
-    """Whether ``cell``'s record exists, is complete JSON, and carries its config hash."""
+    """Whether ``cell``'s record exists, is complete JSON, and carries its config hash.
+
+    Parameters
+    ----------
+    cell : Cell
+        The cell (:class:`~dadbench.results.grids.Cell`).
+    out_dir : str or Path
+        The runs folder the records go to.
+
+    Returns
+    -------
+    bool
+    """
     return is_complete_file(Path(out_dir) / cell.filename, cell.config_hash)
 
 
@@ -96,9 +135,16 @@ class SweepResult:
 
     @property
     def ran(self) -> int:
+        """The cells that ran: those that finished and those that failed."""
         return self.done + len(self.failed)
 
     def as_dict(self) -> dict:
+        """The result as plain data (``dadbench sweep --json``).
+
+        Returns
+        -------
+        dict
+        """
         return {"cells": self.cells, "skipped": self.skipped, "done": self.done,
                 "failed": len(self.failed), "seconds": self.seconds,
                 "datasets_seconds": self.datasets_seconds,
@@ -106,14 +152,34 @@ class SweepResult:
                 "failures": [{k: f[k] for k in ("cell", "error")} for f in self.failed]}
 
     def summary(self, out_dir: str | Path) -> str:
-        """One line: what ran, what was skipped or failed, how long it took."""
+        """One line: what ran, what was skipped or failed, how long it took.
+
+        Parameters
+        ----------
+        out_dir : str or Path
+            The runs folder the records go to.
+
+        Returns
+        -------
+        str
+        """
         return (f"{self.cells} cells: {self.skipped} already done, {self.done} ran, "
                 f"{len(self.failed)} failed, in {self.seconds:.1f} s (datasets "
                 f"{self.datasets_seconds:.1f} s); records in {out_dir}")
 
 
 class Tracker:
-    """Counts cells done / running / failed on a progress bar (with tqdm's ETA)."""
+    """Counts cells done / running / failed on a progress bar (with tqdm's ETA).
+
+    Parameters
+    ----------
+    progress : optional
+        A progress reporter (:mod:`dadbench.progress`); ``None`` shows nothing.
+    total : int
+        The cells to run.
+    result : SweepResult
+        Where finished and failed cells are counted.
+    """
 
     def __init__(self, progress, total: int, result: SweepResult):
         self.progress, self.result, self.running = progress, result, 0
@@ -125,6 +191,13 @@ class Tracker:
                 "failed": len(self.result.failed)}
 
     def started(self, n: int = 1):
+        """Count ``n`` cells as running.
+
+        Parameters
+        ----------
+        n : int
+            Cells dispatched.
+        """
         if self._first is None:
             self._first = time.perf_counter()
         self.running += n
@@ -132,6 +205,15 @@ class Tracker:
             self.bar.advance(0, **self._post())
 
     def finished(self, cell: Cell, res: dict):
+        """Count ``cell`` as finished or failed, by its outcome.
+
+        Parameters
+        ----------
+        cell : Cell
+            The cell.
+        res : dict
+            Its outcome (:func:`run_cell`).
+        """
         if self._first is not None:
             self.result.cells_seconds = time.perf_counter() - self._first
         self.running = max(0, self.running - 1)
@@ -146,6 +228,7 @@ class Tracker:
             self.bar.advance(1, **self._post())
 
     def close(self):
+        """Close the progress bar."""
         if self.bar:
             self.bar.close()
 
@@ -154,7 +237,23 @@ class Tracker:
 # in this process
 # --------------------------------------------------------------------------------------
 def run_serial(todo, *, out_dir, blas_threads, cache, command, tracker) -> None:
-    """One cell after the other, in this process."""
+    """One cell after the other, in this process.
+
+    Parameters
+    ----------
+    todo : sequence of Cell
+        The cells to run, in order.
+    out_dir : str or Path
+        The runs folder the records go to.
+    blas_threads : int
+        BLAS threads per worker.
+    cache : str or Path, optional
+        The dataset cache (default: ``DADBENCH_CACHE`` or the user cache).
+    command : str, optional
+        The command line, kept in each record.
+    tracker : Tracker
+        Counts the cells and collects failures.
+    """
     with threadpool_limits(limits=blas_threads):
         for cell in todo:
             tracker.started()
@@ -174,7 +273,13 @@ def _set_parent_death_signal() -> None:
 
 
 def worker_init(blas_threads: int) -> None:
-    """Process-pool initializer: pin BLAS threads, leave Ctrl-C to the main process."""
+    """Process-pool initializer: pin BLAS threads, leave Ctrl-C to the main process.
+
+    Parameters
+    ----------
+    blas_threads : int
+        BLAS threads in this worker.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _set_parent_death_signal()
     pin_blas(blas_threads)
@@ -192,7 +297,27 @@ def _kill_workers(pool: cf.ProcessPoolExecutor) -> None:
 
 def run_pool(todo, *, out_dir, jobs, blas_threads, cache, command, tracker,
              max_crashes) -> None:
-    """At most ``jobs`` cells at a time on spawned worker processes."""
+    """At most ``jobs`` cells at a time on spawned worker processes.
+
+    Parameters
+    ----------
+    todo : sequence of Cell
+        The cells to run, in order.
+    out_dir : str or Path
+        The runs folder the records go to.
+    jobs : int
+        Worker processes.
+    blas_threads : int
+        BLAS threads per worker.
+    cache : str or Path, optional
+        The dataset cache (default: ``DADBENCH_CACHE`` or the user cache).
+    command : str, optional
+        The command line, kept in each record.
+    tracker : Tracker
+        Counts the cells and collects failures.
+    max_crashes : int
+        A cell whose worker dies this many times is reported failed.
+    """
     ctx = mp.get_context("spawn")  # no fork of a process that holds MuJoCo / BLAS threads
     queue = list(todo)
     crashes: dict[str, int] = {}
@@ -247,8 +372,20 @@ def run_pool(todo, *, out_dir, jobs, blas_threads, cache, command, tracker,
 # Ray
 # --------------------------------------------------------------------------------------
 def require_ray():
-    """The ``ray`` module, or the one-line error that says how to get it (a sweep calls
-    this before it generates any data)."""
+    """The ``ray`` module, or the one-line error that says how to get it.
+
+    A sweep calls this before it generates any data.
+
+    Returns
+    -------
+    module
+        ``ray``.
+
+    Raises
+    ------
+    DadbenchError
+        Ray is not installed.
+    """
     try:
         import ray  # optional dependency: pip install "dadbench[ray]"
     except ImportError:
@@ -261,8 +398,27 @@ def run_ray(todo, datasets: dict[tuple, Any], *, out_dir, jobs, blas_threads, ad
             command, tracker) -> None:
     """Ray tasks on the cluster at ``address`` (or a local instance with ``jobs`` CPUs).
 
-    ``datasets`` maps each cell's dataset key to ``(dataset, cache info)``: each goes into
-    the object store once. The driver writes the records (workers may be remote).
+    Each dataset goes into the object store once. The driver writes the records (workers
+    may be remote).
+
+    Parameters
+    ----------
+    todo : sequence of Cell
+        The cells to run, in order.
+    datasets : dict
+        Each cell's dataset key to ``(dataset, cache info)``.
+    out_dir : str or Path
+        The runs folder the records go to.
+    jobs : int
+        CPUs of a local instance.
+    blas_threads : int
+        BLAS threads per worker.
+    address : str, optional
+        A Ray cluster's address (default: a local instance).
+    command : str, optional
+        The command line, kept in each record.
+    tracker : Tracker
+        Counts the cells and collects failures.
     """
     ray = require_ray()
     started_here = False

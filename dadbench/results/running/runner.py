@@ -48,9 +48,37 @@ def preflight(task, learner, *, seed: Any, trajectories: Any = None,
               learner_params: dict | None = None):
     """Check a run's whole configuration before any long work (data, fitting).
 
-    ``learner``: a registered name or an unfitted instance (:func:`learner_spec`).
-    Returns the unfitted learner to fit (an instance is cloned, never fitted in place).
-    Every problem raises a one-line :class:`DadbenchError`.
+    Parameters
+    ----------
+    task : Task
+        The task.
+    learner : str or Learner
+        A registered learner name, or an unfitted learner instance (its registered name
+        and its parameters define the run, :func:`learner_spec`; it is cloned, not fitted
+        in place).
+    seed : int
+        Seeds the dataset and the learner.
+    trajectories : int, optional
+        The dataset's trajectory count (default: the task's).
+    iterations : int, optional
+        An iterative learner's iterations (default: the learner's).
+    base : str or estimator
+        A learner name's base regressor: a name, an import path or an object (an
+        instance carries its own).
+    base_params : dict, optional
+        The base regressor's parameters.
+    learner_params : dict, optional
+        The learner's parameters (``--param``).
+
+    Returns
+    -------
+    Learner
+        The unfitted learner to fit (an instance is cloned, never fitted in place).
+
+    Raises
+    ------
+    DadbenchError
+        Any problem, in one line.
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or int(seed) < 0:
         raise DadbenchError(f"seed must be a non-negative integer, got {seed!r}: pass e.g. "
@@ -91,8 +119,10 @@ def preflight(task, learner, *, seed: Any, trajectories: Any = None,
 
 
 def _check_integral(cls, learner: str, params: dict) -> None:
-    """A parameter whose default is an integer takes no fractional value (``--param
-    iterations=2.5`` was silently run as 2)."""
+    """Refuse a fractional value for a parameter whose default is an integer.
+
+    (``--param iterations=2.5`` was silently run as 2.)
+    """
     defaults = cls().get_params(deep=False)
     for k, v in params.items():
         d = defaults.get(k)
@@ -103,8 +133,24 @@ def _check_integral(cls, learner: str, params: dict) -> None:
 
 
 def check_supplied_dataset(task, dataset, *, source: str = "dataset") -> None:
-    """Validate a user-supplied dataset against ``task`` (shape, channels, inputs,
-    finiteness)."""
+    """Validate a user-supplied dataset against ``task``.
+
+    Checks its shape, channel names, inputs and finiteness.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    dataset : Dataset
+        The supplied dataset.
+    source : str
+        Where it came from, for the error message.
+
+    Raises
+    ------
+    DadbenchError
+        The dataset does not fit the task.
+    """
     validate_dataset(dataset, source=source, n_inputs=task.n_inputs,
                      state_dim=task.state_dim if task.fixed_dim else None)
     own = task.channels_of(dataset.states.shape[2])  # [pca] variance: the data chose it
@@ -120,6 +166,22 @@ def load_supplied_dataset(path: str | Path | None, *, trajectories: int | None =
     """The dataset file of ``dadbench run --dataset`` (``None`` without one).
 
     A file fixes the trajectories, so ``trajectories`` must be ``None``.
+
+    Parameters
+    ----------
+    path : str or Path or None
+        The dataset file.
+    trajectories : int, optional
+        Must be ``None`` with a file.
+
+    Returns
+    -------
+    Dataset or None
+
+    Raises
+    ------
+    DadbenchError
+        Both a file and ``trajectories``, or an unreadable file.
     """
     if path is None:
         return None
@@ -139,24 +201,36 @@ def run_experiment(task_ref, learner, *, seed: int = 0, trajectories: int | None
                    on_fitted=None) -> RunRecord:
     """Run one learner on one task and seed; return (and write) its record.
 
+    Every input is checked (:func:`preflight`) before the dataset is generated or the
+    learner fit, so a bad option fails in about a second, not after the long work. The
+    ``out_dir`` folder and an explicit cache folder (``cache`` or ``DADBENCH_CACHE``) must
+    be writable; a folder this run created is removed again if the run fails or is
+    interrupted before it wrote anything there.
+
     Parameters
     ----------
     task_ref : str or Task
+        A task id, a task file, or a loaded task.
     learner : str or Learner
         A registered learner name, or an unfitted learner instance (its registered name
         and its parameters define the run, :func:`learner_spec`; it is cloned, not fitted
         in place).
     seed : int
         Seeds the dataset and the learner.
-    trajectories, iterations : int, optional
-        The dataset's trajectory count (default: the task's); an iterative learner's
-        iterations.
-    base, base_params, learner_params
-        A learner name's base regressor (a name or an object), its parameters and the
-        learner's parameters (``--param``). An instance carries its own.
-    out_dir : folder, optional
+    trajectories : int, optional
+        The dataset's trajectory count (default: the task's).
+    iterations : int, optional
+        An iterative learner's iterations (default: the learner's).
+    base : str or estimator
+        A learner name's base regressor: a name, an import path or an object (an
+        instance carries its own).
+    base_params : dict, optional
+        The base regressor's parameters.
+    learner_params : dict, optional
+        The learner's parameters (``--param``).
+    out_dir : str or Path, optional
         Where the JSON record is written; ``None`` writes nothing.
-    cache : folder, optional
+    cache : str or Path, optional
         The dataset cache (default: ``DADBENCH_CACHE`` or the user cache).
     dataset : Dataset, optional
         Use this dataset instead of the cached / generated one (a sweep passes the
@@ -175,18 +249,18 @@ def run_experiment(task_ref, learner, *, seed: int = 0, trajectories: int | None
         config is unchanged: the record is the same sweep cell's, with the score added.
     command : str, optional
         The command line, kept in the record.
-    progress : optional progress reporter (:mod:`dadbench.progress`)
+    progress : optional
+        A progress reporter (:mod:`dadbench.progress`).
     on_iteration : callable, optional
         Passed to ``fit`` when the learner accepts it (DaD): ``on_iteration(it, model)``.
     on_fitted : callable, optional
         Called as ``on_fitted(task=, dataset=, learner=, baseline=)`` once the learner and
         its single-step baseline are fit (e.g. to record them); the record is unchanged.
 
-    Every input is checked (:func:`preflight`) before the dataset is generated or the
-    learner fit, so a bad option fails in about a second, not after the long work. The
-    ``out_dir`` folder and an explicit cache folder (``cache`` or ``DADBENCH_CACHE``) must
-    be writable; a folder this run created is removed again if the run fails or is
-    interrupted before it wrote anything there.
+    Returns
+    -------
+    RunRecord
+        The record (with its ``path`` when it was written).
     """
     with contextlib.ExitStack() as stack:
         if out_dir is not None:
@@ -281,9 +355,34 @@ def _described(task, names: list[str]) -> dict:
 
 def single_step_baseline(est, train, val, fit_inputs: dict, *, base: Any,
                          base_params: dict, seed: int):
-    """The single-step model to compare ``est`` with, on the same data, with the same base
-    and tuning, and where it comes from: the learner itself (single-step), its iterate 0
-    (DaD: not fit twice), or a separate fit."""
+    """The single-step model to compare ``est`` with, and where it comes from.
+
+    On the same data, with the same base and tuning: the learner itself (single-step),
+    its iterate 0 (DaD: not fit twice), or a separate fit.
+
+    Parameters
+    ----------
+    est : Learner
+        The fitted learner.
+    train : ndarray
+        The training trajectories.
+    val : ndarray
+        The validation trajectories.
+    fit_inputs : dict
+        The recorded inputs for ``fit`` (a controlled task), else empty.
+    base : str or estimator
+        The base regressor.
+    base_params : dict
+        Its parameters.
+    seed : int
+        The separate fit's random state.
+
+    Returns
+    -------
+    tuple
+        ``(model, source)``; ``source`` is ``"itself"``, ``"iterate 0"`` or
+        ``"separate fit"``.
+    """
     if isinstance(est, SingleStep):
         return est.model_, "itself"
     if hasattr(est, "single_step_model_"):
@@ -294,9 +393,27 @@ def single_step_baseline(est, train, val, fit_inputs: dict, *, base: Any,
 
 
 def example_rollout(model, baseline, test_clean, test_inputs=None, *, index: int = 0) -> dict:
-    """Test trajectory ``index``: truth, the model's and the baseline's rollouts (T, d),
-    and the replayed inputs (T-1, n_u) of a controlled task, rounded to 6 significant
-    digits (for the leaderboard's example-rollout figure)."""
+    """Test trajectory ``index`` as the leaderboard's example-rollout figure draws it.
+
+    Parameters
+    ----------
+    model : DynamicsModel
+        The learned model.
+    baseline : DynamicsModel
+        Its single-step baseline.
+    test_clean : (n, T, d) array
+        The clean test states.
+    test_inputs : (n, T-1, n_u) array, optional
+        The replayed inputs of a controlled task.
+    index : int
+        The test trajectory.
+
+    Returns
+    -------
+    dict
+        The truth, the model's and the baseline's rollouts (T, d), and the replayed
+        inputs (T-1, n_u) of a controlled task, rounded to 6 significant digits.
+    """
     truth = test_clean[index : index + 1]
     U = None if test_inputs is None else test_inputs[index : index + 1]
 
@@ -316,6 +433,17 @@ def n_test_trajectories(task, trajectories: int | None = None) -> int:
 
     The split sizes follow from the trajectory count alone (not from the seed), so this
     is known before any data is generated.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    trajectories : int, optional
+        The dataset's trajectory count (default: the task's).
+
+    Returns
+    -------
+    int
     """
     K = int(trajectories or task.spec.simulation.trajectories)
     return split_sizes(K, task.spec.split)["test"]
@@ -333,17 +461,35 @@ def run_many(task_ref, learners: Sequence[str], *, seed: int = 0,
 
     Parameters
     ----------
-    learners : registered learner names (a name may repeat)
-    hooks : optional, one mapping per learner of :func:`run_experiment` hooks
-        (``on_iteration``, ``on_fitted``) for that learner's run
+    task_ref : str or Task
+        A task id, a task file, or a loaded task.
+    learners : sequence of str
+        Registered learner names (a name may repeat).
+    seed : int
+        Seeds the dataset and the learner.
+    trajectories : int, optional
+        The dataset's trajectory count (default: the task's).
+    iterations : int, optional
+        An iterative learner's iterations (default: the learner's).
+    base : str or estimator
+        The base regressor: a name, an import path or an object.
+    base_params : dict, optional
+        The base regressor's parameters.
+    learner_params : dict, optional
+        The learner's parameters (``--param``).
+    hooks : sequence of mapping, optional
+        One mapping per learner of :func:`run_experiment` hooks (``on_iteration``,
+        ``on_fitted``) for that learner's run.
     ready : callable, optional
         Called as ``ready(task)`` once every learner passed its checks, before the long
         work: the caller's own last checks (an output path, say).
-    kwargs : the other :func:`run_experiment` arguments (``out_dir``, ``cache``, ...)
+    **kwargs
+        The other :func:`run_experiment` arguments (``out_dir``, ``cache``, ...).
 
     Returns
     -------
-    list of records, one per learner, in order.
+    list of RunRecord
+        One per learner, in order.
     """
     task = get_task(task_ref)
     common = {"seed": seed, "trajectories": trajectories, "iterations": iterations,

@@ -40,7 +40,18 @@ def _key(task_id: str, learner: str, base: str) -> tuple[str, str, str]:
 
 
 def recorded_costs(runs_dir: str | Path) -> dict[tuple[str, str, str], float]:
-    """Mean wall seconds per (task id, learner, base) of the records in ``runs_dir``."""
+    """Mean wall seconds per (task id, learner, base) of the records in ``runs_dir``.
+
+    Parameters
+    ----------
+    runs_dir : str or Path
+        The runs folder.
+
+    Returns
+    -------
+    dict
+        ``(task id, learner, base) -> mean wall seconds``.
+    """
     acc: dict[tuple, list[float]] = defaultdict(list)
     folder = Path(runs_dir)
     if not folder.is_dir():
@@ -59,14 +70,40 @@ def recorded_costs(runs_dir: str | Path) -> dict[tuple[str, str, str], float]:
 
 
 def cell_cost(cell: Cell, costs: dict) -> float:
-    """Estimated seconds of ``cell``: its recorded mean, else the learner's prior."""
+    """Estimated seconds of ``cell``: its recorded mean, else the learner's prior.
+
+    Parameters
+    ----------
+    cell : Cell
+        The cell.
+    costs : dict
+        :func:`recorded_costs`.
+
+    Returns
+    -------
+    float
+    """
     got = costs.get(_key(cell.config["task_id"], cell.learner, cell.config["base"]))
     return got if got is not None else COST_PRIOR.get(cell.learner, _UNKNOWN)
 
 
 def order_cells(cells: Sequence[Cell], costs: dict | None = None) -> list[Cell]:
-    """``cells`` seed-major; within a seed grouped by dataset, the dataset with the most
-    estimated work first; within a dataset, longest cell first. Ties keep plan order."""
+    """The order a sweep dispatches ``cells`` in.
+
+    Seed-major; within a seed grouped by dataset, the dataset with the most estimated
+    work first; within a dataset, longest cell first. Ties keep plan order.
+
+    Parameters
+    ----------
+    cells : sequence of Cell
+        The cells, in plan order.
+    costs : dict, optional
+        :func:`recorded_costs` (default: none, the learners' priors).
+
+    Returns
+    -------
+    list of Cell
+    """
     costs = costs or {}
     pos = {id(c): i for i, c in enumerate(cells)}
     total: dict[tuple, float] = defaultdict(float)

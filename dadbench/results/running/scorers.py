@@ -2,7 +2,7 @@
 
 A :class:`Scorer` has a ``name`` (the record key it fills), says whether it ``applies`` to
 a run (the task, its dataset and the run's options, e.g. ``{"control": True}``), and
-``score``\\ s the fitted learner and its single-step baseline, returning the record entries
+scores the fitted learner and its single-step baseline, returning the record entries
 it fills. :data:`SCORERS` holds the built-in ones, in the order they run:
 
 * ``shift``: both models on the shifted test split of a task with a ``[shift]``
@@ -40,17 +40,65 @@ class Scorer(Protocol):
     name: str   # the record key it fills ("shift", "control", "video", ...)
 
     def applies(self, task, dataset, *, options: dict) -> bool:
-        """Whether this run gets the score (``options``: the run's flags)."""
+        """Whether this run gets the score.
+
+        Parameters
+        ----------
+        task : Task
+            The task.
+        dataset : Dataset
+            The run's dataset.
+        options : dict
+            The run's flags (``{"control": True}``, its ``base``, ...).
+
+        Returns
+        -------
+        bool
+        """
         ...
 
     def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
-        """The record entries of the score of the fitted ``est`` (and ``baseline``)."""
+        """The record entries of the score of the fitted ``est`` (and ``baseline``).
+
+        Parameters
+        ----------
+        est : Learner
+            The fitted learner.
+        baseline : Learner
+            Its single-step baseline, fitted on the same data.
+        dataset : Dataset
+            The run's dataset.
+        task : Task
+            The task.
+        seed : int
+            The run's seed.
+        progress : optional
+            A progress reporter (:mod:`dadbench.progress`).
+
+        Returns
+        -------
+        dict
+            The record entries it fills.
+        """
         ...
 
 
 def channel_names(task, dataset) -> list[str]:
-    """The state channels of ``dataset`` (the data's own, where ``[pca] variance`` chose
-    the dimension)."""
+    """The state channels of ``dataset``.
+
+    The data's own, where ``[pca] variance`` chose the dimension.
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    dataset : Dataset
+        The run's dataset.
+
+    Returns
+    -------
+    list of str
+    """
     return (dataset.meta.get("channels") or task.channels_of(dataset.states.shape[2])
             or task.channel_names)
 
@@ -61,9 +109,11 @@ class ShiftScorer:
     name = "shift"
 
     def applies(self, task, dataset, *, options: dict) -> bool:
+        """Whether the dataset has a shifted test split (:meth:`Scorer.applies`)."""
         return "shift" in dataset.splits
 
     def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
+        """``shift`` and ``baseline_shift``: both models' scores there (:meth:`Scorer.score`)."""
         names = channel_names(task, dataset)
         clean, inputs = dataset.part("shift", clean=True), dataset.part_inputs("shift")
         return {"shift": evaluate(est, clean, inputs=inputs, channel_names=names),
@@ -77,9 +127,11 @@ class ControlScorer:
     name = "control"
 
     def applies(self, task, dataset, *, options: dict) -> bool:
+        """Whether the run asks for it, ``options["control"]`` (:meth:`Scorer.applies`)."""
         return bool(options.get("control"))
 
     def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
+        """``control``: :func:`dadbench.control.evaluate_control` (:meth:`Scorer.score`)."""
         t0 = time.perf_counter()
         out: dict[str, Any] = evaluate_control(task, est, seed=seed, progress=progress)
         out["seconds"] = time.perf_counter() - t0
@@ -92,9 +144,11 @@ class VideoScorer:
     name = "video"
 
     def applies(self, task, dataset, *, options: dict) -> bool:
+        """Whether the dataset carries a video basis (:meth:`Scorer.applies`)."""
         return "video_basis" in dataset.extra
 
     def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
+        """``video``: the pixel RMSE of both models' frames (:meth:`Scorer.score`)."""
         return {"video": video_scores(dataset, est, baseline)}
 
 

@@ -17,9 +17,9 @@ cache file and no learner regenerates data. With Ray the driver puts each datase
 the object store once and every cell of that (task, seed) receives the same object.
 
 This module plans (:func:`plan` expands the grids of :mod:`dadbench.results.grids` into
-cells; :func:`preflight`) and drives
-(:func:`run_sweep`); :mod:`dadbench.results.running.executors` runs the cells. Library code does
-not print: pass a ``progress`` object (:mod:`dadbench.progress`).
+cells; :func:`preflight`) and drives (:func:`run_sweep`);
+:mod:`dadbench.results.running.executors` runs the cells. Library code does not print:
+pass a ``progress`` object (:mod:`dadbench.progress`).
 """
 
 from __future__ import annotations
@@ -73,7 +73,20 @@ def _accepted(cls, params: dict) -> dict:
 
 
 def check_learner_params(learners: Iterable[str], params: dict) -> None:
-    """Reject a ``--param`` that none of the grid's learners takes (a likely typo)."""
+    """Reject a ``--param`` that none of the grid's learners takes (a likely typo).
+
+    Parameters
+    ----------
+    learners : iterable of str
+        The grid's learner names.
+    params : dict
+        The learner parameters (``--param``).
+
+    Raises
+    ------
+    DadbenchError
+        A parameter no learner takes.
+    """
     classes = [get_learner_class(n) for n in learners]
     for k in params:
         if not any(k in c._get_param_names() for c in classes):
@@ -82,7 +95,17 @@ def check_learner_params(learners: Iterable[str], params: dict) -> None:
 
 
 def plan(grids: Grid | Iterable[Grid]) -> list[Cell]:
-    """Expand grids into cells, seed-major (duplicates by config hash removed)."""
+    """Expand grids into cells, seed-major (duplicates by config hash removed).
+
+    Parameters
+    ----------
+    grids : Grid or iterable of Grid
+        The grids (:mod:`dadbench.results.grids`).
+
+    Returns
+    -------
+    list of Cell
+    """
     if isinstance(grids, Grid):
         grids = [grids]
     cells: list[Cell] = []
@@ -122,13 +145,35 @@ def plan(grids: Grid | Iterable[Grid]) -> list[Cell]:
 
 
 def status(cells: Iterable[Cell], out_dir: str | Path) -> list[dict]:
-    """``{"cell", "hash", "done"}`` for each cell (``dadbench sweep --dry-run``)."""
+    """``{"cell", "hash", "done"}`` for each cell (``dadbench sweep --dry-run``).
+
+    Parameters
+    ----------
+    cells : iterable of Cell
+        Cells from :func:`plan`.
+    out_dir : str or Path
+        The runs folder.
+
+    Returns
+    -------
+    list of dict
+    """
     return [{"cell": c.label, "hash": c.config_hash, "done": is_done(c, out_dir)}
             for c in cells]
 
 
 def format_status(rows: list[dict]) -> str:
-    """:func:`status` as text: one line per cell, then the counts."""
+    """:func:`status` as text: one line per cell, then the counts.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`status`'s rows.
+
+    Returns
+    -------
+    str
+    """
     lines = [f"{'done' if r['done'] else 'todo'}  {r['cell']}  {r['hash']}" for r in rows]
     return "\n".join([*lines, f"{len(rows)} cells, {sum(r['done'] for r in rows)} done"])
 
@@ -138,8 +183,39 @@ def make_grids(*, tasks: Sequence[str] | None = None, learners: Sequence[str] | 
                trajectories: int | None = None, iterations: int | None = None,
                base_params: dict | None = None,
                learner_params: dict | None = None) -> list[Grid]:
-    """The grids of ``dadbench sweep``: :func:`default_grids` without ``bases``, else one
-    :class:`~dadbench.results.grids.Grid` of those bases (``None`` for tasks / learners: every default one)."""
+    """The grids of ``dadbench sweep``.
+
+    :func:`~dadbench.results.grids.default_grids` without ``bases``, else one
+    :class:`~dadbench.results.grids.Grid` of those bases.
+
+    Parameters
+    ----------
+    tasks : sequence of str, optional
+        Task ids (default: every default task).
+    learners : sequence of str, optional
+        Learner names (default: every registered learner).
+    bases : sequence of str, optional
+        Base regressors (default: the default grids' bases).
+    seeds : sequence of int, optional
+        Seeds (default: ``range(DEFAULT_SEEDS)``).
+    trajectories : int, optional
+        Trajectories per dataset (default: each task's).
+    iterations : int, optional
+        An iterative learner's iterations (default: each learner's).
+    base_params : dict, optional
+        The base regressor's parameters (needs ``bases``).
+    learner_params : dict, optional
+        Learner parameters, for the learners that take them.
+
+    Returns
+    -------
+    list of Grid
+
+    Raises
+    ------
+    DadbenchError
+        ``base_params`` without ``bases``, or a learner parameter no learner takes.
+    """
     bp, lp = dict(base_params or {}), dict(learner_params or {})
     if bp and bases is None:
         raise DadbenchError("--base-param needs --bases (the default sweep has several "
@@ -159,9 +235,21 @@ def make_grids(*, tasks: Sequence[str] | None = None, learners: Sequence[str] | 
 
 
 def preflight(cells: Iterable[Cell]) -> None:
-    """Check every distinct configuration of ``cells`` (seeds aside) before any data is
-    generated (:func:`dadbench.results.running.runner.preflight`): a bad base or parameter fails
-    the whole sweep at once."""
+    """Check every distinct configuration of ``cells`` (seeds aside) before any data.
+
+    Each goes through :func:`dadbench.results.running.runner.preflight`, so a bad base or
+    parameter fails the whole sweep at once.
+
+    Parameters
+    ----------
+    cells : iterable of Cell
+        Cells from :func:`plan`.
+
+    Raises
+    ------
+    DadbenchError
+        The first bad configuration.
+    """
     tasks, seen = {}, set()
     for c in cells:
         if c.task_ref not in tasks:
@@ -210,24 +298,47 @@ def run_sweep(cells: Sequence[Cell], *, out_dir: str | Path = RUNS_DIR,
               progress=None, max_crashes: int = 2) -> SweepResult:
     """Run every cell of ``cells`` that has no finished record in ``out_dir``.
 
+    The cells are dispatched in :func:`dadbench.results.running.schedule.order_cells`
+    order (seed major, one dataset's cells together, longest first); they share each
+    dataset's RFF tuning and single-step fit through ``<cache>/shared`` (bit-identical
+    records).
+
     Parameters
     ----------
-    cells : from :func:`plan`
-    executor : ``"local"`` (a process pool of ``jobs`` workers; ``jobs=1`` runs in this
-        process) or ``"ray"`` (Ray tasks, on the cluster at ``address`` or a local
-        instance with ``jobs`` CPUs).
-    blas_threads : BLAS threads per worker (default 1). More than one per worker only
-        pays on an otherwise idle machine: on a busy one OpenBLAS threads spin against
-        each other (``docs/measured.md``).
-    max_crashes : a cell whose worker process dies this many times is reported failed.
-
-    The cells are dispatched in :func:`dadbench.results.running.schedule.order_cells` order (seed
-    major, one dataset's cells together, longest first); they share each dataset's RFF
-    tuning and single-step fit through ``<cache>/shared`` (bit-identical records).
+    cells : sequence of Cell
+        Cells from :func:`plan`.
+    out_dir : str or Path
+        The runs folder.
+    executor : str
+        ``"local"`` (a process pool of ``jobs`` workers; ``jobs=1`` runs in this process)
+        or ``"ray"`` (Ray tasks, on the cluster at ``address`` or a local instance with
+        ``jobs`` CPUs).
+    jobs : int, optional
+        Workers (default: the CPU count).
+    blas_threads : int, optional
+        BLAS threads per worker (default 1). More than one per worker only pays on an
+        otherwise idle machine: on a busy one OpenBLAS threads spin against each other
+        (``docs/measured.md``).
+    address : str, optional
+        A Ray cluster's address.
+    cache : str or Path, optional
+        The dataset cache (default: ``DADBENCH_CACHE`` or the user cache).
+    command : str, optional
+        The command line, kept in each record.
+    progress : optional
+        A progress reporter (:mod:`dadbench.progress`).
+    max_crashes : int
+        A cell whose worker process dies this many times is reported failed.
 
     Returns
     -------
-    SweepResult with counts, failures (cell label, error, traceback) and timings.
+    SweepResult
+        Counts, failures (cell label, error, traceback) and timings.
+
+    Raises
+    ------
+    DadbenchError
+        An unknown executor, or an output or cache folder that cannot be written.
     """
     if executor not in EXECUTORS:
         raise DadbenchError(f"executor must be one of {', '.join(EXECUTORS)}, got "

@@ -20,9 +20,22 @@ class UncertaintyScorer:
     name = "uncertainty"
 
     def applies(self, task, dataset, *, options: dict) -> bool:
-        """True when the run's base is a bootstrap ensemble (``options["base"]``, a name
-        or an estimator) or the fitted model's regressor is one (``options["learner"]``
-        or ``options["est"]``, when given)."""
+        """Whether the run's base, or the fitted model's regressor, is a bootstrap ensemble.
+
+        Parameters
+        ----------
+        task : Task
+            The task.
+        dataset : Dataset
+            The run's dataset.
+        options : dict
+            The run's options: ``base`` (a name or an estimator), and ``learner`` or ``est``
+            (the fitted model) when given.
+
+        Returns
+        -------
+        bool
+        """
         base = options.get("base")
         if base == "ensemble" or isinstance(base, BootstrapEnsemble):
             return True
@@ -36,10 +49,36 @@ class UncertaintyScorer:
         return out
 
     def score(self, est, baseline, dataset, task, *, seed: int, progress=None) -> dict:
-        """``{"uncertainty": scores}``: the scores of ``est`` (a fitted learner or model)
-        and, when it is an ensemble too, of ``baseline`` (``scores["baseline"]``), on
-        ``dataset``'s clean test states. Deterministic: ``seed`` is
-        not used (the members are fitted already)."""
+        """``{"uncertainty": scores}`` on ``dataset``'s clean test states.
+
+        The scores of ``est`` and, when it is an ensemble too, of ``baseline``
+        (``scores["baseline"]``). Deterministic: ``seed`` is not used (the members are fitted
+        already).
+
+        Parameters
+        ----------
+        est : Learner or DynamicsModel
+            The fitted model, over a bootstrap ensemble.
+        baseline : Learner
+            Its single-step baseline, fitted on the same data.
+        dataset : Dataset
+            The run's dataset.
+        task : Task
+            The task.
+        seed : int
+            Not used.
+        progress : optional
+            A progress reporter (:mod:`dadbench.progress`).
+
+        Returns
+        -------
+        dict
+
+        Raises
+        ------
+        ValueError
+            ``est`` is not a model over a bootstrap ensemble.
+        """
         if ensemble_of(est) is None:
             raise ValueError("the uncertainty score needs a model over a bootstrap ensemble "
                              "(--base ensemble)")
