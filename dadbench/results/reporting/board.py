@@ -1,11 +1,11 @@
-"""The leaderboard's own sections, from the ranked rows: the overview first, then the
-details.
+"""The leaderboard's own sections, from the ranked rows: the overview, then the details.
 
-* :func:`overview_blocks`: one matrix per domain (:data:`~dadbench.results.reporting.rows.DOMAINS`):
-  tasks are the columns, learner x base (x configuration) the rows, each cell the mean
-  ± the 95 % Student-t half-width over seeds and the task's tie-aware rank
-  (:mod:`dadbench.results.reporting.ranking`); the best per task in bold, every entry the paired
-  test cannot tell from it in italics; the paper's number beside the cells it has;
+* :func:`overview_blocks`: one matrix per domain
+  (:data:`~dadbench.results.reporting.rows.DOMAINS`): tasks are the columns, learner x
+  base (x configuration) the rows, each cell the mean ± the 95 % Student-t half-width
+  over seeds and the task's tie-aware rank (:mod:`dadbench.results.reporting.ranking`);
+  the best per task in bold, every entry the paired test cannot tell from it in italics;
+  the paper's number beside the cells it has;
 * :func:`best_blocks`: the best entry per task and the entries tied with it;
 * :func:`field_blocks`: DaD against the field, per task;
 * :func:`detail_blocks`: one table per task, every row with its per-seed values;
@@ -40,11 +40,32 @@ LEGEND = (
 
 
 def anchor(r: Row) -> str:
-    """The id of the row's line in the detailed tables (the page links cells there)."""
+    """The id of the row's line in the detailed tables (the page links cells there).
+
+    Parameters
+    ----------
+    r : Row
+        A leaderboard row.
+
+    Returns
+    -------
+    str
+    """
     return "row-" + re.sub(r"[^a-z0-9]+", "-", f"{r.task} {r.name}".lower()).strip("-")
 
 
 def rank_text(r: Row) -> str:
+    """The row's rank as text: ``#2``, or ``""`` for an unranked row.
+
+    Parameters
+    ----------
+    r : Row
+        A leaderboard row.
+
+    Returns
+    -------
+    str
+    """
     return "" if r.rank is None else f"#{r.rank}"
 
 
@@ -67,7 +88,17 @@ def _score_cell(r: Row) -> Cell:
 
 
 def overview_blocks(rows: list[Row]) -> list[Block]:
-    """The overview: one matrix per domain that has rows."""
+    """The overview: one matrix per domain that has rows.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked leaderboard rows.
+
+    Returns
+    -------
+    list of Block
+    """
     out: list[Block] = [Heading("Overview", anchor="overview"), Para(LEGEND)]
     for dom, title in DOMAINS.items():
         mine = [r for r in rows if r.domain == dom]
@@ -96,7 +127,17 @@ def overview_blocks(rows: list[Row]) -> list[Block]:
 
 
 def best_blocks(rows: list[Row]) -> list[Block]:
-    """The best entry per task (the README's compact table)."""
+    """The best entry per task (the README's compact table).
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked leaderboard rows.
+
+    Returns
+    -------
+    list of Block
+    """
     body = []
     order = list(DOMAINS)
     for t, rs in sorted(best_rows(rows).items(), key=lambda kv: (order.index(kv[1][0].domain),
@@ -118,8 +159,18 @@ def best_blocks(rows: list[Row]) -> list[Block]:
 
 
 def field_blocks(rows: list[Row]) -> list[Block]:
-    """DaD against the field: per task, the best DaD row (any base) against the best row
-    of a learner that is not DaD, by the paired test.
+    """DaD against the field, per task, by the paired test.
+
+    The best DaD row (any base) against the best row of a learner that is not DaD.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked leaderboard rows.
+
+    Returns
+    -------
+    list of Block
     """
     body = []
     for f in field_results(rows):
@@ -178,8 +229,18 @@ def _detail_row(r: Row, shifted: bool, with_test: bool) -> TRow:
 
 
 def detail_blocks(rows: list[Row]) -> list[Block]:
-    """One table per task: every row, its per-seed values (each linked to its record on
-    the page), and against single-step.
+    """One table per task: every row, its per-seed values, and against single-step.
+
+    Each per-seed value links to its record on the page.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked leaderboard rows.
+
+    Returns
+    -------
+    list of Block
     """
     out: list[Block] = [
         Heading("Results per task", anchor="details"),
@@ -214,7 +275,17 @@ def detail_blocks(rows: list[Row]) -> list[Block]:
 
 
 def channel_blocks(rows: list[Row]) -> list[Block]:
-    """Per-channel NRMSE, one table per task (rows that repeat another task's: left out)."""
+    """Per-channel NRMSE, one table per task (rows that repeat another task's: left out).
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked leaderboard rows.
+
+    Returns
+    -------
+    list of Block
+    """
     out: list[Block] = [Heading("Per-channel NRMSE (rollout RMSE / channel std, mean over "
                                 "seeds)")]
     for t in sorted({r.task for r in rows}):

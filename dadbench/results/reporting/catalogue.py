@@ -54,8 +54,14 @@ def _model_files(toml: Path, text: str) -> list[Path]:
 
 
 def listing_key() -> str | None:
-    """The cache key of the listing as it would be built now; ``None`` while a plugin is
-    installed (its code is outside the key, so the listing is built every time).
+    """The cache key of the listing as it would be built now.
+
+    ``None`` while a plugin is installed (its code is outside the key, so the listing is
+    built every time).
+
+    Returns
+    -------
+    str or None
     """
     if any(entry_points(group=g) for g in PLUGIN_GROUPS):
         return None
@@ -99,8 +105,9 @@ def _read(path: Path) -> dict[str, Any] | None:
 
 
 def _store(path: Path, listing: dict[str, Any]) -> None:
-    """Keep ``listing`` at ``path`` and drop all but the newest :data:`KEEP`; the cache is
-    an optimisation, so a folder that cannot be written is not an error.
+    """Keep ``listing`` at ``path`` and drop all but the newest :data:`KEEP`.
+
+    The cache is an optimisation, so a folder that cannot be written is not an error.
     """
     from dadbench.fileio import atomic_write_json  # numpy: only on a miss
 
@@ -114,8 +121,19 @@ def _store(path: Path, listing: dict[str, Any]) -> None:
 
 
 def cached_listing(*, use_cache: bool = True) -> dict[str, Any]:
-    """``{"catalogue": ..., "warnings": [...], "valid": bool}`` of the discovered tasks, the
-    learners and the bases: from the cache when its key matches, else built (and kept).
+    """The discovered tasks, the learners and the bases, from the cache when its key matches.
+
+    Else built (and kept).
+
+    Parameters
+    ----------
+    use_cache : bool
+        ``False`` builds the listing without reading or writing the cache.
+
+    Returns
+    -------
+    dict
+        ``{"catalogue": ..., "warnings": [...], "valid": bool}``.
     """
     key = listing_key() if use_cache else None
     path = None if key is None else cache_dir() / "listing" / f"{key}.json"
@@ -131,13 +149,23 @@ def cached_listing(*, use_cache: bool = True) -> dict[str, Any]:
 
 def catalogue(task_files=(), *, dataset_hash: bool = False,
               use_cache: bool = True) -> dict[str, dict]:
-    """``{"tasks": {id: description}, "learners": {name: description}, "bases": {...}}``.
+    """What ``dadbench list`` lists: the tasks, the learners and the base regressors.
 
-    ``task_files``: further task TOML paths to list (``dadbench list --task FILE``), each
-    with its sampling and spec hash; a missing or unreadable one is an error.
-    ``dataset_hash``: also their split sizes and the hash of their seed-0 dataset, which
-    is generated into the cache if it is not there yet (seconds to minutes).
-    ``use_cache``: ``False`` builds the listing without reading or writing the cache.
+    Parameters
+    ----------
+    task_files : sequence of path
+        Further task TOML paths to list (``dadbench list --task FILE``), each with its
+        sampling and spec hash; a missing or unreadable one is an error.
+    dataset_hash : bool
+        Also their split sizes and the hash of their seed-0 dataset, which is generated
+        into the cache if it is not there yet (seconds to minutes).
+    use_cache : bool
+        ``False`` builds the listing without reading or writing the cache.
+
+    Returns
+    -------
+    dict
+        ``{"tasks": {id: description}, "learners": {name: description}, "bases": {...}}``.
     """
     files = []
     if task_files:  # first: a bad file fails before the listing is kept
@@ -153,7 +181,17 @@ def catalogue(task_files=(), *, dataset_hash: bool = False,
 
 
 def format_catalogue(cat: dict[str, dict]) -> str:
-    """:func:`catalogue` as text, one entry a line (channels and inputs indented below)."""
+    """:func:`catalogue` as text, one entry a line (channels and inputs indented below).
+
+    Parameters
+    ----------
+    cat : dict
+        :func:`catalogue`'s result.
+
+    Returns
+    -------
+    str
+    """
     out = ["Tasks:"]
     for tid, t in cat["tasks"].items():
         out.append(f"  {tid:<28} d={t['state_dim']!s:<3} {t['description']}")

@@ -1,6 +1,8 @@
-"""Building the listing of ``dadbench list``: it loads every task (mujoco, dm_control,
-Gymnasium) and every learner (scikit-learn). :mod:`dadbench.results.reporting.catalogue` keeps what
-this builds in the cache and imports this module only when the cache misses.
+"""Building the listing of ``dadbench list``: every task and learner is loaded.
+
+Loading them imports mujoco, dm_control, Gymnasium and scikit-learn.
+:mod:`dadbench.results.reporting.catalogue` keeps what this builds in the cache and
+imports this module only when the cache misses.
 """
 
 from __future__ import annotations
@@ -23,9 +25,20 @@ SPEC = ("dt", "trajectories", "steps", "spec_hash")
 def listed_task(path, *, details: bool = False, dataset_hash: bool = False) -> dict[str, Any]:
     """The listing of one task file.
 
-    ``details``: a file named with ``--task``: also its sampling and spec hash (an invalid
-    file is then an error, not a listed entry). ``dataset_hash``: also :func:`file_details`,
-    which generates the seed-0 dataset (or reads it from the cache).
+    Parameters
+    ----------
+    path : str or Path
+        The task file.
+    details : bool
+        A file named with ``--task``: also its sampling and spec hash (an invalid file is
+        then an error, not a listed entry).
+    dataset_hash : bool
+        Also :func:`file_details`, which generates the seed-0 dataset (or reads it from
+        the cache).
+
+    Returns
+    -------
+    dict
     """
     if details:
         task = load_task(path).validate()
@@ -41,8 +54,19 @@ def listed_task(path, *, details: bool = False, dataset_hash: bool = False) -> d
 
 
 def file_details(task) -> dict[str, Any]:
-    """What ``dadbench list --task FILE --hash`` adds for a file: the split sizes and the
-    hash of its first dataset (seed 0, generated into the cache if it is not there yet).
+    """What ``dadbench list --task FILE --hash`` adds for a file.
+
+    The split sizes and the hash of its first dataset (seed 0, generated into the cache
+    if it is not there yet).
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+
+    Returns
+    -------
+    dict
     """
     ds, info = load_or_generate(task, seed=0)
     return {"splits": {k: int(len(v)) for k, v in ds.splits.items()},
@@ -50,8 +74,12 @@ def file_details(task) -> dict[str, Any]:
 
 
 def build_listing() -> dict[str, Any]:
-    """The discovered tasks, the learners and the bases, and the warnings that loading the
-    tasks gave (``{"catalogue": ..., "warnings": [text, ...], "valid": bool}``).
+    """The discovered tasks, the learners and the bases, and the warnings loading the tasks gave.
+
+    Returns
+    -------
+    dict
+        ``{"catalogue": ..., "warnings": [text, ...], "valid": bool}``.
     """
     with warnings.catch_warnings(record=True) as got:
         warnings.simplefilter("always")
@@ -66,6 +94,18 @@ def build_listing() -> dict[str, Any]:
 
 
 def file_entry(path, *, dataset_hash: bool = False) -> tuple[str, dict[str, Any]]:
-    """``(task id, listing)`` of a file named with ``--task`` (errors are raised)."""
+    """``(task id, listing)`` of a file named with ``--task`` (errors are raised).
+
+    Parameters
+    ----------
+    path : str or Path
+        The task file.
+    dataset_hash : bool
+        Also its split sizes and seed-0 dataset hash (:func:`file_details`).
+
+    Returns
+    -------
+    tuple
+    """
     entry = listed_task(path, details=True, dataset_hash=dataset_hash)
     return load_task(path).id, entry

@@ -1,14 +1,14 @@
-"""The leaderboard as a list of blocks, rendered twice: Markdown here, HTML in
-:mod:`dadbench.results.reporting.html`.
+"""The leaderboard as a list of blocks, rendered twice: Markdown here, HTML in ``html``.
 
 Every section of the board (:mod:`dadbench.results.reporting.board`, the paper tables of
-:mod:`dadbench.results.reporting.headline` and :mod:`dadbench.results.reporting.table2`, the control section of
-:mod:`dadbench.results.reporting.control_board`) is built as :class:`Heading`, :class:`Para`,
-:class:`Table`, :class:`Links` and :class:`Figure` blocks from the typed rows, so the
-Markdown file and the page show the same numbers without one being parsed into the
-other. A table cell may carry what only the page uses: a link (``href``), a tooltip, a
-sort key and a mark (``best`` / ``tie``); a table row its filter keys (task, learner,
-base) and an anchor.
+:mod:`dadbench.results.reporting.headline` and :mod:`dadbench.results.reporting.table2`,
+the control section of :mod:`dadbench.results.reporting.control_board`) is built as
+:class:`Heading`, :class:`Para`, :class:`Table`, :class:`Links` and :class:`Figure`
+blocks from the typed rows, so the Markdown file and the page
+(:mod:`dadbench.results.reporting.html`) show the same numbers without one being parsed
+into the other. A table cell may carry what only the page uses: a link (``href``), a
+tooltip, a sort key and a mark (``best`` / ``tie``); a table row its filter keys (task,
+learner, base) and an anchor.
 """
 
 from __future__ import annotations
@@ -21,12 +21,38 @@ __all__ = ["Block", "Bullets", "Cell", "Figure", "Heading", "Links", "Para", "TR
 
 
 def num(v, fmt: str = ".2f") -> str:
-    """``v`` formatted, ``—`` for ``None`` or a non-finite number."""
+    """``v`` formatted, ``—`` for ``None`` or a non-finite number.
+
+    Parameters
+    ----------
+    v : float or None
+        The number.
+    fmt : str
+        A format spec.
+
+    Returns
+    -------
+    str
+    """
     return "—" if v is None or not math.isfinite(v) else format(v, fmt)
 
 
 def pm(mean, half, fmt: str = ".2f") -> str:
-    """``mean ± half`` (``mean (n=1)`` without an interval, ``—`` without a mean)."""
+    """``mean ± half`` (``mean (n=1)`` without an interval, ``—`` without a mean).
+
+    Parameters
+    ----------
+    mean : float or None
+        The mean.
+    half : float or None
+        The interval's half-width.
+    fmt : str
+        A format spec.
+
+    Returns
+    -------
+    str
+    """
     if mean is None or not math.isfinite(mean):
         return "—"
     if half is None or not math.isfinite(half):
@@ -35,7 +61,23 @@ def pm(mean, half, fmt: str = ".2f") -> str:
 
 
 def interval(mean, lo, hi, fmt: str = "+.1f") -> str:
-    """``mean [lo, hi]`` (``mean (n=1)`` without bounds, ``—`` without a mean)."""
+    """``mean [lo, hi]`` (``mean (n=1)`` without bounds, ``—`` without a mean).
+
+    Parameters
+    ----------
+    mean : float or None
+        The mean.
+    lo : float or None
+        The lower bound.
+    hi : float or None
+        The upper bound.
+    fmt : str
+        A format spec.
+
+    Returns
+    -------
+    str
+    """
     if mean is None or not math.isfinite(mean):
         return "—"
     if lo is None or hi is None or not (math.isfinite(lo) and math.isfinite(hi)):
@@ -45,6 +87,8 @@ def interval(mean, lo, hi, fmt: str = "+.1f") -> str:
 
 @dataclass(frozen=True)
 class Heading:
+    """A heading; ``task`` is the task the section below it is about (the page filters it)."""
+
     text: str
     level: int = 2
     anchor: str = ""
@@ -60,6 +104,8 @@ class Para:
 
 @dataclass(frozen=True)
 class Cell:
+    """A table cell: its text, and what only the page uses (link, tooltip, sort key, mark)."""
+
     text: str
     href: str | None = None  # the page links the cell here
     title: str | None = None  # tooltip on the page
@@ -71,6 +117,8 @@ class Cell:
 
 @dataclass(frozen=True)
 class TRow:
+    """A table row: its cells, and the filter keys and anchor the page uses."""
+
     cells: tuple[Cell, ...]
     task: str = ""
     learner: str = ""
@@ -80,6 +128,8 @@ class TRow:
 
 @dataclass(frozen=True)
 class Table:
+    """A table: head, one alignment letter per column (``l``, ``r``, ``c``), rows."""
+
     head: tuple[str, ...]
     align: str  # one of "l", "r", "c" per column
     rows: tuple[TRow, ...]
@@ -103,6 +153,8 @@ class Bullets:
 
 @dataclass(frozen=True)
 class Figure:
+    """A linked figure (``href`` relative to the page), with its caption."""
+
     caption: str
     href: str
     task: str = ""
@@ -112,7 +164,19 @@ Block = Heading | Para | Table | Links | Bullets | Figure
 
 
 def cell(value, **kw) -> Cell:
-    """A :class:`Cell` from a string (or a cell, returned as it is)."""
+    """A :class:`Cell` from a string (or a cell, returned as it is).
+
+    Parameters
+    ----------
+    value : str or Cell
+        The text, or a cell.
+    **kw
+        The other :class:`Cell` fields.
+
+    Returns
+    -------
+    Cell
+    """
     return value if isinstance(value, Cell) else Cell(str(value), **kw)
 
 
@@ -131,7 +195,17 @@ def _md_table(t: Table) -> str:
 
 
 def markdown(blocks: list[Block]) -> str:
-    """The blocks as Markdown: one blank line between blocks."""
+    """The blocks as Markdown: one blank line between blocks.
+
+    Parameters
+    ----------
+    blocks : list of Block
+        The blocks.
+
+    Returns
+    -------
+    str
+    """
     out = []
     for b in blocks:
         if isinstance(b, Heading):

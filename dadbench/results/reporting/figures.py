@@ -56,8 +56,9 @@ def _groups(recs):
 
 
 def _stack(seqs):
-    """Stack ragged per-seed sequences, NaN-padded to the longest (a seed that stopped
-    early, e.g. ``dad``'s early stopping, leaves the mean of the others): (n_seeds, L).
+    """Stack ragged per-seed sequences, NaN-padded to the longest: (n_seeds, L).
+
+    A seed that stopped early (``dad``'s early stopping) leaves the mean of the others.
     """
     L = max(len(s) for s in seqs)
     return np.array([[np.nan if v is None else float(v) for v in s] + [np.nan] * (L - len(s))
@@ -65,7 +66,22 @@ def _stack(seqs):
 
 
 def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
-    """The DaD-iteration figure for one task (``None`` when no record iterates)."""
+    """The DaD-iteration figure for one task.
+
+    Parameters
+    ----------
+    task_id : str
+        The task.
+    recs : list of dict
+        The task's records.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path or None
+        ``None`` when no record iterates.
+    """
     from matplotlib.lines import Line2D  # heavy import, as in pyplot
     from matplotlib.ticker import MaxNLocator
 
@@ -133,7 +149,22 @@ def dad_iterations(task_id: str, recs: list[dict], path: Path) -> Path | None:
 
 
 def horizon(task_id: str, recs: list[dict], path: Path) -> Path | None:
-    """Error against horizon for every learner x base of one task."""
+    """Error against horizon for every learner x base of one task.
+
+    Parameters
+    ----------
+    task_id : str
+        The task.
+    recs : list of dict
+        The task's records.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path or None
+        ``None`` when there is nothing to draw.
+    """
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.2))
     drawn = 0
@@ -160,7 +191,22 @@ def horizon(task_id: str, recs: list[dict], path: Path) -> Path | None:
 
 
 def rollout(task_id: str, recs: list[dict], path: Path) -> Path | None:
-    """One test trajectory: truth against each learner (up to four channels)."""
+    """One test trajectory: truth against each learner (up to four channels).
+
+    Parameters
+    ----------
+    task_id : str
+        The task.
+    recs : list of dict
+        The task's records.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path or None
+        ``None`` without an example rollout.
+    """
     with_ex = [r for r in recs if r.get("example_rollout")]
     if not with_ex:
         return None
@@ -212,9 +258,19 @@ def rollout(task_id: str, recs: list[dict], path: Path) -> Path | None:
 def make_figures(records: list[dict], out_dir: str | Path, *, progress=None) -> list[dict]:
     """Write every figure for ``records`` into ``out_dir``.
 
+    Parameters
+    ----------
+    records : list of dict
+        Run records.
+    out_dir : str or Path
+        The figures folder.
+    progress : optional
+        A progress reporter (:mod:`dadbench.progress`).
+
     Returns
     -------
-    list of ``{"path", "caption", "kind", "task"}``.
+    list of dict
+        ``{"path", "caption", "kind", "task"}`` per figure.
     """
     out_dir = Path(out_dir)
     writable_dir(out_dir)

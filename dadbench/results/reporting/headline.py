@@ -1,7 +1,9 @@
-"""The leaderboard's headline beside the paper's Table 1: single-step, ``dad-paper`` (the
-authors' released loop) and ``dad`` (the variant chosen on validation), each DaD
-learner's change against single-step with its 95 % interval over seeds (the paired,
-per-seed change of :class:`dadbench.results.reporting.rows.Row`).
+"""The leaderboard's headline beside the paper's Table 1.
+
+Single-step, ``dad-paper`` (the authors' released loop) and ``dad`` (the variant chosen
+on validation), each DaD learner's change against single-step with its 95 % interval
+over seeds (the paired, per-seed change of
+:class:`dadbench.results.reporting.rows.Row`).
 
 A "match" is claimed only when the paper's change lies inside that interval; "gain >=
 paper" when the mean change is at least as large a reduction as the paper's.
@@ -35,13 +37,34 @@ HEADING = "Beside the paper's Table 1 (base: RFF ridge)"
 
 
 def change_text(r) -> str:
-    """A row's change against single-step with its interval: ``-45.8 [-69.3, -22.3]``."""
+    """A row's change against single-step with its interval: ``-45.8 [-69.3, -22.3]``.
+
+    Parameters
+    ----------
+    r : Row or None
+        A leaderboard row.
+
+    Returns
+    -------
+    str
+    """
     return "—" if r is None else interval(r.change_mean, r.change_lo, r.change_hi)
 
 
 def match(r, paper_change: float) -> str:
-    """``"yes"`` when ``paper_change`` is inside the row's interval, ``"no"``, or ``"—"``
-    (no row, or one seed: no interval).
+    """Whether the paper's change is inside the row's interval.
+
+    Parameters
+    ----------
+    r : Row or None
+        A leaderboard row.
+    paper_change : float
+        The paper's change, in %.
+
+    Returns
+    -------
+    str
+        ``"yes"``, ``"no"``, or ``"—"`` (no row, or one seed: no interval).
     """
     if r is None:
         return "—"
@@ -52,8 +75,19 @@ def match(r, paper_change: float) -> str:
 
 
 def table1_blocks(by: dict, tasks: list[str]) -> list[Block]:
-    """The section; ``by`` maps (task id, learner) to the RFF row at its default
-    configuration (a :class:`~dadbench.results.reporting.rows.Row`).
+    """The section beside the paper's Table 1.
+
+    Parameters
+    ----------
+    by : dict
+        ``(task id, learner) ->`` the RFF row at its default configuration (a
+        :class:`~dadbench.results.reporting.rows.Row`).
+    tasks : list of str
+        The task ids with records.
+
+    Returns
+    -------
+    list of Block
     """
     pct = int(round(100 * CONFIDENCE))
     head = ("task", "paper single-step %", "ours single-step %", "paper DaD %",
@@ -85,5 +119,18 @@ def table1_blocks(by: dict, tasks: list[str]) -> list[Block]:
 
 
 def table1_section(by: dict, tasks: list[str]) -> str:
-    """:func:`table1_blocks` as Markdown."""
+    """:func:`table1_blocks` as Markdown.
+
+    Parameters
+    ----------
+    by : dict
+        ``(task id, learner) ->`` the RFF row at its default configuration (a
+        :class:`~dadbench.results.reporting.rows.Row`).
+    tasks : list of str
+        The task ids with records.
+
+    Returns
+    -------
+    str
+    """
     return markdown(table1_blocks(by, tasks))

@@ -1,5 +1,7 @@
-"""``leaderboard.html``: the leaderboard as one web page, built from the same blocks and
-typed rows as the Markdown (:func:`dadbench.results.reporting.report.board_blocks`).
+"""``leaderboard.html``: the leaderboard as one web page, from the Markdown's blocks and rows.
+
+The blocks and typed rows are the Markdown's
+(:func:`dadbench.results.reporting.report.board_blocks`):
 
 * filters by task, learner and base (three menus; a hidden task also hides its column in
   the overview and its sections below);
@@ -192,8 +194,22 @@ _NAV = (("overview", "Overview"), ("best", "Best per task"), ("field", "DaD agai
 
 
 def render_html(blocks: list[Block], rows: list[Row], *, out_dir: str | Path) -> str:
-    """The page for the board's ``blocks`` and ``rows``, to be written into ``out_dir``
-    (links to records and figures are made relative to it).
+    """The page for the board's ``blocks`` and ``rows``, to be written into ``out_dir``.
+
+    Links to records and figures are made relative to ``out_dir``.
+
+    Parameters
+    ----------
+    blocks : list of Block
+        The board's blocks (:func:`~dadbench.results.reporting.report.board_blocks`).
+    rows : list of Row
+        Its ranked rows (for the filters).
+    out_dir : str or Path
+        The folder the page goes to.
+
+    Returns
+    -------
+    str
     """
     page = _Page(Path(out_dir))
     ids = {b.anchor for b in blocks if isinstance(b, Heading)}
@@ -209,7 +225,22 @@ def render_html(blocks: list[Block], rows: list[Row], *, out_dir: str | Path) ->
 
 
 def write_html(blocks: list[Block], rows: list[Row], *, out_dir: str | Path) -> Path:
-    """Write ``out_dir``/leaderboard.html (atomically); returns its path."""
+    """Write ``out_dir``/leaderboard.html (atomically).
+
+    Parameters
+    ----------
+    blocks : list of Block
+        The board's blocks (:func:`~dadbench.results.reporting.report.board_blocks`).
+    rows : list of Row
+        Its ranked rows (for the filters).
+    out_dir : str or Path
+        The folder the page goes to.
+
+    Returns
+    -------
+    Path
+        The page.
+    """
     try:
         text = render_html(blocks, rows, out_dir=out_dir)
     except OSError as exc:  # pragma: no cover - a path that cannot be resolved

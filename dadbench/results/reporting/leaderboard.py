@@ -26,7 +26,18 @@ __all__ = ["CONFIDENCE", "PAPER_TABLE1", "aggregate", "current_records", "leader
 
 
 def current_records(records: list[RunRecord]) -> tuple[list[RunRecord], int]:
-    """Keep the records made with the task spec as it is now; count the others."""
+    """Keep the records made with the task spec as it is now; count the others.
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records (:func:`~dadbench.results.records.load_records`).
+
+    Returns
+    -------
+    tuple
+        ``(records of the current specs, number dropped)``.
+    """
     hashes: dict[str, str | None] = {}
     keep, dropped = [], 0
     for r in records:
@@ -44,10 +55,34 @@ def current_records(records: list[RunRecord]) -> tuple[list[RunRecord], int]:
 
 
 def leaderboard_rows(records: list[RunRecord], *, confidence: float = CONFIDENCE) -> list[Row]:
-    """The ranked rows of ``records`` (see the module docstring)."""
+    """The ranked rows of ``records`` (see the module docstring).
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records (:func:`~dadbench.results.records.load_records`).
+    confidence : float
+        The intervals' confidence level.
+
+    Returns
+    -------
+    list of Row
+    """
     return rank_rows(build_rows(records, confidence=confidence))
 
 
 def aggregate(records: list[RunRecord], *, confidence: float = CONFIDENCE) -> list[dict]:
-    """:func:`leaderboard_rows` as dicts (:meth:`Row.as_dict`), in the same order."""
+    """:func:`leaderboard_rows` as dicts (:meth:`Row.as_dict`), in the same order.
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records (:func:`~dadbench.results.records.load_records`).
+    confidence : float
+        The intervals' confidence level.
+
+    Returns
+    -------
+    list of dict
+    """
     return [r.as_dict() for r in leaderboard_rows(records, confidence=confidence)]

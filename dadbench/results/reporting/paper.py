@@ -30,8 +30,23 @@ PAPER_TABLE2: dict[str, tuple[str, float, float]] = {
 
 
 def paper_number(task_id: str, learner: str, base: str) -> float | None:
-    """The paper's error for ``learner`` (``single-step`` or ``dad``) on ``task_id`` with
-    the paper's base (RFF ridge), from Table 1 or Table 2; ``None`` where it has none.
+    """The paper's error for ``learner`` on ``task_id`` with the paper's base (RFF ridge).
+
+    From Table 1 or Table 2.
+
+    Parameters
+    ----------
+    task_id : str
+        A task id.
+    learner : str
+        ``single-step`` or ``dad``.
+    base : str
+        The base (only ``rff`` has the paper's numbers).
+
+    Returns
+    -------
+    float or None
+        ``None`` where the paper has none.
     """
     if base != "rff" or learner not in ("single-step", "dad"):
         return None

@@ -11,7 +11,12 @@ __all__ = ["pyplot", "save_png"]
 
 
 def pyplot():
-    """``matplotlib.pyplot`` on the Agg backend (imported on first use: it is heavy)."""
+    """``matplotlib.pyplot`` on the Agg backend (imported on first use: it is heavy).
+
+    Returns
+    -------
+    module
+    """
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -21,8 +26,25 @@ def pyplot():
 
 
 def save_png(fig, path: Path, *, tight: bool = True, dpi: int = 110) -> Path:
-    """Write ``fig`` as a PNG (atomically), without the matplotlib version in its
-    metadata when ``tight`` (so a redraw of the same numbers gives the same bytes).
+    """Write ``fig`` as a PNG (atomically).
+
+    Without the matplotlib version in its metadata when ``tight``, so a redraw of the
+    same numbers gives the same bytes.
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : Path
+        The file.
+    tight : bool
+        Crop to the drawn area (``bbox_inches="tight"``) and drop the version metadata.
+    dpi : int
+        Resolution.
+
+    Returns
+    -------
+    Path
     """
     buf = io.BytesIO()
     if tight:

@@ -29,8 +29,20 @@ __all__ = ["FieldResult", "best_rows", "compare", "field_results", "is_dad", "ra
 
 
 def compare(a: Row, b: Row) -> Paired:
-    """:func:`paired_test` of ``a``'s against ``b``'s ranked errors (:attr:`Row.score`),
-    on the seeds whose datasets are the same.
+    """:func:`paired_test` of ``a``'s against ``b``'s ranked errors (:attr:`Row.score`).
+
+    Only the seeds whose datasets are the same are paired.
+
+    Parameters
+    ----------
+    a : Row
+        One row.
+    b : Row
+        Another row of the same task.
+
+    Returns
+    -------
+    Paired
     """
     same = {s: a.dataset_hashes.get(s) == b.dataset_hashes.get(s) for s in a.score}
     return paired_test(a.score, b.score, same=same)
@@ -63,8 +75,17 @@ def _rank_task(rows: list[Row]) -> list[Row]:
 
 
 def rank_rows(rows: list[Row]) -> list[Row]:
-    """``rows`` with ``rank``, ``best``, ``tie_with_best`` and ``p_vs_best`` set, per
-    task (order kept).
+    """``rows`` with ``rank``, ``best``, ``tie_with_best`` and ``p_vs_best`` set, per task.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Leaderboard rows.
+
+    Returns
+    -------
+    list of Row
+        In the same order.
     """
     by_task: dict[str, list[int]] = defaultdict(list)
     for i, r in enumerate(rows):
@@ -77,7 +98,17 @@ def rank_rows(rows: list[Row]) -> list[Row]:
 
 
 def best_rows(rows: list[Row]) -> dict[str, list[Row]]:
-    """Task -> its best row first, then the rows tied with it (by mean error)."""
+    """Task -> its best row first, then the rows tied with it (by mean error).
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked rows (:func:`rank_rows`).
+
+    Returns
+    -------
+    dict of str to list of Row
+    """
     out: dict[str, list[Row]] = defaultdict(list)
     for r in rows:
         if r.tie_with_best:
@@ -87,7 +118,17 @@ def best_rows(rows: list[Row]) -> dict[str, list[Row]]:
 
 
 def is_dad(learner: str) -> bool:
-    """Whether a learner is a DaD variant (``dad``, ``dad-paper``, ``dad-...``)."""
+    """Whether a learner is a DaD variant (``dad``, ``dad-paper``, ``dad-...``).
+
+    Parameters
+    ----------
+    learner : str
+        A learner name.
+
+    Returns
+    -------
+    bool
+    """
     return learner == "dad" or learner.startswith("dad-")
 
 
@@ -109,6 +150,7 @@ class FieldResult:
 
     @property
     def verdict(self) -> str:
+        """The comparison in words: ``DaD better``, ``<learner> better``, ``tie`` or not tested."""
         if self.dad is None or self.field is None:
             return "—"
         if self.test is None or not self.test.tested:
@@ -124,8 +166,18 @@ def _lowest(cands: list[Row]) -> Row | None:
 
 
 def field_results(rows: list[Row]) -> list[FieldResult]:
-    """Per task (in order): the best entry, the best DaD entry, the best other learner's,
-    and the paired test between the last two.
+    """Per task: the best entry, the best DaD entry, the best other learner's, and their test.
+
+    The paired test is between the last two; tasks in row order.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked rows (:func:`rank_rows`).
+
+    Returns
+    -------
+    list of FieldResult
     """
     by_task: dict[str, list[Row]] = defaultdict(list)
     for r in rows:

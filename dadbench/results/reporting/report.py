@@ -69,7 +69,21 @@ from dadbench.tasks.ids import task_name
 
 
 def provenance(command: str | None, records: list[RunRecord], runs_dir: str | Path) -> dict:
-    """Who made the leaderboard: command, versions, machine, commits."""
+    """Who made the leaderboard: command, versions, machine, commits.
+
+    Parameters
+    ----------
+    command : str or None
+        The command line.
+    records : list of RunRecord
+        The records shown.
+    runs_dir : str or Path
+        Their folder.
+
+    Returns
+    -------
+    dict
+    """
     vers = package_versions()
     try:
         vers["matplotlib"] = metadata.version("matplotlib")
@@ -146,10 +160,31 @@ def _controlled_blocks(rows: list[Row], by: dict) -> list[Block]:
 def board_blocks(rows: list[Row], prov: dict, *, figures: list[dict] | None = None,
                  records: list[RunRecord] | None = None, dropped: int = 0,
                  confidence: float = CONFIDENCE) -> list[Block]:
-    """Every section of the leaderboard, in order, as blocks (:mod:`dadbench.results.reporting.doc`):
-    the overview, the best per task, DaD against the field, the paper's tables, the
+    """Every section of the leaderboard, in order, as blocks.
+
+    The overview, the best per task, DaD against the field, the paper's tables, the
     controlled tasks, the results per task, the per-channel errors, the figures, control
-    and shift (from ``records``), then definitions and provenance.
+    and shift (from ``records``), then definitions and provenance
+    (:mod:`dadbench.results.reporting.doc` blocks).
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked leaderboard rows.
+    prov : dict
+        :func:`provenance`.
+    figures : list of dict, optional
+        :func:`~dadbench.results.reporting.figures.make_figures`' entries.
+    records : list of RunRecord, optional
+        The records, for the control and shift section.
+    dropped : int
+        Records of an older task spec, left out.
+    confidence : float
+        The intervals' confidence level.
+
+    Returns
+    -------
+    list of Block
     """
     out = _intro(rows, prov)
     if not rows:
@@ -178,7 +213,27 @@ def board_blocks(rows: list[Row], prov: dict, *, figures: list[dict] | None = No
 def render_markdown(rows: list[Row], prov: dict, *, figures: list[dict] | None = None,
                     records: list[RunRecord] | None = None, dropped: int = 0,
                     confidence: float = CONFIDENCE) -> str:
-    """The leaderboard as Markdown (:func:`board_blocks`)."""
+    """The leaderboard as Markdown (:func:`board_blocks`).
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked leaderboard rows.
+    prov : dict
+        :func:`provenance`.
+    figures : list of dict, optional
+        :func:`~dadbench.results.reporting.figures.make_figures`' entries.
+    records : list of RunRecord, optional
+        The records, for the control and shift section.
+    dropped : int
+        Records of an older task spec, left out.
+    confidence : float
+        The intervals' confidence level.
+
+    Returns
+    -------
+    str
+    """
     blocks = board_blocks(rows, prov, figures=figures, records=records, dropped=dropped,
                           confidence=confidence)
     head, rest = markdown(blocks[:1]), markdown(blocks[1:])
@@ -195,8 +250,16 @@ CSV_COLUMNS = ["task", "domain", "learner", "base", "base_full", "config", "name
 
 
 def render_csv(rows: list[Row]) -> str:
-    """One line per row (:meth:`Row.as_dict`); dicts and lists as JSON, missing numbers
-    empty.
+    """One line per row (:meth:`Row.as_dict`); dicts and lists as JSON, missing numbers empty.
+
+    Parameters
+    ----------
+    rows : list of Row
+        Ranked leaderboard rows.
+
+    Returns
+    -------
+    str
     """
     buf = io.StringIO()
     wr = csv.writer(buf, lineterminator="\n")
@@ -222,11 +285,25 @@ def write_leaderboard(runs_dir: str | Path = RUNS_DIR, out_dir: str | Path = RES
                       figures: bool = True, progress=None) -> dict[str, Any]:
     """Aggregate ``runs_dir`` into ``out_dir``/leaderboard.md, .csv, .html and figures/.
 
+    Parameters
+    ----------
+    runs_dir : str or Path
+        The run records' folder.
+    out_dir : str or Path
+        Where the leaderboard's files go.
+    command : str, optional
+        The command line, for the provenance.
+    figures : bool
+        Also draw the PNG figures.
+    progress : optional
+        A progress reporter (:mod:`dadbench.progress`).
+
     Returns
     -------
-    dict with ``markdown``, ``csv``, ``html`` (paths), ``figures`` (list), ``rows`` (the
-    :class:`~dadbench.results.reporting.rows.Row` s), ``records`` and ``dropped`` (records of an
-    older task spec, left out).
+    dict
+        ``markdown``, ``csv``, ``html`` (paths), ``figures`` (list), ``rows`` (the
+        :class:`~dadbench.results.reporting.rows.Row` s), ``records`` and ``dropped``
+        (records of an older task spec, left out).
 
     Raises
     ------
@@ -266,7 +343,17 @@ RUN_COLUMNS = [("task", "task", ""), ("learner", "learner", ""), ("base", "base"
 
 
 def summary_row(record: RunRecord) -> dict:
-    """The short table row of one run (``dadbench run --json`` prints it)."""
+    """The short table row of one run (``dadbench run --json`` prints it).
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record.
+
+    Returns
+    -------
+    dict
+    """
     c, test = record["config"], test_metrics(record)
     return {"task": c["task_id"], "learner": c["learner"], "base": c["base"], "seed": c["seed"],
             "test_nrmse_pct": test["nrmse_pct"],
@@ -277,7 +364,19 @@ def summary_row(record: RunRecord) -> dict:
 
 
 def format_table(rows: list[dict], cols: list[tuple[str, str, str]]) -> str:
-    """Plain-text columns: a heading line, dashes, one line per row."""
+    """Plain-text columns: a heading line, dashes, one line per row.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The rows.
+    cols : list of tuple
+        ``(key, heading, format spec)`` per column (``""``: ``str``).
+
+    Returns
+    -------
+    str
+    """
     head = [c[1] for c in cols]
     body = [[format(r[k], f) if f else str(r[k]) for k, _, f in cols] for r in rows]
     widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
@@ -288,7 +387,17 @@ def format_table(rows: list[dict], cols: list[tuple[str, str, str]]) -> str:
 
 
 def run_summary(record: RunRecord) -> str:
-    """What ``dadbench run`` prints: the summary table, what was scored, the record."""
+    """What ``dadbench run`` prints: the summary table, what was scored, the record.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record.
+
+    Returns
+    -------
+    str
+    """
     row = summary_row(record)
     return "\n".join([
         format_table([row], RUN_COLUMNS),

@@ -1,8 +1,8 @@
 """The leaderboard's rows: one typed :class:`Row` per task x learner x base x settings.
 
 Computed once from the run records (:func:`build_rows`) and shared by the Markdown, the
-CSV (:mod:`dadbench.results.reporting.report`) and the page (:mod:`dadbench.results.reporting.html`). A row
-holds
+CSV (:mod:`dadbench.results.reporting.report`) and the page
+(:mod:`dadbench.results.reporting.html`). A row holds
 
 * the per-seed test errors (normalized multi-step RMSE in %), keyed by seed, with their
   mean and 95 % Student-t interval (:func:`~dadbench.results.reporting.stats.t_interval`);
@@ -58,8 +58,9 @@ _ORDER = {"single-step": 0, "dad": 1}
 
 @dataclass(frozen=True)
 class Row:
-    """One leaderboard row (see the module docstring). Per-seed values are dicts keyed
-    by seed; ``records`` maps each seed to its record file.
+    """One leaderboard row (see the module docstring).
+
+    Per-seed values are dicts keyed by seed; ``records`` maps each seed to its record file.
     """
 
     task: str
@@ -109,10 +110,12 @@ class Row:
 
     @property
     def seeds(self) -> list[int]:
+        """The seeds with a test error, in order."""
         return sorted(self.values)
 
     @property
     def n_seeds(self) -> int:
+        """How many seeds the row has."""
         return len(self.values)
 
     @property
@@ -127,25 +130,34 @@ class Row:
 
     @property
     def single_step(self) -> float:
+        """The mean over seeds of the paired single-step baseline's test error."""
         return float(np.mean(list(self.baseline.values())))
 
     @property
     def score(self) -> dict[int, float]:
-        """The per-seed errors the task is ranked on: the shifted split's on a shifted
-        task, else the test errors.
+        """The per-seed errors the task is ranked on.
+
+        The shifted split's on a shifted task, else the test errors.
         """
         return self.shift if self.domain == "shifted" else self.values
 
     @property
     def score_mean(self) -> float:
+        """The mean of :attr:`score`."""
         return self.shift_mean if self.domain == "shifted" else self.mean
 
     @property
     def score_half(self) -> float:
+        """The interval half-width of :attr:`score`."""
         return self.shift_half if self.domain == "shifted" else self.half
 
     def as_dict(self) -> dict:
-        """The row under the keys of the CSV (and of the earlier dict rows)."""
+        """The row under the keys of the CSV (and of the earlier dict rows).
+
+        Returns
+        -------
+        dict
+        """
         return {
             "task": self.task, "domain": self.domain, "learner": self.learner,
             "base": self.base, "base_full": self.base_full, "config": self.config,
@@ -178,12 +190,32 @@ class Row:
 # pairing with single-step
 # --------------------------------------------------------------------------------------
 def settings_key(config: dict) -> str:
-    """Hash of a config without its seed: records that differ only in the seed share it."""
+    """Hash of a config without its seed: records that differ only in the seed share it.
+
+    Parameters
+    ----------
+    config : dict
+        A record's configuration.
+
+    Returns
+    -------
+    str
+    """
     return config_hash({k: v for k, v in config.items() if k != "seed"})[:8]
 
 
 def pair_key(config: dict) -> str:
-    """What a single-step record must share with a record to be its paired baseline."""
+    """What a single-step record must share with a record to be its paired baseline.
+
+    Parameters
+    ----------
+    config : dict
+        A record's configuration.
+
+    Returns
+    -------
+    str
+    """
     keep = ("task_id", "spec_hash", "base", "base_params", "seed", "trajectories",
             "dataset_hash")
     return json.dumps({k: config.get(k) for k in keep}, sort_keys=True, default=str)
@@ -196,6 +228,18 @@ def paired_baseline(record: dict, ss_index: dict[str, dict]) -> tuple[float, str
     seed and trajectory count, when one exists and its dataset hash matches: then every
     learner is measured against the same baseline. Otherwise the record's own baseline
     (DaD's iterate 0, or a separate single-step fit on the same dataset).
+
+    Parameters
+    ----------
+    record : dict
+        A run record.
+    ss_index : dict
+        The single-step records by :func:`pair_key`.
+
+    Returns
+    -------
+    tuple
+        ``(error in %, source)``.
     """
     ss = ss_index.get(pair_key(record["config"]))
     if ss is not None and ss.get("dataset", {}).get("hash") == record.get("dataset", {}).get(
@@ -209,8 +253,9 @@ def paired_baseline(record: dict, ss_index: dict[str, dict]) -> tuple[float, str
 # --------------------------------------------------------------------------------------
 @cache
 def _defaults(learner: str, base: str) -> tuple[str, str]:
-    """The learner and base parameters of the default grid that runs ``learner`` over
-    ``base`` (JSON, for the cache), ``{}`` for a pair no default grid runs.
+    """The learner and base parameters of the default grid that runs ``learner`` over ``base``.
+
+    As JSON, for the cache; ``{}`` for a pair no default grid runs.
     """
     try:
         names = set(get_learner_class(learner)._get_param_names())
@@ -247,10 +292,23 @@ def _diff(have: dict, want: dict, resolved: dict, prefix: str = "") -> list[str]
 
 
 def config_label(config: dict, *, with_k: bool = True) -> str:
-    """The parameters in which ``config`` differs from its learner's default grid
-    (:func:`dadbench.results.grids.default_grids`), ``"k=N"`` first when it ran another
-    number of trajectories than the task's default (and ``with_k``: the leaderboard names
-    k only on a task whose rows differ in it); ``""`` at the default.
+    """The parameters in which ``config`` differs from its learner's default grid.
+
+    The default grid is :func:`dadbench.results.grids.default_grids`'s. ``"k=N"`` comes
+    first when the run had another number of trajectories than the task's default (and
+    ``with_k``: the leaderboard names k only on a task whose rows differ in it).
+
+    Parameters
+    ----------
+    config : dict
+        A record's configuration.
+    with_k : bool
+        Name a non-default trajectory count.
+
+    Returns
+    -------
+    str
+        ``""`` at the default.
     """
     dl, db = (json.loads(s) for s in _defaults(config["learner"], config["base"]))
     lp, bp = config.get("learner_params") or {}, config.get("base_params") or {}
@@ -278,8 +336,9 @@ def _flat(config: dict) -> dict[str, str]:
 
 
 def _distinct_labels(configs: dict[str, dict], with_k: bool) -> dict[str, str]:
-    """Settings key -> label, made distinct among one (task, learner, base)'s variants by
-    the keys in which same-labelled variants differ.
+    """Settings key -> label, made distinct among one (task, learner, base)'s variants.
+
+    Same-labelled variants get the keys in which they differ.
     """
     labels = {s: config_label(c, with_k=with_k) for s, c in configs.items()}
     by_label = defaultdict(list)
@@ -358,8 +417,10 @@ def _row(tid: str, domain: str, by_seed: dict[int, dict], skey: str, label: str,
 
 
 def _mark_repeats(rows: list[Row]) -> list[Row]:
-    """A shifted task's row whose test errors are another task's row's (the same
-    learner, base and configuration, seed by seed) says so (``repeats``).
+    """Mark a shifted task's row that repeats another task's row (``repeats``).
+
+    Its test errors are the other row's: the same learner, base and configuration, seed
+    by seed.
     """
     index = {(r.entry, tuple(sorted(r.values.items()))): r.task for r in rows
              if r.domain != "shifted"}
@@ -375,9 +436,20 @@ def build_rows(records: list[RunRecord], *, confidence: float = CONFIDENCE) -> l
     """Group records by task x learner x base x settings and summarize over seeds.
 
     One :class:`Row` per group, sorted by task, then the paper's base (RFF) first, then
-    learner (single-step, dad, the others by name), base and configuration; ranks are
-    are set afterwards (:func:`dadbench.results.reporting.ranking.rank_rows`). When a seed has several records
-    (it cannot after a sweep: one file per cell) the newest is used.
+    learner (single-step, dad, the others by name), base and configuration; ranks are set
+    afterwards (:func:`dadbench.results.reporting.ranking.rank_rows`). When a seed has
+    several records (it cannot after a sweep: one file per cell) the newest is used.
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records (:func:`~dadbench.results.records.load_records`).
+    confidence : float
+        The intervals' confidence level.
+
+    Returns
+    -------
+    list of Row
     """
     groups: dict[tuple, dict[int, dict]] = defaultdict(dict)
     for r in records:

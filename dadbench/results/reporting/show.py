@@ -19,14 +19,39 @@ from dadbench.results.reporting.report import run_summary
 
 
 def load_shown_record(path: str | Path) -> dict:
-    """The record at ``path``, checked (its version first, then every field this reads):
-    a missing, torn, foreign, future or defective file is one clear error.
+    """The record at ``path``, checked: its version first, then every field this reads.
+
+    A missing, torn, foreign, future or defective file is one clear error.
+
+    Parameters
+    ----------
+    path : str or Path
+        The record file.
+
+    Returns
+    -------
+    dict
+
+    Raises
+    ------
+    DadbenchError
+        The file is no readable run record.
     """
     return checked_record(path)
 
 
 def format_record(rec: dict) -> str:
-    """The run's table (as ``dadbench run`` prints it), then what defines and scores it."""
+    """The run's table (as ``dadbench run`` prints it), then what defines and scores it.
+
+    Parameters
+    ----------
+    rec : dict
+        A checked record (:func:`load_shown_record`).
+
+    Returns
+    -------
+    str
+    """
     c, test = config_of(rec), test_metrics(rec)
     lrn, ds, tm = learner_info(rec), dataset_info(rec), timings_of(rec)
     lines = [run_summary(rec), ""]

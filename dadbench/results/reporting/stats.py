@@ -29,9 +29,17 @@ def t_interval(values, confidence: float = CONFIDENCE) -> dict[str, float]:
     ``mean ± t_{(1+c)/2, n-1} · s / √n`` with ``s`` the sample standard deviation
     (``ddof=1``). With one value the interval is undefined (NaN bounds).
 
+    Parameters
+    ----------
+    values : array_like
+        The values (one per seed).
+    confidence : float
+        The confidence level ``c``.
+
     Returns
     -------
-    dict with ``mean``, ``lo``, ``hi``, ``half`` (half-width) and ``n``.
+    dict
+        ``mean``, ``lo``, ``hi``, ``half`` (half-width) and ``n``.
     """
     x = np.asarray([v for v in values if v is not None], dtype=np.float64)
     n = int(x.size)
@@ -60,10 +68,21 @@ class Paired:
 
     @property
     def tested(self) -> bool:
+        """Whether there was a test: two or more common seeds and a finite p-value."""
         return self.n >= 2 and math.isfinite(self.p)
 
     def separable(self, alpha: float = ALPHA) -> bool:
-        """Whether the test tells the two apart (``p < alpha``)."""
+        """Whether the test tells the two apart (``p < alpha``).
+
+        Parameters
+        ----------
+        alpha : float
+            The test's level.
+
+        Returns
+        -------
+        bool
+        """
         return self.tested and self.p < alpha
 
 
@@ -72,9 +91,22 @@ def paired_test(a: dict[int, float], b: dict[int, float], *,
     """Paired t-test of per-seed errors ``a`` against ``b`` (seed -> value).
 
     Only seeds in both (and, with ``same``, those whose datasets match: ``same[seed]``)
-    are paired. When every difference is equal the t statistic is undefined; then
-    ``p`` is 1 for a zero difference (the same numbers) and 0 otherwise (a constant,
-    non-zero difference).
+    are paired. When every difference is equal the t statistic is undefined; then ``p`` is
+    1 for a zero difference (the same numbers) and 0 otherwise (a constant, non-zero
+    difference).
+
+    Parameters
+    ----------
+    a : dict of int to float
+        One entry's errors by seed.
+    b : dict of int to float
+        The other entry's.
+    same : dict of int to bool, optional
+        Whether each seed's two datasets are the same.
+
+    Returns
+    -------
+    Paired
     """
     seeds = sorted(s for s in a if s in b and (same is None or same.get(s, False)))
     d = np.array([a[s] - b[s] for s in seeds], dtype=np.float64)

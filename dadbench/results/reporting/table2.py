@@ -40,8 +40,19 @@ def _px(r, key: str = "pixel_rmse") -> str:
 
 
 def table2_blocks(by: dict, tasks: list[str]) -> list[Block]:
-    """The section; ``by`` maps (task id, learner) to the RFF row at its default
-    configuration, ``tasks`` the task ids with records (the video scenes are kept).
+    """The section beside the paper's Table 2 (the video scenes are kept).
+
+    Parameters
+    ----------
+    by : dict
+        ``(task id, learner) ->`` the RFF row at its default configuration (a
+        :class:`~dadbench.results.reporting.rows.Row`).
+    tasks : list of str
+        The task ids with records.
+
+    Returns
+    -------
+    list of Block
     """
     tasks = [t for t in tasks if task_name(t) in PAPER_TABLE2]
     if not tasks:
@@ -70,5 +81,18 @@ def table2_blocks(by: dict, tasks: list[str]) -> list[Block]:
 
 
 def table2_section(by: dict, tasks: list[str]) -> str:
-    """:func:`table2_blocks` as Markdown (empty without video scenes)."""
+    """:func:`table2_blocks` as Markdown (empty without video scenes).
+
+    Parameters
+    ----------
+    by : dict
+        ``(task id, learner) ->`` the RFF row at its default configuration (a
+        :class:`~dadbench.results.reporting.rows.Row`).
+    tasks : list of str
+        The task ids with records.
+
+    Returns
+    -------
+    str
+    """
     return markdown(table2_blocks(by, tasks))

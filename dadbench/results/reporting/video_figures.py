@@ -79,7 +79,22 @@ def _frame(ax, img, title: str | None = None, ylabel: str | None = None) -> None
 
 
 def fig3_frames(task_id: str, recs: list[dict], path: Path) -> Path | None:
-    """Write the figure for a video task (``None`` for other tasks or without records)."""
+    """Write the Fig. 3 analogue for a video task: true and predicted frames.
+
+    Parameters
+    ----------
+    task_id : str
+        The task.
+    recs : list of dict
+        The task's records.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path or None
+        ``None`` for other tasks or without records.
+    """
     dad = _dad_records(recs)
     if not dad:
         return None
@@ -104,11 +119,21 @@ def fig3_frames(task_id: str, recs: list[dict], path: Path) -> Path | None:
 
 
 def fig6_curves(recs: list[dict]) -> tuple[dict[str, np.ndarray], str]:
-    """The Fig. 6 curves of ``dad`` records: label (truth, single-step, DaD) -> (T,) mean
-    distance from the mean frame, averaged over seeds, and what was averaged (text).
+    """The Fig. 6 curves of ``dad`` records, averaged over seeds.
 
     A record's ``video.mean_distance`` (all its test windows) when every record has one,
     else :func:`~dadbench.data.video.mean_distance` of each record's example window.
+
+    Parameters
+    ----------
+    recs : list of dict
+        A video task's ``dad`` records.
+
+    Returns
+    -------
+    tuple
+        ``(curves, what)``: label (truth, single-step, DaD) -> (T,) mean distance from
+        the mean frame, and what was averaged (text).
     """
     seeds = len(recs)
     if all((r.get("video") or {}).get("mean_distance") for r in recs):
@@ -125,7 +150,22 @@ def fig6_curves(recs: list[dict]) -> tuple[dict[str, np.ndarray], str]:
 
 
 def fig6_mean_distance(task_id: str, recs: list[dict], path: Path) -> Path | None:
-    """Write the Fig. 6 analogue of a video task (``None`` for other tasks, no records)."""
+    """Write the Fig. 6 analogue of a video task: distance from the mean frame.
+
+    Parameters
+    ----------
+    task_id : str
+        The task.
+    recs : list of dict
+        The task's records.
+    path : Path
+        The PNG to write.
+
+    Returns
+    -------
+    Path or None
+        ``None`` for other tasks or without records.
+    """
     dad = _dad_records(recs)
     if not dad:
         return None
