@@ -29,10 +29,8 @@ TREE_BASE = "sklearn.ensemble:ExtraTreesRegressor"
 TREE_BASE_PARAMS: dict[str, Any] = {"n_estimators": 30, "min_samples_leaf": 3, "n_jobs": 1}
 #: Learner parameters for the tree grid (applied only to learners that take them): DaD
 #: refits on at most 50k aggregate rows, and refits 6 of its 30 trees an iteration
-#: (``refresh``, :func:`dadbench.learners.aggregate.refit`). Measured against a full refit
-#: (5 tasks x 5 seeds, ``results/bench/tree_refresh20.md``): 1.6-4.2x faster cells, test
-#: error -2.4 to +2.2 points, every interval containing 0; refresh 0.34 and a 20k cap in
-#: ``tree_refresh34.md`` and ``tree_aggregate_cap.md`` (the cap: up to +14.9 points).
+#: (``refresh``, :func:`dadbench.learners.aggregate.refit`). What they cost and change
+#: against a full refit, measured: ``docs/measured.md``.
 TREE_LEARNER_PARAMS: dict[str, Any] = {"max_aggregate": 50_000, "refresh": 0.2}
 #: The field's base regressors the default sweep runs single-step and DaD over.
 PEER_BASES = ("sindy", "ensemble")
