@@ -9,7 +9,9 @@ stages before it (``tests/test_architecture.py`` checks this)::
     model/     the learned model: base regressors, tuning, the batched rollout, metrics
     learners/  single-step, DaD, lagged-error, BPTT and their registry
     control/   a learned model as a controller in the true system: costs, MPC, LQR
-    results/   one run (its config, its scorers), run records, sweeps, the leaderboard
+    results/   run records and sweep grids, shared by its two halves:
+      running/    one run (its config, its scorers), sweeps, executors
+      reporting/  the leaderboard: rows, ranks, Markdown, CSV, HTML, figures
     api        ``dadbench.evaluate``: score your own regressor, learner or f(x, u)
     viz/       rerun recordings;  envs/  Gymnasium envs;  cli  the command line
 
