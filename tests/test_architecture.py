@@ -485,3 +485,24 @@ def test_the_stub_check_sees_one():
            "    def fine(self):\n        return self.x + 1\n")
     assert [s.split(" ")[0] for s in kind_stubs(src, {"V"})] == [
         "V.controller", "V.observe", "V.noise"]
+
+
+def _layout_texts() -> dict[str, str]:
+    root = PKG.parent
+    readme = (root / "README.md").read_text(encoding="utf-8")
+    layout = next(p for p in readme.split("\n\n") if p.startswith("The package layout"))
+    return {"the package docstring": ast.get_docstring(ast.parse(
+                (PKG / "__init__.py").read_text(encoding="utf-8"))) or "",
+            "the README's layout paragraph": layout,
+            "docs/architecture.md": (root / "docs" / "architecture.md").read_text(
+                encoding="utf-8")}
+
+
+@pytest.mark.parametrize("where", sorted(_layout_texts()))
+def test_the_layouts_name_every_subpackage(where):
+    """Each layout a reader starts from names every subpackage (``control/``,
+    ``results/running/``, ...), so a new one cannot be left out of them."""
+    subs = sorted(p.parent.name for p in PKG.rglob("__init__.py") if p.parent != PKG)
+    text = _layout_texts()[where]
+    missing = [s for s in subs if f"{s}/" not in text]
+    assert not missing, f"{where} does not name {', '.join(s + '/' for s in missing)}"
