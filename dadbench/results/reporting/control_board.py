@@ -63,7 +63,17 @@ def _pm(values, fmt=".2f") -> str:
 
 
 def summary_lines(record: RunRecord) -> list[str]:
-    """The lines ``dadbench run`` adds for a shifted split and a control score."""
+    """The lines ``dadbench run`` adds for a shifted split and a control score.
+
+    Parameters
+    ----------
+    record : RunRecord
+        A run record.
+
+    Returns
+    -------
+    list of str
+    """
     out = []
     s = shift_metrics(record)
     if s is not None:
@@ -83,9 +93,21 @@ def summary_lines(record: RunRecord) -> list[str]:
 
 
 def control_points(records: list[RunRecord]) -> dict[str, list[dict]]:
-    """task -> one point per record with a control score: learner, base, ``name``
-    (``learner (base)``), seed, error, ratio (:func:`~dadbench.results.reporting.control_rank.cost_ratio`,
-    ``score``) and the normalised score (``normalised``)."""
+    """One point per record with a control score, per task.
+
+    Each point has the learner, base, ``name`` (``learner (base)``), seed, error, ratio
+    (:func:`~dadbench.results.reporting.control_rank.cost_ratio`, ``score``) and the
+    normalised score (``normalised``).
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records.
+
+    Returns
+    -------
+    dict of str to list of dict
+    """
     out: dict[str, list[dict]] = defaultdict(list)
     for r in records:
         c = control_result(r)
@@ -101,7 +123,17 @@ def control_points(records: list[RunRecord]) -> dict[str, list[dict]]:
 
 
 def mismatch_paragraph(points: dict[str, list[dict]]) -> str:
-    """Per task, from the numbers: did lower multi-step error go with better control?"""
+    """Per task, from the numbers: whether lower multi-step error went with better control.
+
+    Parameters
+    ----------
+    points : dict of str to list of dict
+        :func:`control_points`.
+
+    Returns
+    -------
+    str
+    """
     parts = []
     for tid, pts in sorted(points.items()):
         if len(pts) < 3:
@@ -165,10 +197,22 @@ def _entry_row(e: ControlEntry, with_shift: bool) -> TRow:
 def control_blocks(records: list[RunRecord], *, shift: bool = True) -> list[Block]:
     """The section (empty when no record has a shifted split or a control score).
 
-    ``shift=False`` leaves out the records that have a shifted split but no control
-    score (the leaderboard shows those in its overview and per-task tables). Per task,
-    the entries are ranked by :data:`~dadbench.results.reporting.control_rank.RATIO` and followed by
-    their separation paragraph."""
+    Per task, the entries are ranked by
+    :data:`~dadbench.results.reporting.control_rank.RATIO` and followed by their
+    separation paragraph.
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records.
+    shift : bool
+        ``False`` leaves out the records that have a shifted split but no control score
+        (the leaderboard shows those in its overview and per-task tables).
+
+    Returns
+    -------
+    list of Block
+    """
     chosen = [r for r in records
               if (shift and shift_metrics(r) is not None) or control_result(r) is not None]
     if not chosen:
@@ -209,13 +253,35 @@ def control_blocks(records: list[RunRecord], *, shift: bool = True) -> list[Bloc
 
 
 def control_section(records: list[RunRecord]) -> str:
-    """:func:`control_blocks` as Markdown ("" without shifted splits or control scores)."""
+    """:func:`control_blocks` as Markdown ("" without shifted splits or control scores).
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records.
+
+    Returns
+    -------
+    str
+    """
     return markdown(control_blocks(records))
 
 
 def mismatch_figure(records: list[RunRecord], out_dir: str | Path) -> list[dict]:
-    """The objective-mismatch figure (one panel per task with control scores), as a
-    leaderboard figure entry (``[]`` without control scores)."""
+    """The objective-mismatch figure: one panel per task with control scores.
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records.
+    out_dir : str or Path
+        The figures folder.
+
+    Returns
+    -------
+    list of dict
+        One leaderboard figure entry (``[]`` without control scores).
+    """
     points = control_points(records)
     if not points:
         return []

@@ -1,5 +1,7 @@
-"""The control section's ranking score: the cost ratio ``J_oracle / J_model`` per seed, its
-interval over seeds, the tie-aware rank, and which pairs a paired test separates.
+"""The control section's ranking score: the cost ratio ``J_oracle / J_model`` per seed.
+
+Also its interval over seeds, the tie-aware rank, and which pairs a paired test
+separates.
 
 Why this score and not the normalised ``(J_model - J_floor) / (J_oracle - J_floor)``: on
 ``helicopter-inputs-v0`` the floor's cost (the hover trim held open loop, ~3e5) is three
@@ -18,13 +20,13 @@ separates them (``results/control_separation.md``, ``docs/control.md``).
   J_oracle = 0`` is 1.
 * :func:`control_entries`: the records grouped per task x learner x base (x settings),
   one :class:`ControlEntry` each, with the per-seed ratios, their mean and 95 % Student-t
-  interval (:func:`~dadbench.results.reporting.stats.t_interval`) and the overview's tie-aware rank
-  (:func:`~dadbench.results.reporting.ranking.rank_rows`, applied to the negated ratio: higher is
-  better), so a rank here means what it means in the overview.
+  interval (:func:`~dadbench.results.reporting.stats.t_interval`) and the overview's
+  tie-aware rank (:func:`~dadbench.results.reporting.ranking.rank_rows`, applied to the
+  negated ratio: higher is better), so a rank here means what it means in the overview.
 * :func:`pair_tests` / :func:`separation_paragraph`: every pair of a task's entries under
   the overview's paired t-test over the seeds they share on the same datasets
-  (:func:`~dadbench.results.reporting.ranking.compare`), and one generated sentence per task saying
-  which pairs it separates and which it cannot.
+  (:func:`~dadbench.results.reporting.ranking.compare`), and one generated sentence per
+  task saying which pairs it separates and which it cannot.
 
 ``benchmarks/control_separation.py`` uses the same ratio, interval and test.
 """
@@ -51,7 +53,17 @@ PARAGRAPH_START = "Control ranking on "
 
 
 def as_cost(v) -> float:
-    """A stored cost as a float: ``None`` (a NaN written to JSON) is NaN, ``"inf"`` inf."""
+    """A stored cost as a float: ``None`` (a NaN written to JSON) is NaN, ``"inf"`` inf.
+
+    Parameters
+    ----------
+    v : float or str or None
+        The stored cost.
+
+    Returns
+    -------
+    float
+    """
     if v is None:
         return math.nan
     try:
@@ -61,8 +73,20 @@ def as_cost(v) -> float:
 
 
 def cost_ratio(control: dict) -> float:
-    """``J_oracle / J_model`` of one control part (see the module docstring for the
-    diverged and undefined cases)."""
+    """``J_oracle / J_model`` of one control part.
+
+    See the module docstring for the diverged and undefined cases.
+
+    Parameters
+    ----------
+    control : dict
+        A record's control part.
+
+    Returns
+    -------
+    float
+        0 for a diverged controller, NaN where undefined.
+    """
     if "cost_model" not in control:  # no evaluation to rank, not a diverged one
         return math.nan
     j_model, j_oracle = as_cost(control["cost_model"]), as_cost(control.get("cost_oracle"))
@@ -76,7 +100,17 @@ def cost_ratio(control: dict) -> float:
 
 
 def fmt_ratio(v: float) -> str:
-    """A ratio for reading: 4 significant digits (``0.9955``, ``2.872e-05``)."""
+    """A ratio for reading: 4 significant digits (``0.9955``, ``2.872e-05``).
+
+    Parameters
+    ----------
+    v : float
+        The ratio.
+
+    Returns
+    -------
+    str
+    """
     return "—" if v is None or not math.isfinite(v) else format(v, ".4g")
 
 
@@ -116,10 +150,12 @@ class ControlEntry:
     # what ranking.rank_rows / compare read: a lower-is-better score per seed
     @property
     def score(self) -> dict[int, float]:
+        """The per-seed values the rank is computed on: the negated ratios (lower is better)."""
         return {s: -v for s, v in self.ratio.items()}
 
     @property
     def score_mean(self) -> float:
+        """The mean of :attr:`score`."""
         return -self.mean
 
 
@@ -148,12 +184,22 @@ def _entry(task: str, by_seed: dict[int, RunRecord], config: str) -> ControlEntr
 
 
 def control_entries(records: list[RunRecord]) -> dict[str, list[ControlEntry]]:
-    """task -> its entries, best first (rank, then mean ratio; unranked entries last).
+    """Task -> its entries, best first (rank, then mean ratio; unranked entries last).
 
     Records are grouped by task, learner, base and settings (the config without its seed;
     a learner with several settings on a task is named by what differs from its default
     grid); a seed with several records keeps the newest. Entries whose records have no
-    control part keep an empty ``ratio`` and no rank."""
+    control part keep an empty ``ratio`` and no rank.
+
+    Parameters
+    ----------
+    records : list of RunRecord
+        Run records.
+
+    Returns
+    -------
+    dict of str to list of ControlEntry
+    """
     groups: dict[tuple, dict[int, RunRecord]] = defaultdict(dict)
     for r in records:
         c = r["config"]
@@ -177,9 +223,20 @@ def control_entries(records: list[RunRecord]) -> dict[str, list[ControlEntry]]:
 
 
 def pair_tests(entries: list[ControlEntry]) -> list[tuple[ControlEntry, ControlEntry, Paired]]:
-    """Every pair of entries with ratios, ``(a, b, test)`` with ``a`` ranked above ``b``;
+    """Every pair of entries with ratios, ``(a, b, test)`` with ``a`` ranked above ``b``.
+
     ``test.diff`` is ``b``'s mean ratio minus ``a``'s over their common seeds (negative:
-    ``a`` is the better controller)."""
+    ``a`` is the better controller).
+
+    Parameters
+    ----------
+    entries : list of ControlEntry
+        One task's entries (:func:`control_entries`).
+
+    Returns
+    -------
+    list of tuple
+    """
     have = [e for e in entries if e.ratio]
     return [(a, b, compare(a, b)) for a, b in itertools.combinations(have, 2)]
 
@@ -197,8 +254,22 @@ def _grouped(pairs, word: str) -> str:
 
 
 def separation_paragraph(task: str, entries: list[ControlEntry]) -> str:
-    """One paragraph: the task's entries in rank order with their ratio, and which pairs
-    the paired t-test over seeds separates (or cannot)."""
+    """One paragraph: the task's entries in rank order, and the pairs the test separates.
+
+    Each entry with its ratio; which pairs the paired t-test over seeds separates (or
+    cannot).
+
+    Parameters
+    ----------
+    task : str
+        The task id.
+    entries : list of ControlEntry
+        One task's entries (:func:`control_entries`).
+
+    Returns
+    -------
+    str
+    """
     have = [e for e in entries if e.ratio]
     if not have:
         return f"{PARAGRAPH_START}{task}: no record has a control score."
