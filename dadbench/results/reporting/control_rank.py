@@ -48,7 +48,7 @@ __all__ = ["PARAGRAPH_START", "RATIO", "ControlEntry", "as_cost", "control_entri
 
 #: The ranking score's name, as the tables head it.
 RATIO = "J_oracle/J_model"
-#: Each paragraph starts with this (``benchmarks/update_readme.py`` copies those lines).
+#: Each paragraph starts with this (``tools/update_readme.py`` copies those lines).
 PARAGRAPH_START = "Control ranking on "
 
 
