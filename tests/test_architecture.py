@@ -506,3 +506,14 @@ def test_the_layouts_name_every_subpackage(where):
     text = _layout_texts()[where]
     missing = [s for s in subs if f"{s}/" not in text]
     assert not missing, f"{where} does not name {', '.join(s + '/' for s in missing)}"
+
+
+@pytest.mark.parametrize("folder", SCRIPT_DIRS)
+def test_each_script_folder_lists_its_scripts(folder):
+    """``benchmarks/README.md`` and ``tools/README.md`` name every script beside them."""
+    here = PKG.parent / folder
+    listed = (here / "README.md").read_text(encoding="utf-8")
+    scripts = sorted(p.name for p in here.iterdir()
+                     if p.suffix in {".py", ".sh", ".cjs"} and p.name != "__init__.py")
+    missing = [s for s in scripts if f"`{s}`" not in listed]
+    assert scripts and not missing, f"{folder}/README.md does not list {', '.join(missing)}"
