@@ -144,7 +144,9 @@ def test_dad_over_an_ensemble_of_rff_adds_rows_incrementally(pend):
 def test_dad_over_an_ensemble_of_sindy_refits(pend):
     pytest.importorskip("pysindy")
     train, val = pend
-    bp = {"base": "sindy", "base_params": {"degree": 2, "threshold": 1e-3}, "n_members": 2}
+    # the plain solver refits (the default Gram solver is incremental, as rff is)
+    bp = {"base": "sindy", "base_params": {"degree": 2, "threshold": 1e-3, "solver": "pysindy"},
+          "n_members": 2}
     dad = DaD(base="ensemble", base_params=bp, iterations=1, variants=None,
               random_state=0).fit(train, val)
     assert dad.history_[1]["pairs_seen"] > dad.history_[0]["added"]

@@ -61,21 +61,33 @@ def _direct(X, Y, *, degree=2, n_frequencies=0, threshold=0.05, alpha=0.05, u=Tr
     return model.fit(X, t=1, x_next=Y)
 
 
+def assert_same_fit(coef, ref, *, solver):
+    """The plain path is pysindy's own fit, bit for bit; the Gram path equals it to
+    rounding, with the same sparsity pattern."""
+    if solver == "pysindy":
+        np.testing.assert_array_equal(coef, ref)
+    else:
+        np.testing.assert_array_equal(coef != 0, ref != 0)
+        np.testing.assert_allclose(coef, ref, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("solver", ["gram", "pysindy"])
 @pytest.mark.parametrize("n_u, n_frequencies", [(0, 0), (1, 0), (2, 2)])
-def test_coefficients_are_pysindys_and_predict_equals_pysindys(n_u, n_frequencies):
+def test_coefficients_are_pysindys_and_predict_equals_pysindys(n_u, n_frequencies, solver):
     X, Y = _data(n_u=n_u)
-    reg = SINDyRegressor(degree=2, n_frequencies=n_frequencies, threshold=0.05).fit(X, Y)
+    reg = SINDyRegressor(degree=2, n_frequencies=n_frequencies, threshold=0.05,
+                         solver=solver).fit(X, Y)
     ref = _direct(X, Y, n_frequencies=n_frequencies)
-    np.testing.assert_array_equal(reg.coef_, ref.optimizer.coef_)
+    assert_same_fit(reg.coef_, ref.optimizer.coef_, solver=solver)
     assert reg.n_control_features_ == n_u
     assert reg.n_terms_ == n_library_terms(X.shape[1], 2, n_frequencies)
     d = Y.shape[1]
     P = ref.predict(X[:, :d], u=X[:, d:]) if n_u else ref.predict(X)
     np.testing.assert_allclose(reg.predict(X), np.asarray(P), rtol=1e-13, atol=1e-13)
     # the control columns as pysindy's u give the same fit as the columns taken uniformly
-    np.testing.assert_array_equal(reg.coef_, _direct(X, Y, n_frequencies=n_frequencies,
-                                                      u=False).optimizer.coef_)
-    assert len(reg.equations()) == d
+    assert_same_fit(reg.coef_, _direct(X, Y, n_frequencies=n_frequencies,
+                                       u=False).optimizer.coef_, solver=solver)
+    assert reg.equations() == ref.equations()
 
 
 def test_single_output_and_sparsity():
@@ -153,7 +165,8 @@ def test_one_step_cv_equals_plain_refits_by_trajectory_fold(traj, target):
                 P = np.asarray(m.predict(X[held]))
                 losses.append(np.mean(np.sum((P - Y[held]) ** 2, axis=1)))
             ref.append(np.mean(losses))
-    np.testing.assert_allclose([r["score"] for r in table], ref, rtol=1e-12)
+    # the Gram path agrees to rounding (a small residual amplifies it: rtol 1e-9)
+    np.testing.assert_allclose([r["score"] for r in table], ref, rtol=1e-9)
     i = int(np.argmin(ref))
     assert best == {k: table[i][k] for k in ("degree", "threshold")}
 
@@ -175,12 +188,22 @@ def test_learners_tune_sindy_and_share_the_search(traj, tmp_path):
         train, val).tuning_["table"]
 
 
-def test_dad_over_sindy_refits_and_selects_on_validation():
+def test_dad_over_sindy_aggregates_and_selects_on_validation():
     ds = generate(get_task("dmc-cartpole"), seed=0, trajectories=16)
     kw = {"train_inputs": ds.part_inputs("train"), "val_inputs": ds.part_inputs("val")}
-    dad = DaD(base="sindy", base_params={"degree": 2}, tune="none", iterations=2,
-              variants=None, random_state=0).fit(ds.part("train"), ds.part("val"), **kw)
-    assert len(dad.history_) == 3 and dad.history_[1]["pairs_seen"] > dad.history_[0]["added"]
+    fits = {solver: DaD(base="sindy", base_params={"degree": 2, "solver": solver},
+                        tune="none", iterations=2, variants=None, random_state=0).fit(
+                            ds.part("train"), ds.part("val"), **kw)
+            for solver in ("pysindy", "gram")}
+    plain, dad = fits["pysindy"], fits["gram"]
+    # the plain path refits on the aggregate; the Gram path adds the new pairs (partial_fit)
+    assert plain.history_[1]["pairs_seen"] > plain.history_[0]["added"]
+    assert dad.history_[1]["pairs_seen"] is None and dad.model_.regressor.incremental
+    assert len(dad.history_) == 3
+    for a, b in zip(dad.history_, plain.history_, strict=True):  # the same iterates
+        assert a["aggregate_size"] == b["aggregate_size"]
+        np.testing.assert_allclose(a["val_nrmse_pct"], b["val_nrmse_pct"], rtol=1e-7)
+        np.testing.assert_allclose(a["aggregate_loss"], b["aggregate_loss"], rtol=1e-6)
     best = dad.history_[dad.best_iteration_]["val_nrmse_pct"]
     assert best == min(h["val_nrmse_pct"] for h in dad.history_)
     assert dad.model_.regressor.n_control_features_ == 1

@@ -179,7 +179,10 @@ def tune_grid(base: str, train: np.ndarray, *, target: str = "next",
     of a fit on the other folds, mean over ``n_folds`` folds split **by trajectory**
     (:func:`trajectory_folds`); ``"multi-step-val"``: a fit on all training pairs, rolled
     out on the validation trajectories (normalized multi-step error, %). Each point is a
-    plain fit of the base (no shared terms), so a grid costs ``n_folds`` fits per point.
+    plain fit of the base, so a grid costs ``n_folds`` fits per point, unless the base's
+    class has ``grid_fitter(X, Y, fit_rows, points=, fixed=)``: it returns the fits
+    ``fitted(point, k)`` on the rows ``fit_rows[k]``, sharing work across points (SINDy:
+    one Gram per fold), or ``None`` for the plain fits.
 
     Parameters
     ----------
@@ -238,29 +241,36 @@ def tune_grid(base: str, train: np.ndarray, *, target: str = "next",
     if criterion == "one-step-cv":
         folds = trajectory_folds(K, n_folds, seeding.rng(random_state, "tuning", "folds"))
         rows_of = [(f[:, None] * (T - 1) + np.arange(T - 1)).ravel() for f in folds]
-        rest_of = [np.setdiff1d(np.arange(len(X)), r) for r in rows_of]
+        fit_rows = [np.setdiff1d(np.arange(len(X)), r) for r in rows_of]
     elif criterion == "multi-step-val":
         if val is None:
             raise ValueError("multi-step-val tuning needs validation trajectories")
+        fit_rows = [slice(None)]
     else:
         raise ValueError(f"unknown tuning criterion {criterion!r}")
+    # a base may share work across the points' fits (SINDy: one Gram per row set)
+    sharer = getattr(REGRESSORS.get(base), "grid_fitter", None) if base in REGRESSORS else None
+    shared = sharer(X, Y, fit_rows, points=points, fixed=fixed) if sharer else None
 
-    def fitted(point, rows):
+    def fitted(point, k):
+        """The base at ``point`` fit on the rows ``fit_rows[k]``."""
+        if shared is not None:
+            return shared(point, k)
         reg = make_regressor(base, {**fixed, **point}, random_state=random_state)
-        return reg.fit(X[rows], Y[rows])
+        return reg.fit(X[fit_rows[k]], Y[fit_rows[k]])
 
     table = []
     for point in points:
         if criterion == "one-step-cv":
             losses = []
-            for r, rest in zip(rows_of, rest_of, strict=True):
+            for k, r in enumerate(rows_of):
                 with np.errstate(all="ignore"):
-                    P = np.asarray(fitted(point, rest).predict(X[r])).reshape(Y[r].shape)
+                    P = np.asarray(fitted(point, k).predict(X[r])).reshape(Y[r].shape)
                     loss = float(np.mean(np.sum((P - Y[r]) ** 2, axis=1)))
                 losses.append(loss if np.isfinite(loss) else float("inf"))
             score = float(np.mean(losses))
         else:
-            model = DynamicsModel(fitted(point, slice(None)), target=target, bounds=bounds,
+            model = DynamicsModel(fitted(point, 0), target=target, bounds=bounds,
                                   n_inputs=X.shape[1] - Xn.shape[1])
             score = normalized_error_pct(model.simulate(val, val_inputs).states, val)
         table.append({**point, "score": float(score), "criterion": criterion})

@@ -36,6 +36,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import hashlib
+import importlib
 import inspect
 import json
 import os
@@ -309,7 +310,8 @@ def shared_tune_grid(base: str, train: np.ndarray, *, val=None, train_inputs=Non
 
     For a base that declares its grid (e.g. ``sindy``), as :func:`shared_tune` for RFF;
     the block is :func:`sharing`'s. The key holds the base's name and the source of its
-    module (besides the modules of :data:`_CODE_MODULES`).
+    module and of the modules its class names in ``memo_sources`` (besides the modules
+    of :data:`_CODE_MODULES`).
 
     Parameters
     ----------
@@ -340,7 +342,10 @@ def shared_tune_grid(base: str, train: np.ndarray, *, val=None, train_inputs=Non
     if folder is None:
         return *tuning.tune_grid(base, train, **args), False
     cls = regressors.REGRESSORS.get(base)
-    src = hashlib.sha256(Path(inspect.getsourcefile(cls)).read_bytes()).hexdigest()[:16]
+    h = hashlib.sha256(Path(inspect.getsourcefile(cls)).read_bytes())
+    for name in getattr(cls, "memo_sources", ()):  # modules its fits depend on
+        h.update(Path(importlib.import_module(name).__file__).read_bytes())
+    src = h.hexdigest()[:16]
     key = memo_key("tune-grid", {"train": train, "val": val, "train_inputs": train_inputs,
                                  "val_inputs": val_inputs, **_bounds_arrays(bounds)},
                    {**kw, "base": base, "base_source": src})
