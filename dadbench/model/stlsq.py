@@ -90,12 +90,24 @@ def term_key(term) -> tuple:
 
 
 def library_matrix(plan: list, X) -> np.ndarray:
-    """The library matrix Theta(X) (n, len(plan)), term by term as pysindy builds it."""
+    """The library matrix Theta(X) (n, len(plan)), term by term as pysindy builds it.
+
+    A monomial is its columns' product left to right, ``X[:, arg].prod(-1)``; one whose
+    leading factors are an earlier term is that term's column times its last factor,
+    the same product in the same order (one multiplication instead of ``len(arg) - 1``).
+    """
     X = np.asarray(X, dtype=np.float64)
-    out = np.empty((len(X), len(plan)))
+    out = np.empty((len(X), len(plan)), order="F")  # a term is a contiguous column
+    done: dict[tuple, int] = {}
     for i, (kind, arg) in enumerate(plan):
         if kind == "poly":
-            out[:, i] = X[:, arg].prod(-1)
+            key = tuple(arg)
+            head = done.get(key[:-1]) if len(key) > 1 else None
+            if head is not None:
+                np.multiply(out[:, head], X[:, key[-1]], out=out[:, i])
+            else:
+                out[:, i] = X[:, arg].prod(-1)
+            done[key] = i
         else:
             j, k = arg
             out[:, i] = (np.sin if kind == "sin" else np.cos)(k * X[:, j])
