@@ -12,7 +12,7 @@ from sklearn.utils.estimator_checks import parametrize_with_checks
 from dadbench.cli import main
 from dadbench.data import generate
 from dadbench.errors import DadbenchError
-from dadbench.learners import DaD, SingleStep
+from dadbench.learners import DaD, SingleStep, make_learner
 from dadbench.model import tuning_cache
 from dadbench.model.dynamics import make_targets, one_step_pairs
 from dadbench.model.regressors import make_regressor
@@ -242,3 +242,15 @@ def test_nothing_is_searched_when_the_grid_is_fixed(traj):
     assert tune_grid("sindy", traj, fixed=fixed) == ({}, [])
     ss = SingleStep(base="sindy", base_params=fixed).fit(traj[:7], traj[7:])
     assert ss.tuning_ is None and ss.base_params_ == fixed
+
+
+@pytest.mark.parametrize("state_dim, steps", [(21, 30), (16, 20)])  # helicopter, flag
+def test_the_preflight_trial_fits_a_library_its_8_trajectories_can_fit(state_dim, steps):
+    # the default degree 2 over 21 (16) columns has 253 (153) terms, more than the trial's
+    # 8 x 29 (8 x 19) rows; the run's own library is checked by check_base on 256 rows
+    from dadbench.learners.trial import check_base, check_learner
+
+    check_learner(make_learner("dad", base="sindy"), "dad", steps=steps, state_dim=state_dim)
+    check_base("sindy", {}, state_dim=state_dim)
+    with pytest.raises(DadbenchError, match="lower the degree"):
+        check_base("sindy", {"degree": 3}, state_dim=state_dim)

@@ -200,3 +200,17 @@ def test_grid_fitter_fits_equal_plain_fits_on_each_fold():
     with pytest.raises(DadbenchError, match="more than the 300 training rows"):
         SINDyRegressor.grid_fitter(X, Y, rows[:1], points=[{"degree": 7}], fixed={})(
             {"degree": 7}, 0)
+
+
+def test_the_tuning_memo_key_holds_the_solvers_module(monkeypatch, tmp_path):
+    from dadbench.model import tuning_cache
+
+    traj = generate(get_task("pendulum"), seed=0, trajectories=8).part("train")
+    grid = {"degree": [1], "threshold": [1e-3]}
+    with tuning_cache.sharing(tmp_path):
+        hits = [tuning_cache.shared_tune_grid("sindy", traj, grid=grid)[2] for _ in range(2)]
+        # another module named in memo_sources: another key, so no reuse
+        monkeypatch.setattr(SINDyRegressor, "memo_sources",
+                            ("dadbench.model.stlsq", "dadbench.model.metrics"))
+        hits.append(tuning_cache.shared_tune_grid("sindy", traj, grid=grid)[2])
+    assert hits == [False, True, False]

@@ -241,8 +241,8 @@ class Learner(BaseEstimator):
         """Parameters of the preflight trial fit (:func:`~dadbench.learners.trial.check_learner`).
 
         Given the run's: no tuning grid (``tune`` is validated on its own) and a small RFF
-        base (its parameters are checked by ``check_base``). Iterative learners also run
-        one iteration.
+        or SINDy base (its parameters are checked by ``check_base``). Iterative learners
+        also run one iteration.
 
         Parameters
         ----------
@@ -259,6 +259,9 @@ class Learner(BaseEstimator):
             fast["tune"] = "none"
         if params.get("base") == "rff":
             fast["base_params"] = {**(params.get("base_params") or {}), "n_features": 16}
+        if params.get("base") == "sindy":  # a library that 8 short trajectories can fit
+            fast["base_params"] = {**(params.get("base_params") or {}), "degree": 1,
+                                   "n_frequencies": 0}
         return fast
 
     # -- shared pieces ------------------------------------------------------------
