@@ -11,7 +11,7 @@ from dadbench.data import generate
 from dadbench.errors import DadbenchError
 from dadbench.model.dynamics import make_targets, one_step_pairs
 from dadbench.model.sindy import SINDyRegressor
-from dadbench.model.stlsq import gram_terms
+from dadbench.model.stlsq import gram_terms, library_matrix, term_plan
 from dadbench.model.tuning import tune_grid
 from dadbench.tasks import get_task
 
@@ -141,6 +141,14 @@ def test_the_plain_solver_refits_and_is_not_incremental():
     assert SINDyRegressor().incremental and hasattr(SINDyRegressor(), "partial_fit")
     with pytest.raises(DadbenchError, match="solver must be one of gram, pysindy"):
         SINDyRegressor(solver="qr").fit(*_random())
+
+
+@pytest.mark.parametrize("degree, n_frequencies", [(3, 0), (2, 2)])
+def test_the_library_matrix_is_pysindys_bit_for_bit(degree, n_frequencies):
+    X, _ = _random(n=200, n_u=1)
+    lib = SINDyRegressor(degree=degree, n_frequencies=n_frequencies).make_library(ps).fit(X)
+    np.testing.assert_array_equal(library_matrix(term_plan(lib), X),
+                                  np.asarray(lib.transform(X)))
 
 
 def test_gram_terms_are_the_library_moments():
