@@ -11,7 +11,8 @@ from dadbench.data import generate
 from dadbench.errors import DadbenchError
 from dadbench.model.dynamics import make_targets, one_step_pairs
 from dadbench.model.sindy import SINDyRegressor
-from dadbench.model.stlsq import gram_terms, library_matrix, term_plan
+from dadbench.model.sindy_library import library_matrix, term_plan
+from dadbench.model.stlsq import gram_terms
 from dadbench.model.tuning import tune_grid
 from dadbench.tasks import get_task
 

@@ -39,9 +39,9 @@ Tuning
     learners' ``tune=`` search (:func:`dadbench.model.tuning.tune_grid`), degrees whose
     library is too large for the data left out.
 """
+
 from __future__ import annotations
 
-import math
 import warnings
 
 import numpy as np
@@ -51,53 +51,24 @@ from sklearn.utils.validation import check_is_fitted, validate_data
 
 from dadbench.errors import DadbenchError, InvalidParameterError
 from dadbench.model.regressors import REGRESSORS
-from dadbench.model.stlsq import gram_terms, library_matrix, stlsq, term_key, term_plan
+from dadbench.model.sindy_library import (
+    MAX_TERMS,
+    check_library_size,
+    import_pysindy,
+    library_matrix,
+    n_library_terms,
+    term_key,
+    term_plan,
+)
+from dadbench.model.stlsq import gram_terms, stlsq
 
-#: Most library terms a fit accepts (see the module docstring for the measurement).
-MAX_TERMS = 500
-#: The tuning grid: STLSQ thresholds (in coefficient units: the inputs are not scaled) and
-#: polynomial degrees.
+#: The tuning grid: STLSQ thresholds (coefficient units; inputs unscaled), degrees.
 THRESHOLD_GRID = (1e-4, 1e-3, 1e-2, 3e-2, 0.1)
 DEGREE_GRID = (1, 2, 3)
-INSTALL_HINT = "pip install 'dadbench[sindy]' (or pip install pysindy)"
 #: The STLSQ implementations (the ``solver`` parameter); the first is the default.
 SOLVERS = ("gram", "pysindy")
 NON_FINITE = ("the SINDy fit gave non-finite coefficients: lower the degree or raise "
               "alpha (--base-param alpha=...)")
-
-
-def import_pysindy():
-    """The ``pysindy`` module, or a one-line error with the install hint."""
-    try:
-        import pysindy
-    except ImportError:
-        raise DadbenchError(f"base 'sindy' needs pysindy, which is not installed: "
-                            f"{INSTALL_HINT}") from None
-    return pysindy
-
-
-def n_library_terms(n_columns: int, degree: int, n_frequencies: int = 0) -> int:
-    """Terms of the library over ``n_columns`` inputs: the polynomials up to ``degree``
-    (the constant included) and ``2 * n_frequencies`` sines and cosines per column."""
-    return math.comb(int(n_columns) + int(degree), int(degree)) \
-        + 2 * int(n_frequencies) * int(n_columns)
-
-
-def check_library_size(n_columns: int, n_rows: int, degree: int, n_frequencies: int = 0):
-    """A one-line error when the library is too large for ``n_rows`` training rows or
-    above :data:`MAX_TERMS`."""
-    p = n_library_terms(n_columns, degree, n_frequencies)
-    what = (f"the SINDy library of degree {degree}"
-            + (f" with {n_frequencies} Fourier frequencies" if n_frequencies else "")
-            + f" over {n_columns} input columns has {p} terms")
-    lower = (f"lower the degree (--base-param degree={degree - 1})" if degree > 1 else
-             "drop the Fourier terms (--base-param n_frequencies=0)" if n_frequencies else "")
-    if p > n_rows:
-        fix = f"{lower} or use more trajectories" if lower else "use more trajectories"
-        raise DadbenchError(f"{what}, more than the {n_rows} training rows: {fix}")
-    if p > MAX_TERMS:
-        raise DadbenchError(f"{what}, more than the {MAX_TERMS} that fit in minutes: "
-                            f"{lower or 'use fewer state channels'}")
 
 
 def _positive_int(name: str, value, low: int) -> int:
@@ -153,7 +124,7 @@ class SINDyRegressor(RegressorMixin, BaseEstimator):
 
     #: Modules besides this one whose code a fit depends on (hashed into the tuning memo's
     #: key, :func:`dadbench.model.tuning_cache.shared_tune_grid`).
-    memo_sources = ("dadbench.model.stlsq",)
+    memo_sources = ("dadbench.model.sindy_library", "dadbench.model.stlsq")
 
     def __init__(self, *, degree: int = 2, n_frequencies: int = 0, threshold: float = 0.1,
                  alpha: float = 0.05, max_iter: int = 20, normalize_columns: bool = False,
@@ -178,8 +149,24 @@ class SINDyRegressor(RegressorMixin, BaseEstimator):
 
     @classmethod
     def tuning_grid(cls, *, n_columns: int, n_rows: int, fixed: dict) -> dict[str, list]:
-        """The search grid of the learners' ``tune=``: ``threshold`` x ``degree``, the
-        degrees whose library fits ``n_rows`` rows and :data:`MAX_TERMS` only."""
+        """The search grid of the learners' ``tune=``: ``threshold`` x ``degree``.
+
+        Only the degrees whose library fits ``n_rows`` rows and :data:`MAX_TERMS`.
+
+        Parameters
+        ----------
+        n_columns : int
+            Input columns (states and inputs).
+        n_rows : int
+            Rows of the smallest fit of the search.
+        fixed : dict
+            The base parameters the user gave (``n_frequencies`` sizes the library).
+
+        Returns
+        -------
+        dict
+            Parameter name -> values.
+        """
         nf = int(fixed.get("n_frequencies", 0))
         degrees = [d for d in DEGREE_GRID
                    if n_library_terms(n_columns, d, nf) <= min(n_rows, MAX_TERMS)]
@@ -291,8 +278,22 @@ class SINDyRegressor(RegressorMixin, BaseEstimator):
                               [str(w.message).splitlines()[0] for w in caught])
 
     def add_terms(self, G, B, yy, nonzero, n: int, *, reset: bool = False):
-        """Add the sufficient statistics of ``n`` rows (:func:`~dadbench.model.stlsq.
-        gram_terms`) to this fit (``reset``: replace them) and re-solve STLSQ."""
+        """Add the sufficient statistics of ``n`` rows to this fit and re-solve STLSQ.
+
+        Parameters
+        ----------
+        G, B, yy, nonzero
+            The rows' statistics, as :func:`~dadbench.model.stlsq.gram_terms` returns them.
+        n : int
+            Their number of rows.
+        reset : bool
+            Replace the fit's statistics instead of adding to them.
+
+        Returns
+        -------
+        SINDyRegressor
+            ``self``.
+        """
         if reset:
             self.gram_, self.moment_ = np.array(G, dtype=np.float64), np.array(B, dtype=np.float64)
             self.yy_, self.nonzero_ = np.array(yy, dtype=np.float64), np.array(nonzero, bool)
@@ -324,8 +325,22 @@ class SINDyRegressor(RegressorMixin, BaseEstimator):
 
     @available_if(lambda self: self.solver == "gram")
     def partial_fit(self, X, Y):
-        """Add rows (X, Y) to the sufficient statistics and re-solve STLSQ (the first
-        call fits); ``solver="gram"`` only."""
+        """Add rows to the sufficient statistics and re-solve STLSQ; the first call fits.
+
+        Only with ``solver="gram"``.
+
+        Parameters
+        ----------
+        X : (n, d_in) array
+            Inputs.
+        Y : (n,) or (n, d_out) array
+            Targets.
+
+        Returns
+        -------
+        SINDyRegressor
+            ``self``.
+        """
         if not hasattr(self, "gram_"):
             return self.fit(X, Y)
         if len(X) == 0:  # nothing to add (scikit-learn refuses an empty Y)
@@ -340,8 +355,15 @@ class SINDyRegressor(RegressorMixin, BaseEstimator):
 
     @available_if(lambda self: self.solver == "gram")
     def training_loss(self) -> float:
-        """Mean ``||Theta c - y||^2`` (summed over outputs) over every row fit, from the
-        sufficient statistics (no pass over the rows); ``solver="gram"`` only."""
+        """Mean ``||Theta c - y||^2`` (summed over outputs) over every row fit.
+
+        From the sufficient statistics (no pass over the rows); ``solver="gram"`` only.
+
+        Returns
+        -------
+        float
+            The mean squared residual.
+        """
         check_is_fitted(self, "gram_")
         C = self.coef_
         val = np.einsum("ij,ij->", C @ self.gram_, C) - 2.0 * np.einsum(

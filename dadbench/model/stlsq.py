@@ -1,7 +1,5 @@
 """pysindy's STLSQ run on sufficient statistics: the fast solver of ``--base sindy``.
 
-:func:`term_plan` and :func:`library_matrix` build the library matrix Theta with numpy,
-term for term as pysindy's libraries do.
 Sequentially thresholded least squares needs the library matrix Theta (n, p) and the
 targets Y (n, d) only through ``G = Theta^T Theta``, ``B = Theta^T Y`` and which target
 columns are identically zero. :func:`gram_terms` accumulates them block by block (one
@@ -50,7 +48,7 @@ import scipy.linalg
 from scipy.linalg import LinAlgWarning
 from scipy.linalg.blas import dsyrk
 
-__all__ = ["GRAM_CHUNK", "gram_terms", "library_matrix", "stlsq", "term_key", "term_plan"]
+__all__ = ["GRAM_CHUNK", "gram_terms", "stlsq"]
 
 #: Rows per block of :func:`gram_terms` (a (4096, 500) float64 block is 16 MB).
 GRAM_CHUNK = 4096
@@ -61,74 +59,30 @@ UNBIAS_TOL = 1e-14
 LSTSQ_COND = 1e-6
 
 
-def term_plan(lib) -> list:
-    """A fitted pysindy library (polynomial, Fourier, or their sum) as rows ``("poly",
-    column indices)`` / ``("sin" | "cos", (column, frequency))`` in pysindy's term order,
-    for :func:`library_matrix`."""
-    plan = []
-    for sub in getattr(lib, "libraries", [lib]):
-        if hasattr(sub, "powers_"):
-            for row in sub.powers_:
-                plan.append(("poly", np.repeat(np.arange(len(row)), row)))
-        else:  # FourierLibrary: per frequency, per column, sin then cos
-            for k in range(1, sub.n_frequencies + 1):
-                for j in range(sub.n_features_in_):
-                    if sub.include_sin:
-                        plan.append(("sin", (j, k)))
-                    if sub.include_cos:
-                        plan.append(("cos", (j, k)))
-    if len(plan) != lib.n_output_features_:
-        raise AssertionError(f"library plan has {len(plan)} terms, pysindy "
-                             f"{lib.n_output_features_}")
-    return plan
-
-
-def term_key(term) -> tuple:
-    """A hashable identity of a :func:`term_plan` row (the same term in a larger library)."""
-    kind, arg = term
-    return (kind, tuple(int(a) for a in np.atleast_1d(arg)))
-
-
-def library_matrix(plan: list, X) -> np.ndarray:
-    """The library matrix Theta(X) (n, len(plan)), term by term as pysindy builds it.
-
-    A monomial is its columns' product left to right, ``X[:, arg].prod(-1)``; one whose
-    leading factors are an earlier term is that term's column times its last factor,
-    the same product in the same order (one multiplication instead of ``len(arg) - 1``).
-    """
-    X = np.asarray(X, dtype=np.float64)
-    out = np.empty((len(X), len(plan)), order="F")  # a term is a contiguous column
-    done: dict[tuple, int] = {}
-    for i, (kind, arg) in enumerate(plan):
-        if kind == "poly":
-            key = tuple(arg)
-            head = done.get(key[:-1]) if len(key) > 1 else None
-            if head is not None:
-                np.multiply(out[:, head], X[:, key[-1]], out=out[:, i])
-            else:
-                out[:, i] = X[:, arg].prod(-1)
-            done[key] = i
-        else:
-            j, k = arg
-            out[:, i] = (np.sin if kind == "sin" else np.cos)(k * X[:, j])
-    return out
-
-
 def gram_terms(features, X: np.ndarray, Y: np.ndarray, *, chunk: int = GRAM_CHUNK):
     """The sufficient statistics of rows (X, Y) for the library ``features``.
 
     Parameters
     ----------
-    features : callable, ``features(X_block) -> Theta_block`` (rows, p)
-    X : (n, d_in) inputs
-    Y : (n, d) targets
+    features : callable
+        ``features(X_block)`` is the block's library matrix (rows, p).
+    X : (n, d_in) array
+        Inputs.
+    Y : (n,) or (n, d) array
+        Targets.
+    chunk : int
+        Rows per block (one symmetric rank-k update each).
 
     Returns
     -------
-    G : (p, p) ``Theta^T Theta``
-    B : (p, d) ``Theta^T Y``
-    yy : (d,) ``sum Y^2`` per target
-    nonzero : (d,) bool, which target columns have a nonzero entry
+    G : (p, p) array
+        ``Theta^T Theta``.
+    B : (p, d) array
+        ``Theta^T Y``.
+    yy : (d,) array
+        ``sum Y^2`` per target.
+    nonzero : (d,) bool array
+        Which target columns have a nonzero entry.
     """
     Y = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
     d = Y.shape[1]
@@ -151,8 +105,11 @@ def gram_terms(features, X: np.ndarray, Y: np.ndarray, *, chunk: int = GRAM_CHUN
 
 
 def _ridge(G: np.ndarray, B: np.ndarray, alpha: float) -> np.ndarray:
-    """scikit-learn's ``ridge_regression`` on normal equations: Cholesky of
-    ``G + alpha I``, its SVD solver (singular values above 1e-15) if that fails."""
+    """Scikit-learn's ``ridge_regression`` on normal equations.
+
+    Cholesky of ``G + alpha I``; its SVD solver (singular values above 1e-15) if that
+    fails.
+    """
     A = G.copy()
     A.flat[:: len(A) + 1] += alpha
     try:
@@ -168,11 +125,13 @@ def _ridge(G: np.ndarray, B: np.ndarray, alpha: float) -> np.ndarray:
 
 
 def _lstsq(G: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """scikit-learn's ``LinearRegression(fit_intercept=False)`` (pysindy's unbiasing) on
-    normal equations: the least-squares solution of least norm, singular values below
+    """Scikit-learn's ``LinearRegression(fit_intercept=False)`` on normal equations.
+
+    pysindy's unbiasing: the least-squares solution of least norm, singular values below
     :data:`LSTSQ_COND` times the largest taken as zero (its ``tol``, passed to
     ``scipy.linalg.lstsq`` as ``cond``). The eigenvalues of ``G`` are the squared
-    singular values."""
+    singular values.
+    """
     lam, V = np.linalg.eigh(G)
     keep = lam > (LSTSQ_COND**2) * max(float(lam[-1]), 0.0)
     Vk = V[:, keep]
@@ -189,19 +148,35 @@ def _by_support(ind: np.ndarray, rows) -> list[tuple[np.ndarray, list[int]]]:
 
 def stlsq(G: np.ndarray, B: np.ndarray, nonzero: np.ndarray, *, threshold: float,
           alpha: float, max_iter: int, normalize_columns: bool = False):
-    """pysindy's STLSQ on ``G = Theta^T Theta`` and ``B = Theta^T Y`` (module docstring).
+    """STLSQ, as pysindy runs it, on ``G = Theta^T Theta`` and ``B = Theta^T Y``.
+
+    The steps are the module docstring's.
 
     Parameters
     ----------
-    G : (p, p), B : (p, d)
-    nonzero : (d,) bool, the targets with a nonzero entry (:func:`gram_terms`)
-    threshold, alpha, max_iter, normalize_columns : as ``pysindy.STLSQ``
+    G : (p, p) array
+        ``Theta^T Theta``.
+    B : (p, d) array
+        ``Theta^T Y``.
+    nonzero : (d,) bool array
+        The targets with a nonzero entry (:func:`gram_terms`).
+    threshold : float
+        As ``pysindy.STLSQ``'s: coefficients below it in magnitude are zeroed.
+    alpha : float
+        As ``pysindy.STLSQ``'s: the ridge penalty.
+    max_iter : int
+        As ``pysindy.STLSQ``'s: the most thresholding iterations.
+    normalize_columns : bool
+        As ``pysindy.STLSQ``'s: scale the library columns to unit norm first.
 
     Returns
     -------
-    coef : (d, p) coefficients
-    n_iter : int, thresholding iterations run (``len(STLSQ.history_) - 1``)
-    messages : list of str, the warnings pysindy would give (first lines)
+    coef : (d, p) array
+        The coefficients.
+    n_iter : int
+        Thresholding iterations run (``len(STLSQ.history_) - 1``).
+    messages : list of str
+        The warnings pysindy would give (first lines).
     """
     G = np.asarray(G, dtype=np.float64)
     B = np.asarray(B, dtype=np.float64)
