@@ -156,7 +156,7 @@ def test_gram_terms_are_the_library_moments():
     X, Y = _random(n=500, n_u=1)
     reg = SINDyRegressor(degree=2).fit(X, Y)
     theta = reg.features(X)
-    G, B, yy, nonzero = gram_terms(reg.features, X, Y, chunk=128)  # several blocks
+    G, B, yy, nonzero = gram_terms(term_plan(reg.library_), X, Y, chunk=128)  # blocks
     np.testing.assert_allclose(G, theta.T @ theta, rtol=1e-12, atol=1e-10)
     np.testing.assert_allclose(B, theta.T @ Y, rtol=1e-12, atol=1e-10)
     np.testing.assert_allclose(yy, np.sum(Y**2, axis=0), rtol=1e-12)

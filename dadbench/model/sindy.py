@@ -206,7 +206,7 @@ class SINDyRegressor(RegressorMixin, BaseEstimator):
             rows = X[row_sets[k]]
             reg._begin(ps, rows, Y2[:0], single_output=Y.ndim == 1)
             if k not in terms:
-                terms[k] = (*gram_terms(union.features, rows, Y2[row_sets[k]]), len(rows))
+                terms[k] = (*gram_terms(union._terms, rows, Y2[row_sets[k]]), len(rows))
             G, B, yy, nonzero, n = terms[k]
             idx = np.array([where[term_key(t)] for t in reg._terms])
             reg.n_features_in_ = X.shape[1]
@@ -258,7 +258,7 @@ class SINDyRegressor(RegressorMixin, BaseEstimator):
         self._begin(ps, X, Y2, single_output=Y.ndim == 1)
         if self.solver == "pysindy":
             return self._fit_pysindy(ps, X, Y2)
-        return self.add_terms(*gram_terms(self.features, X, Y2), len(X), reset=True)
+        return self.add_terms(*gram_terms(self._terms, X, Y2), len(X), reset=True)
 
     def _fit_pysindy(self, ps, X: np.ndarray, Y2: np.ndarray):
         """The plain path: ``DiscreteSINDy.fit`` on the rows."""
@@ -351,7 +351,7 @@ class SINDyRegressor(RegressorMixin, BaseEstimator):
         Y2 = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
         if Y2.shape[1] != self.moment_.shape[1]:
             raise ValueError(f"Y has {Y2.shape[1]} outputs, the fit {self.moment_.shape[1]}")
-        return self.add_terms(*gram_terms(self.features, X, Y2), len(X))
+        return self.add_terms(*gram_terms(self._terms, X, Y2), len(X))
 
     @available_if(lambda self: self.solver == "gram")
     def training_loss(self) -> float:

@@ -129,26 +129,43 @@ def term_key(term) -> tuple:
     return (kind, tuple(int(a) for a in np.atleast_1d(arg)))
 
 
-def library_matrix(plan: list, X) -> np.ndarray:
-    """The library matrix Theta(X) (n, len(plan)), term by term as pysindy builds it.
+def library_matrix(plan: list, X, out: np.ndarray | None = None) -> np.ndarray:
+    """The library matrix Theta(X), term by term as pysindy builds it.
 
     A monomial is its columns' product left to right, ``X[:, arg].prod(-1)``; one whose
     leading factors are an earlier term is that term's column times its last factor,
     the same product in the same order (one multiplication instead of ``len(arg) - 1``).
+
+    Parameters
+    ----------
+    plan : list
+        The library's terms (:func:`term_plan`).
+    X : (n, d_in) array
+        Inputs.
+    out : (n, len(plan)) array, optional
+        Where to write it (best column-major: a term is a column).
+
+    Returns
+    -------
+    (n, len(plan)) array
+        ``out``, or a new column-major array.
     """
-    X = np.asarray(X, dtype=np.float64)
-    out = np.empty((len(X), len(plan)), order="F")  # a term is a contiguous column
+    XF = np.asfortranarray(X, dtype=np.float64)  # the columns the terms read, contiguous
+    if out is None:
+        out = np.empty((len(XF), len(plan)), order="F")
     done: dict[tuple, int] = {}
     for i, (kind, arg) in enumerate(plan):
         if kind == "poly":
             key = tuple(arg)
             head = done.get(key[:-1]) if len(key) > 1 else None
             if head is not None:
-                np.multiply(out[:, head], X[:, key[-1]], out=out[:, i])
+                np.multiply(out[:, head], XF[:, key[-1]], out=out[:, i])
+            elif len(key) == 1:
+                out[:, i] = XF[:, key[0]]
             else:
-                out[:, i] = X[:, arg].prod(-1)
+                out[:, i] = XF[:, arg].prod(-1)
             done[key] = i
         else:
             j, k = arg
-            out[:, i] = (np.sin if kind == "sin" else np.cos)(k * X[:, j])
+            out[:, i] = (np.sin if kind == "sin" else np.cos)(k * XF[:, j])
     return out

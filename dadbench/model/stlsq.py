@@ -48,6 +48,8 @@ import scipy.linalg
 from scipy.linalg import LinAlgWarning
 from scipy.linalg.blas import dsyrk
 
+from dadbench.model.sindy_library import library_matrix
+
 __all__ = ["GRAM_CHUNK", "gram_terms", "stlsq"]
 
 #: Rows per block of :func:`gram_terms` (a (4096, 500) float64 block is 16 MB).
@@ -59,13 +61,13 @@ UNBIAS_TOL = 1e-14
 LSTSQ_COND = 1e-6
 
 
-def gram_terms(features, X: np.ndarray, Y: np.ndarray, *, chunk: int = GRAM_CHUNK):
-    """The sufficient statistics of rows (X, Y) for the library ``features``.
+def gram_terms(plan: list, X: np.ndarray, Y: np.ndarray, *, chunk: int = GRAM_CHUNK):
+    """The sufficient statistics of rows (X, Y) for the library of terms ``plan``.
 
     Parameters
     ----------
-    features : callable
-        ``features(X_block)`` is the block's library matrix (rows, p).
+    plan : list
+        The library's terms (:func:`~dadbench.model.sindy_library.term_plan`).
     X : (n, d_in) array
         Inputs.
     Y : (n,) or (n, d) array
@@ -85,19 +87,14 @@ def gram_terms(features, X: np.ndarray, Y: np.ndarray, *, chunk: int = GRAM_CHUN
         Which target columns have a nonzero entry.
     """
     Y = np.asarray(Y, dtype=np.float64).reshape(len(X), -1)
-    d = Y.shape[1]
-    A = None
+    p, d = len(plan), Y.shape[1]
+    A = np.zeros((p + d, p + d), order="F")
     for s in range(0, len(X), chunk):
-        theta = features(X[s : s + chunk])
-        blk = np.empty((len(theta), theta.shape[1] + d))
-        blk[:, : theta.shape[1]] = theta
-        blk[:, theta.shape[1] :] = Y[s : s + chunk]
-        if A is None:
-            A = np.zeros((blk.shape[1], blk.shape[1]), order="F")
-        A = dsyrk(1.0, blk.T, beta=1.0, c=A, trans=0, lower=0, overwrite_c=1)
-    if A is None:  # no rows
-        p = features(X[:0]).shape[1]
-        return np.zeros((p, p)), np.zeros((p, d)), np.zeros(d), np.zeros(d, dtype=bool)
+        Yb = Y[s : s + chunk]
+        blk = np.empty((len(Yb), p + d), order="F")  # [Theta | Y], column-major
+        library_matrix(plan, X[s : s + chunk], out=blk[:, :p])
+        blk[:, p:] = Yb
+        A = dsyrk(1.0, blk, beta=1.0, c=A, trans=1, lower=0, overwrite_c=1)  # blk^T blk
     p = A.shape[0] - d
     U = np.triu(A)
     S = U + np.triu(U, 1).T
