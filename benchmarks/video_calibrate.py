@@ -27,6 +27,8 @@ from dadbench.tasks import get_task, resolve_task_id
 
 
 def apply(raw: dict, variant: str) -> dict:
+    """A copy of the parsed task file ``raw`` with ``variant``'s ``dotted.key=JSON``
+    overrides (``;``-separated) applied; a list is indexed by a number (``drive.0.std``)."""
     r = json.loads(json.dumps(raw))
     for item in filter(None, (s.strip() for s in variant.split(";"))):
         key, _, val = item.partition("=")
@@ -38,21 +40,30 @@ def apply(raw: dict, variant: str) -> dict:
     return r
 
 
+def write_variant(task: str, variant: str, path: str | Path, *, id: str | None = None) -> Path:
+    """Write task ``task``'s file (a name, id or path) with ``variant``'s overrides
+    (:func:`apply`) to ``path``, its model named by an absolute path so that the file
+    loads from any folder; ``id`` replaces the task id. Returns ``path``."""
+    src = resolve_task_id(task)
+    raw = tomllib.loads(src.read_text())
+    raw["model"] = str((src.parent.parent / "models" / raw["model"]).resolve())
+    if id is not None:
+        raw["id"] = id
+    path = Path(path)
+    path.write_text(dump_toml(apply(raw, variant)))
+    return path
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("task")
     ap.add_argument("variants", nargs="*", default=[""])
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
-    path = resolve_task_id(a.task)
-    raw = tomllib.loads(path.read_text())
-    raw["model"] = str((path.parent.parent / "models" / raw["model"]).resolve())
     print("variant\tSS_test_nrmse_pct\tpixel_var_explained\tgen_s")
     for v in a.variants or [""]:
         with tempfile.TemporaryDirectory() as tmp:
-            p = Path(tmp) / "variant.toml"
-            p.write_text(dump_toml(apply(raw, v)))
-            task = get_task(str(p))
+            task = get_task(str(write_variant(a.task, v, Path(tmp) / "variant.toml")))
             t0 = time.perf_counter()
             ds = generate(task, seed=a.seed)
             gen = time.perf_counter() - t0
