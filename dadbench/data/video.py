@@ -204,10 +204,51 @@ def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = Non
     DadbenchError
         A split without a window.
     """
+    E, N, _ = plan(task, trajectories)
+    frames, qpos = simulate_episodes(task, E, N, seed=seed, progress=progress)
+    return dataset_from_frames(task, frames, qpos, seed=seed, trajectories=trajectories)
+
+
+def dataset_from_frames(task: VideoTask, frames: np.ndarray, qpos: np.ndarray, *,
+                        seed: int, trajectories: int | None = None) -> Dataset:
+    """A video task's dataset from frames already rendered: :func:`generate_video` after
+    its stepping and rendering (the split over episodes, PCA, windows).
+
+    Parameters
+    ----------
+    task : VideoTask
+        The task; its ``[pca]``, ``[windows]`` and ``[split]`` may differ from those of
+        the task that rendered the frames (a study sharing one rendering between PCA
+        settings), its scene, ``[render]``, ``[frames]`` and ``[episodes]`` not.
+    frames : (E, N, H, W) or (E, N, H, W, 3) uint8 array
+        The kept frames, as :func:`~dadbench.sim.render.simulate_episodes` returns them
+        for ``task`` and ``seed`` (a dataset's ``extra["video_frames"]``).
+    qpos : (E, N, nq) array
+        Their physics states (``extra["video_qpos"]``).
+    seed : int
+        The dataset seed (it draws the split): the seed the frames were rendered with.
+    trajectories : int, optional
+        The number of windows K (default: all windows of the task's episodes).
+
+    Returns
+    -------
+    Dataset
+        Equal to ``generate_video(task, seed=seed, trajectories=trajectories)`` when the
+        frames are that seed's (tested).
+
+    Raises
+    ------
+    DadbenchError
+        Frames of another episode count, length or frame size than the task plans.
+    """
     s = task.spec
     E, N, K = plan(task, trajectories)
     T, k = s.windows.steps, s.pca.components
-    frames, qpos = simulate_episodes(task, E, N, seed=seed, progress=progress)
+    want = (E, N, *task.frame_shape)
+    if tuple(frames.shape) != want or tuple(qpos.shape[:2]) != (E, N):
+        raise DadbenchError(f"{task.path}: frames of shape {tuple(frames.shape)} given, the "
+                            f"task renders {want} (episodes, kept frames, pixels): render "
+                            "them with the same [render], [frames] and [episodes]")
     split_rng = seeding.rng(seed, "video", "split")
     ep_split = make_splits(E, s.split, split_rng)
     X = frames.reshape(E, N, -1).astype(np.float64) / 255.0
