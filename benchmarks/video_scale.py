@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.video_calibrate import write_variant
-from benchmarks.video_scale_report import figure, render
+from benchmarks.video_scale_report import estimate_table, figure, render
 from dadbench.data.cache import load_or_generate
 from dadbench.data.dataset import split_sizes
 from dadbench.data.video import dataset_from_frames, fit_pca
@@ -331,13 +331,7 @@ def estimate(scale: Scale, selected: list[Cell], seeds: int, rates: dict,
 
 def print_estimate(est: dict, rates: dict, file=None) -> None:
     file = file or sys.stdout
-    print("| scene | episodes | px | kept frames | cells | render CPU s | PCA CPU s | fit CPU "
-          "s / cell | frames+qpos MB | CPU s (all seeds) |", file=file)
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|", file=file)
-    for d in est["datasets"]:
-        print(f"| {d['scene']} | {d['episodes']} | {d['resolution']} | {d['kept_frames']} "
-              f"| {d['cells']} | {d['render_cpu_s']:.0f} | {d['pca_cpu_s']:.1f} "
-              f"| {d['fit_cpu_s']:.0f} | {d['cache_mb']:.0f} | {d['cpu_s']:.0f} |", file=file)
+    print("\n".join(estimate_table(est)), file=file)
     for scene, sc in rates["scenes"].items():
         fr = ", ".join(f"{k} px {v:.0f}" for k, v in sc["frames_per_cpu_s"].items())
         print(f"rates {scene}: {sc['steps_per_cpu_s']:.0f} MuJoCo steps / CPU s; frames / "

@@ -86,6 +86,19 @@ def _versions() -> str:
     return ", ".join(out)
 
 
+def estimate_table(est: dict) -> list[str]:
+    """The estimate's per-dataset lines (Markdown), as ``--estimate`` prints them."""
+    lines = ["| scene | episodes | px | kept frames | cells | render CPU s | PCA CPU s | fit "
+             "CPU s / cell | frames+qpos MB | CPU s (all seeds) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for d in est["datasets"]:
+        lines.append(f"| {d['scene']} | {d['episodes']} | {d['resolution']} | "
+                     f"{d['kept_frames']} | {d['cells']} | {d['render_cpu_s']:.0f} | "
+                     f"{d['pca_cpu_s']:.1f} | {d['fit_cpu_s']:.0f} | {d['cache_mb']:.0f} | "
+                     f"{d['cpu_s']:.0f} |")
+    return lines
+
+
 def render(rows: list[dict], scale, *, command: str, seeds: int, missing: list, total: int,
            estimate: dict | None, figure_path: str) -> str:
     """The study's Markdown."""
@@ -164,6 +177,18 @@ def render(rows: list[dict], scale, *, command: str, seeds: int, missing: list, 
         lines.append(f"| {r['scene']}/e{r['episodes']}/{r['resolution']}px | {r['seed']} | "
                      f"{'yes' if r['rendered'] else 'cache'} | {r['cpu']['dataset']:.0f} | "
                      f"{r['wall']['dataset']:.0f} | {mb} | {r['cpu']['fit']:.0f} |")
+    if estimate is not None:
+        lines += ["", "## The estimate", "",
+                  f"`{estimate['command']}`, per dataset (one seed's render, and each of its "
+                  f"cells' PCA and fit; the last column for all {estimate['seeds']} seeds). "
+                  f"Rates measured: dad's fit {estimate['rates']['fit']['cpu_s_per_window']:.3f}"
+                  f" CPU s per window ({estimate['rates']['fit']['source']}); "
+                  + "; ".join(f"{sc}: {v['steps_per_cpu_s']:.0f} MuJoCo steps and "
+                              + ", ".join(f"{fps:.0f} frames at {px} px"
+                                          for px, fps in v["frames_per_cpu_s"].items())
+                              + " per CPU s"
+                              for sc, v in estimate["rates"]["scenes"].items()) + ".", ""]
+        lines += estimate_table(estimate)
     lines += ["", f"![error against kept frames per scene]({figure_path})", ""]
     return "\n".join(lines)
 

@@ -145,6 +145,13 @@ def test_estimate_prints_per_dataset_costs_and_a_total(tmp_path, capsys):
     assert re.search(r"^total: [\d.]+ CPU s = [\d.]+ CPU h for \d+ cells x 2 seeds",
                      text, re.M)
     assert not (tmp_path / "e.jsonl").exists()  # nothing was run
+    # the report quotes the estimate, and says the study is partial
+    assert vs.main(["--quick", "--cells", "pumpjack/*", "--out", str(out)]) == 0
+    md = out.read_text()
+    n = len(vs.cells(vs.QUICK))
+    assert f"**Partial: 1 of the study's {n} (cell, seed) runs are done" in md
+    assert f"CPU h** ({body['total_cpu_s']:.0f} CPU s" in md and "not yet run." in md
+    assert "## The estimate" in md and md.count("| flag | 4 | 16 | 80 | 2 |") == 1
 
 
 def test_bad_cells_and_seeds_are_one_line(tmp_path, capsys):
