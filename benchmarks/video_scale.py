@@ -277,7 +277,7 @@ def measure(scale: Scale, folder: Path, done: dict, cache: str | None,
             rates[scene] = entry
         svd = {}
         for r in scale.resolutions:
-            n = 4 * r * r
+            n = r * r  # rows: the cost per row holds for n >= pixels
             X = np.random.default_rng(0).random((n, r * r))
             t0 = time.process_time()
             fit_pca(X, min(scale.most, r * r))

@@ -115,6 +115,7 @@ def render(rows: list[dict], scale, *, command: str, seeds: int, missing: list, 
                         else ""))
     if estimate is not None:
         t = estimate["total_cpu_s"]
+        lines.append("")
         lines.append(f"Estimated CPU time of {estimate['cells']} cells x {estimate['seeds']} "
                      f"seeds: **{t / 3600:.1f} CPU h** ({t:.0f} CPU s; about "
                      f"{t / 7200:.1f} h wall with `-j 2` on 2 free cores), from `"
@@ -163,10 +164,14 @@ def render(rows: list[dict], scale, *, command: str, seeds: int, missing: list, 
             lines.append(f"- {scene}: {r['cell']} (single-step {_ci(a['ss'])} %){note}.")
     lines += ["", "## What a dataset costs", "",
               "Measured per dataset (the first cell of each; its PCA variants reuse the "
-              "frames): generation CPU and wall seconds (0 when it came from the cache), "
-              "the cache file, and dad's fit per cell.", "",
-              "| dataset | seed | rendered | generation CPU s | wall s | cache MB | dad fit "
-              "CPU s |", "|---|---:|---|---:|---:|---:|---:|"]
+              "frames): generation CPU and wall seconds (about 0 when it came from the "
+              "cache), the cache file, and dad's fit of the first cell; beside them the "
+              "estimate's numbers for the same dataset (render + PCA, fit), where there "
+              "is one.", "",
+              "| dataset | seed | rendered | generation CPU s | estimated | wall s | cache MB "
+              "| dad fit CPU s | estimated |", "|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+    guess = {(d["scene"], d["episodes"], d["resolution"]): d
+             for d in (estimate or {}).get("datasets", [])}
     seen = set()
     for r in rows:
         k = (r["scene"], r["episodes"], r["resolution"], r["seed"])
@@ -174,9 +179,13 @@ def render(rows: list[dict], scale, *, command: str, seeds: int, missing: list, 
             continue
         seen.add(k)
         mb = "-" if r.get("cache_mb") is None else f"{r['cache_mb']:.1f}"
+        g = guess.get(k[:3])
+        g_data = "-" if g is None else f"{g['render_cpu_s'] + g['pca_cpu_s']:.0f}"
+        g_fit = "-" if g is None else f"{g['fit_cpu_s']:.0f}"
         lines.append(f"| {r['scene']}/e{r['episodes']}/{r['resolution']}px | {r['seed']} | "
                      f"{'yes' if r['rendered'] else 'cache'} | {r['cpu']['dataset']:.0f} | "
-                     f"{r['wall']['dataset']:.0f} | {mb} | {r['cpu']['fit']:.0f} |")
+                     f"{g_data} | {r['wall']['dataset']:.0f} | {mb} | {r['cpu']['fit']:.0f} | "
+                     f"{g_fit} |")
     if estimate is not None:
         lines += ["", "## The estimate", "",
                   f"`{estimate['command']}`, per dataset (one seed's render, and each of its "
