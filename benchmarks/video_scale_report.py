@@ -233,6 +233,10 @@ def figure(rows: list[dict], scale, path: Path) -> None:
                             capsize=2, label=f"{res} px, {pca[1:]}{'' if pca[0] == 'k' else ' share'}"
                             f" - {'single-step' if key == 'ss' else 'dad'}")
         xs = sorted({a["first"]["kept_frames"] for a in aggs if a["first"]["scene"] == scene})
+        if not xs:
+            ax.text(0.5, 0.5, "no cell run yet", transform=ax.transAxes, ha="center",
+                    fontsize=8, color="0.4")
+            xs = sorted({a["first"]["kept_frames"] for a in aggs})
         ax.set_xscale("log")
         ax.minorticks_off()
         if xs:
