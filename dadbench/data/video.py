@@ -211,8 +211,10 @@ def generate_video(task: VideoTask, *, seed: int, trajectories: int | None = Non
 
 def dataset_from_frames(task: VideoTask, frames: np.ndarray, qpos: np.ndarray, *,
                         seed: int, trajectories: int | None = None) -> Dataset:
-    """A video task's dataset from frames already rendered: :func:`generate_video` after
-    its stepping and rendering (the split over episodes, PCA, windows).
+    """A video task's dataset from frames already rendered.
+
+    :func:`generate_video` after its stepping and rendering: the split over episodes, the
+    PCA and the windows.
 
     Parameters
     ----------
@@ -239,7 +241,8 @@ def dataset_from_frames(task: VideoTask, frames: np.ndarray, qpos: np.ndarray, *
     Raises
     ------
     DadbenchError
-        Frames of another episode count, length or frame size than the task plans.
+        Frames of another episode count, length or frame size than the task plans, or a
+        split without a window.
     """
     s = task.spec
     E, N, K = plan(task, trajectories)
