@@ -163,9 +163,12 @@ def cell_task(scale: Scale, cell: Cell, folder: Path):
 
 
 def run_dataset(scale: Scale, group: list[Cell], seed: int, folder: str,
-                cache: str | None, use_cache: bool = True) -> list[dict]:
+                cache: str | None, use_cache: bool = True,
+                commit: str | None = None) -> list[dict]:
     """Render one dataset (the cells of ``group`` share scene, episodes and resolution),
-    derive its PCA variants from its frames and fit ``dad`` on each: one row per cell."""
+    derive its PCA variants from its frames and fit ``dad`` on each: one row per cell.
+    ``commit``: the checkout's commit when the command started (before it wrote its
+    results, which would make it look dirty)."""
     with pin_blas(1):
         base = cell_task(scale, replace(group[0], pca=scale.pcas[0]), Path(folder))
         t0, w0 = time.process_time(), time.perf_counter()
@@ -190,7 +193,7 @@ def run_dataset(scale: Scale, group: list[Cell], seed: int, folder: str,
             rows.append(row(scale, cell, seed, data, rec, cpu={
                 "dataset": data_cpu, "pca": pca_cpu, "fit": fit_cpu},
                 wall={"dataset": data_wall, "fit": fit_wall}, rendered=not info["cache_hit"],
-                cache_mb=cache_mb))
+                cache_mb=cache_mb, commit=commit))
     return rows
 
 
@@ -213,7 +216,7 @@ def row(scale: Scale, cell: Cell, seed: int, data, rec: dict, **extra) -> dict:
             "pixel_rmse": {"single-step": video.get("baseline_pixel_rmse"),
                            "dad": video.get("pixel_rmse")},
             "mean_distance": video.get("mean_distance"),
-            "commit": rec.get("git_commit"), **extra}
+            **extra}
 
 
 # --- resuming --------------------------------------------------------------------------
@@ -382,6 +385,7 @@ def main(argv=None) -> int:
     args.command = "python -m benchmarks.video_scale " + shlex.join(
         sys.argv[1:] if argv is None else list(argv))
     scale = QUICK if args.quick else FULL
+    commit = git_commit()  # before this command writes its results
     args.seeds = scale.seeds if args.seeds is None else args.seeds
     try:
         if args.seeds < 1 or args.jobs < 1:
@@ -398,7 +402,7 @@ def main(argv=None) -> int:
                 est = estimate(scale, selected, args.seeds, rates, Path(tmp))
                 print_estimate(est, rates)
                 body = {"fingerprint": scale.fingerprint, "scale": scale.name,
-                        "command": args.command, "commit": git_commit(),
+                        "command": args.command, "commit": commit,
                         "load_average": os.getloadavg()[0], "rates": rates, **est}
                 out.with_suffix(".estimate.json").write_text(json.dumps(body, indent=1) + "\n")
                 return 0
@@ -407,7 +411,8 @@ def main(argv=None) -> int:
             work = groups(todo)
             print(f"{len(todo)} (cell, seed) runs in {len(work)} datasets; "
                   f"{len(selected) * args.seeds - len(todo)} done already", flush=True)
-            jobs = [(scale, g, seed, tmp, args.cache, not args.no_cache) for g, seed in work]
+            jobs = [(scale, g, seed, tmp, args.cache, not args.no_cache, commit)
+                    for g, seed in work]
 
             def finished(rows: list[dict]) -> None:
                 append_log(log, rows)

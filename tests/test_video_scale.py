@@ -70,6 +70,7 @@ def test_smoke_run_writes_table_and_figure_and_renders_each_dataset_once(tmp_pat
     assert len(lines) == 5
     rec = json.loads(lines[0])
     assert rec["baseline_source"] == "iterate 0" and rec["rendered"] is True
+    assert "commit" in rec
     assert sum(rec["windows"].values()) == 16
 
 
