@@ -50,7 +50,7 @@ from dadbench.data.dataset import split_sizes
 from dadbench.data.video import dataset_from_frames, fit_pca
 from dadbench.errors import DadbenchError
 from dadbench.results.records import git_commit
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 from dadbench.sim.render import physics_episode, render_qpos
 from dadbench.tasks.task import load_task
 from dadbench.threads import pin_blas

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from dadbench.results.paper import PAPER_TABLE2
-from dadbench.results.plotting import pyplot, save_png
-from dadbench.results.stats import t_interval
+from dadbench.results.reporting.paper import PAPER_TABLE2
+from dadbench.results.reporting.plotting import pyplot, save_png
+from dadbench.results.reporting.stats import t_interval
 
 #: The rule's data volume: the paper's videos gave up to about 10,000 kept frames each.
 MIN_KEPT_FRAMES = 10_000

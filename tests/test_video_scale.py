@@ -15,7 +15,7 @@ import dadbench.data.video as video
 from benchmarks import video_scale as vs
 from dadbench.data.generate import generate
 from dadbench.errors import DadbenchError
-from dadbench.results.runner import run_experiment
+from dadbench.results.running.runner import run_experiment
 from dadbench.sim.render import physics_episode, render_qpos
 
 
