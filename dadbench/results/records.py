@@ -174,9 +174,25 @@ def package_versions() -> dict[str, str | None]:
     return out
 
 
-def git_commit() -> str | None:
-    """The checkout's commit (``-dirty`` with uncommitted changes), or ``None``."""
-    here = Path(__file__).resolve().parent.parent
+def git_commit(root: str | Path | None = None) -> str | None:
+    """The checkout's commit, ``-dirty`` with uncommitted changes, or ``None``.
+
+    Changes under ``results/runs`` do not count: that is where runs write their records,
+    so a re-run that rewrites a committed record (with its control part, say) would
+    otherwise mark every later record of the same checkout dirty although no code changed.
+
+    Parameters
+    ----------
+    root : str or Path, optional
+        The checkout (default: the one this package is in).
+
+    Returns
+    -------
+    str or None
+        ``HEAD``'s hash, with ``-dirty`` appended where a tracked file outside
+        ``results/runs`` differs from it; ``None`` outside a git checkout.
+    """
+    here = Path(root) if root is not None else Path(__file__).resolve().parent
     try:
         res = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
                              text=True, timeout=5, check=False)
@@ -184,7 +200,8 @@ def git_commit() -> str | None:
         return None
     if res.returncode != 0:
         return None
-    dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+    dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no",
+                            "--", ":/", f":(top,exclude){RUNS_DIR.as_posix()}"],
                            capture_output=True, text=True, timeout=5, check=False).stdout.strip()
     return res.stdout.strip() + ("-dirty" if dirty else "")
 
