@@ -79,3 +79,11 @@ def test_records_figure_counts_sums_and_projects_the_grid(tmp_path, template):
                           "created": "now", "git_commit": "g",
                           "figures": {"l": measured, "o": fig}, "notes": []})
     assert "(l)'s measured 10.0 min is the headline" in md
+    # a measured sweep of another grid (an earlier default) is not this grid's time
+    other = dict(measured, cells=200)
+    md = report.markdown({"machine": machine(1), "mode": "tiny", "command": "x",
+                          "created": "now", "git_commit": "g",
+                          "figures": {"l": other, "o": fig},
+                          "notes": report.explain({"l": other, "o": fig})})
+    assert "is the headline" not in md
+    assert "ran an earlier 200-cell grid" in md and "not these 5 cells" in md

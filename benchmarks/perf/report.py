@@ -14,6 +14,7 @@ import numpy as np
 
 from . import target
 from .machine_rates import REFERENCE, REFERENCE_SOURCE, short
+from .sweep_records import measures_this_grid
 from .sweep_records import note as records_note
 from .sweep_records import row_text as records_row
 from .sweep_records import section as records_section
@@ -160,7 +161,8 @@ def markdown(res: dict[str, Any]) -> str:
     if "o" in F:  # read from the committed records; (l), when run, is the headline
         row("o", "default sweep, from the records", lambda f: (
             (f"(l)'s measured {F['l']['wall_s'] / 60:.1f} min is the headline; "
-             if "l" in F and "error" not in F["l"] else "") + records_row(f)))
+             if "l" in F and "error" not in F["l"] and measures_this_grid(F["l"], f)
+             else "") + records_row(f)))
     if "m" in F:  # run on its own (--only m)
         row("m", "where a sweep cell's time goes", lambda f: "; ".join(
             f"{c['cell'].split('/', 1)[1].rsplit('/', 1)[0]} {c['cpu_s']:.0f} s: "

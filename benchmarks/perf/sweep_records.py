@@ -183,9 +183,20 @@ def note(f: dict[str, Any], measured: dict[str, Any] | None = None) -> str:
     if gaps:
         text += f" No record to project from yet: {gaps} cells, so the total is a lower bound."
     if measured and "error" not in measured:
-        text += (f" The measured sweep (l), {measured['wall_s'] / 60:.1f} min wall for "
-                 f"{measured['cells']} cells, is the headline.")
+        if measures_this_grid(measured, f):
+            text += (f" The measured sweep (l), {measured['wall_s'] / 60:.1f} min wall for "
+                     f"{measured['cells']} cells, is the headline.")
+        else:
+            text += (f" The measured sweep (l) ran an earlier {measured['cells']}-cell grid "
+                     f"({measured['wall_s'] / 60:.1f} min wall), not these "
+                     f"{f['grid_cells']} cells: this grid has no measured end-to-end time "
+                     "until (l) is run again.")
     return text
+
+
+def measures_this_grid(measured: dict, fig: dict) -> bool:
+    """Whether the measured sweep (l) ran the grid (o) reads: the same number of cells."""
+    return int(measured.get("cells", -1)) == int(fig.get("grid_cells", -2))
 
 
 def main(argv=None) -> int:
