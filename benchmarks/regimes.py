@@ -2,8 +2,8 @@
 dynamics, sampling, start energy and noise of pendulum and cart-pole, plus the
 helicopter's noise axis.
 
-    nice python -m benchmarks.regimes [--trajectories 150] [--seeds 3] [--full]
-        [--only pendulum cartpole helicopter] [--out results/regimes.md]
+    nice python -m benchmarks.regimes [--trajectories 1000] [--seeds 5] [--full] [-j 2]
+        [--only pendulum cartpole helicopter] [--cells GLOB ...] [--out results/regimes.md]
 
 Each cell is a task written as TOML (and, for the dynamics axis, an MJCF beside it) into
 a temporary folder, derived from the bundled ``-v0`` task by changing one or two
@@ -22,12 +22,19 @@ around the ``-v0`` base (plus "both noises"), which is what the committed
 Scores are the test split's normalized multi-step error (%), and the change of each DaD
 learner against single-step on the same seed; intervals are 95 % Student-t over seeds
 (:func:`dadbench.results.reporting.leaderboard.t_interval`). Results are appended to
-``<out>.jsonl`` as cells finish, so an interrupted run resumes where it stopped.
+``<out>.jsonl`` as cells finish, so an interrupted run resumes where it stopped; ``-j``
+runs that many cells at once (one process each, one BLAS thread each: the same numbers as
+``-j 1``, since each cell's seeds and learners run in order in its own process), and
+``--cells`` (``fnmatch`` patterns on ``"task: cell"``) runs a subset. Within a cell the
+three learners share each seed's dataset (generated once, in the cell's cache) and the
+base's tuning (memoised per dataset).
 """
 
 from __future__ import annotations
 
 import argparse
+import concurrent.futures as cf
+import fnmatch
 import itertools
 import json
 import re
@@ -135,6 +142,7 @@ def write_task(task: str, label: str, s: dict, folder: Path, trajectories: int) 
 
 
 def run_cell(path: Path, seeds: int, cache: Path) -> dict:
+    """Every learner on every seed of the cell's task; errors, variants, CPU seconds."""
     task = load_task(path).validate()
     errs = {n: [] for n in LEARNERS}
     info = {"variant": [], "best_iteration": {n: [] for n in LEARNERS[1:]}}
@@ -148,6 +156,16 @@ def run_cell(path: Path, seeds: int, cache: Path) -> dict:
             if n == "dad":
                 info["variant"].append(rec["learner"]["variant"])
     return {"errors": errs, **info, "cpu_seconds": time.process_time() - t0}
+
+
+def cell_job(task: str, label: str, st: dict, trajectories: int, seeds: int) -> dict:
+    """One cell in its own temporary folder (task files and dataset cache): a job of
+    ``-j``, and the same call ``-j 1`` makes."""
+    with tempfile.TemporaryDirectory() as tmp, threadpool_limits(1):
+        folder = Path(tmp)
+        path = write_task(task, label, st, folder, trajectories)
+        return {"task": task, "cell": label, "trajectories": trajectories, "seeds": seeds,
+                **run_cell(path, seeds, folder / "cache")}
 
 
 def _ci(vals) -> str:
@@ -213,12 +231,17 @@ def figure(results: list[dict], path: Path) -> None:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trajectories", type=int, default=150)
-    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--trajectories", type=int, default=1000)
+    ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--full", action="store_true", help="the whole cross product")
     ap.add_argument("--only", nargs="+", default=list(AXES), choices=list(AXES))
+    ap.add_argument("--cells", nargs="+", default=None, metavar="GLOB",
+                    help="only the cells whose 'task: cell' name matches")
+    ap.add_argument("-j", "--jobs", type=int, default=1, help="cells run at once")
     ap.add_argument("--out", default="results/regimes.md")
     args = ap.parse_args(argv)
+    if args.jobs < 1 or args.seeds < 1 or args.trajectories < 10:
+        raise SystemExit("error: -j and --seeds must be >= 1 and --trajectories >= 10")
     out = Path(args.out)
     log = out.with_suffix(".jsonl")
     done = {}
@@ -231,27 +254,43 @@ def main(argv=None) -> None:
     # interrupted run has published the most informative cells
     rank = {"base": 0, "dynamics": 1, "noise": 2, "start energy": 3, "dt": 4}
     todo.sort(key=lambda c: rank.get(c[1].split(":")[0], 5))
+    if args.cells:
+        todo = [c for c in todo
+                if any(fnmatch.fnmatch(f"{c[0]}: {c[1]}", g) for g in args.cells)]
+        if not todo:
+            raise SystemExit(f"error: no cell matches --cells {' '.join(args.cells)}; "
+                             "cells are named 'task: cell', e.g. 'pendulum: base'")
     fig = out.parent / "figures" / "regimes.png"
     fig.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp, threadpool_limits(1):
-        folder = Path(tmp)
-        for task, label, st in todo:
-            key = (task, label, args.trajectories, args.seeds)
-            if key not in done:
-                path = write_task(task, label, st, folder, args.trajectories)
-                r = {"task": task, "cell": label, "trajectories": args.trajectories,
-                     "seeds": args.seeds, **run_cell(path, args.seeds, folder / "cache")}
-                with log.open("a") as f:
-                    f.write(json.dumps(r) + "\n")
-                done[key] = r
-                print(task, label, f"{r['cpu_seconds']:.0f} CPU s", flush=True)
-            # publish after every cell: the table says which cells have not run yet
-            results = [done[(t, lb, args.trajectories, args.seeds)] for t, lb, _ in todo
-                       if (t, lb, args.trajectories, args.seeds) in done]
-            missing = [f"{t}: {lb}" for t, lb, _ in todo
-                       if (t, lb, args.trajectories, args.seeds) not in done]
-            out.write_text(render(results, args, missing))
-            figure(results, fig)
+
+    def key(c):
+        return (c[0], c[1], args.trajectories, args.seeds)
+
+    def publish() -> None:
+        # after every cell: the table says which cells have not run yet
+        results = [done[key(c)] for c in todo if key(c) in done]
+        missing = [f"{t}: {lb}" for t, lb, _ in todo if key((t, lb)) not in done]
+        out.write_text(render(results, args, missing))
+        figure(results, fig)
+
+    def finished(r: dict) -> None:
+        with log.open("a") as f:
+            f.write(json.dumps(r) + "\n")
+        done[key((r["task"], r["cell"]))] = r
+        print(r["task"], r["cell"], f"{r['cpu_seconds']:.0f} CPU s", flush=True)
+        publish()
+
+    pending = [c for c in todo if key(c) not in done]
+    if args.jobs <= 1:
+        for task, label, st in pending:
+            finished(cell_job(task, label, st, args.trajectories, args.seeds))
+    else:
+        with cf.ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            futs = [pool.submit(cell_job, t, lb, st, args.trajectories, args.seeds)
+                    for t, lb, st in pending]
+            for f in cf.as_completed(futs):
+                finished(f.result())
+    publish()
 
 
 if __name__ == "__main__":

@@ -1,0 +1,37 @@
+"""The regime study (benchmarks/regimes.py) on a smoke-sized cell: ``-j`` runs cells in
+worker processes with the numbers a plain in-process call gives, the log resumes, and a
+bad ``--cells`` pattern is one line."""
+
+import json
+
+import pytest
+
+from benchmarks import regimes
+
+
+def test_parallel_cells_equal_the_plain_call_and_resume(tmp_path, capsys):
+    out = tmp_path / "regimes.md"
+    argv = ["--trajectories", "10", "--seeds", "2", "-j", "2", "--out", str(out),
+            "--cells", "pendulum: dt: 0.2"]
+    regimes.main(argv)
+    lines = [json.loads(x) for x in out.with_suffix(".jsonl").read_text().splitlines()]
+    assert [r["cell"] for r in lines] == ["dt: 0.2"]
+    text = out.read_text()
+    assert "| pendulum | dt: 0.2 |" in text and "| pendulum | base |" not in text
+    assert "Not run yet" not in text
+    assert (tmp_path / "figures" / "regimes.png").stat().st_size > 0
+    # the plain path: the same cell in this process
+    st = dict(regimes.cells("pendulum", False))["dt: 0.2"]
+    plain = regimes.cell_job("pendulum", "dt: 0.2", st, 10, 2)
+    par = next(r for r in lines if r["cell"] == "dt: 0.2")
+    assert plain["errors"] == par["errors"] and plain["variant"] == par["variant"]
+    # resuming runs nothing: the log keeps its one line
+    capsys.readouterr()
+    regimes.main(argv)
+    assert "CPU s" not in capsys.readouterr().out
+    assert len(out.with_suffix(".jsonl").read_text().splitlines()) == 1
+
+
+def test_unknown_cell_pattern_is_one_line(tmp_path):
+    with pytest.raises(SystemExit, match="no cell matches --cells"):
+        regimes.main(["--cells", "pendulum: nosuch", "--out", str(tmp_path / "r.md")])
