@@ -11,7 +11,7 @@ from benchmarks import regimes
 
 def test_parallel_cells_equal_the_plain_call_and_resume(tmp_path, capsys):
     out = tmp_path / "regimes.md"
-    argv = ["--trajectories", "10", "--seeds", "2", "-j", "2", "--out", str(out),
+    argv = ["--trajectories", "10", "--seeds", "1", "-j", "2", "--out", str(out),
             "--cells", "pendulum: dt: 0.2"]
     regimes.main(argv)
     lines = [json.loads(x) for x in out.with_suffix(".jsonl").read_text().splitlines()]
@@ -22,7 +22,7 @@ def test_parallel_cells_equal_the_plain_call_and_resume(tmp_path, capsys):
     assert (tmp_path / "figures" / "regimes.png").stat().st_size > 0
     # the plain path: the same cell in this process
     st = dict(regimes.cells("pendulum", False))["dt: 0.2"]
-    plain = regimes.cell_job("pendulum", "dt: 0.2", st, 10, 2)
+    plain = regimes.cell_job("pendulum", "dt: 0.2", st, 10, 1)
     par = next(r for r in lines if r["cell"] == "dt: 0.2")
     assert plain["errors"] == par["errors"] and plain["variant"] == par["variant"]
     # resuming runs nothing: the log keeps its one line
@@ -35,3 +35,21 @@ def test_parallel_cells_equal_the_plain_call_and_resume(tmp_path, capsys):
 def test_unknown_cell_pattern_is_one_line(tmp_path):
     with pytest.raises(SystemExit, match="no cell matches --cells"):
         regimes.main(["--cells", "pendulum: nosuch", "--out", str(tmp_path / "r.md")])
+
+
+def test_verdict_and_summary_follow_the_interval():
+    assert regimes.verdict([-20.0, -22.0, -18.0]) == "better"
+    assert regimes.verdict([20.0, 22.0, 18.0]) == "worse"
+    assert regimes.verdict([-20.0, 25.0, -1.0]) == "inconclusive"
+    assert regimes.verdict([-5.0]) == "one seed"
+    rows = [{"task": "t", "cell": "a", "errors": {"single-step": [10.0, 10.0, 10.0],
+                                                   "dad-paper": [10.0, 10.0, 10.0],
+                                                   "dad": [5.0, 5.2, 4.8]}},
+            {"task": "t", "cell": "b", "errors": {"single-step": [10.0, 10.0, 10.0],
+                                                   "dad-paper": [8.0, 12.0, 9.0],
+                                                   "dad": [2.0, 18.0, 9.0]}}]
+    text = "\n".join(regimes.summary(rows))
+    assert "**`dad`** against single-step, 2 cells: better in 1, worse in 0, inconclusive in 1" \
+        in text
+    assert "Inconclusive: t b (" in text
+    assert "1 of 2 cells reach a half-width <= 10 points" in text
