@@ -200,6 +200,35 @@ def tune_base(base, params: dict, train, val, bounds, U_train=None, U_val=None, 
                     "seconds": time.perf_counter() - t0, "shared": hit}
 
 
+def small_base_params(base, params: dict | None) -> dict | None:
+    """The preflight trial's parameters of a small ``base``, or ``None`` to keep ``params``.
+
+    An RFF base gets 16 frequencies, a SINDy base a library that 8 short trajectories can
+    fit; an ``ensemble`` keeps its member count and gets small members (by default RFF
+    ones), so that its trial costs what a single small base's does (about 0.1 s, not 2 s).
+
+    Parameters
+    ----------
+    base : str or estimator
+        The run's base.
+    params : dict or None
+        Its parameters.
+
+    Returns
+    -------
+    dict or None
+    """
+    params = dict(params or {})
+    if base == "rff":
+        return {**params, "n_features": 16}
+    if base == "sindy":
+        return {**params, "degree": 1, "n_frequencies": 0}
+    if base == "ensemble":
+        inner = small_base_params(params.get("base", "rff"), params.get("base_params"))
+        return None if inner is None else {**params, "base_params": inner}
+    return None
+
+
 class Learner(BaseEstimator):
     """Base class of all learners. Subclasses implement :meth:`fit`."""
 
@@ -257,11 +286,9 @@ class Learner(BaseEstimator):
         fast = {}
         if "tune" in params:
             fast["tune"] = "none"
-        if params.get("base") == "rff":
-            fast["base_params"] = {**(params.get("base_params") or {}), "n_features": 16}
-        if params.get("base") == "sindy":  # a library that 8 short trajectories can fit
-            fast["base_params"] = {**(params.get("base_params") or {}), "degree": 1,
-                                   "n_frequencies": 0}
+        small = small_base_params(params.get("base"), params.get("base_params"))
+        if small is not None:
+            fast["base_params"] = small
         return fast
 
     # -- shared pieces ------------------------------------------------------------

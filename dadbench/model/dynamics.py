@@ -7,6 +7,8 @@ through the one batched :func:`dadbench.model.rollout.rollout`.
 from __future__ import annotations
 
 import numpy as np
+from sklearn.exceptions import NotFittedError
+from sklearn.utils.validation import check_is_fitted
 
 from dadbench.arrays import as_inputs, check_input_width
 from dadbench.model.rollout import RolloutResult, rollout
@@ -98,7 +100,52 @@ class DynamicsModel:
         RolloutResult
         """
         inputs = check_input_width(inputs, self.n_inputs, (np.shape(x0)[0], steps))
-        return rollout(self.predict, x0, steps, inputs=inputs, bounds=self.bounds, out=out)
+        return rollout(self.step_function(x0, inputs), x0, steps, inputs=inputs,
+                       bounds=self.bounds, out=out)
+
+    def step_function(self, x0: np.ndarray, inputs: np.ndarray | None = None):
+        """The one-step prediction a rollout from ``x0`` calls at every step.
+
+        That is :meth:`predict`, or, where the regressor has ``predict_rows`` (its
+        ``predict`` without scikit-learn's input checks: RFF and linear ridge, a bootstrap
+        ensemble), a twin of :meth:`predict` that calls it. The twin is used only when
+        the checks cannot fail: the regressor is fitted, the start states and inputs are
+        finite and of the fitted width; the rollout then only feeds back finite in-bound
+        predictions (:func:`~dadbench.model.rollout.in_bounds`). Both give the same
+        numbers (``tests/test_ensemble_speed.py``); the twin saves the checks' cost at
+        every step, for every member of an ensemble.
+
+        Parameters
+        ----------
+        x0 : (N, d) array
+            Start states.
+        inputs : (N, steps, n_u) float64 array or None
+            The inputs, as :meth:`rollout` checked them.
+
+        Returns
+        -------
+        callable
+            ``f(X)`` or ``f(X, U)``, as :func:`~dadbench.model.rollout.rollout` takes it.
+        """
+        rows = getattr(self.regressor, "predict_rows", None)
+        x0 = np.asarray(x0)
+        width = (x0.shape[-1] if x0.ndim == 2 else -1) + self.n_inputs
+        try:
+            check_is_fitted(self.regressor)
+            fitted = getattr(self.regressor, "n_features_in_", None) == width
+        except (NotFittedError, TypeError):
+            fitted = False
+        if type(self).predict is not DynamicsModel.predict:  # a subclass's own predict
+            rows = None
+        if rows is None or not fitted or not np.all(np.isfinite(x0)) or \
+                (inputs is not None and not np.all(np.isfinite(inputs))):
+            return self.predict
+        delta = self.target == "delta"
+
+        def step(X, U=None):
+            Y = np.asarray(rows(model_input(X, U)), dtype=np.float64).reshape(X.shape)
+            return X + Y if delta else Y
+        return step
 
     def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> RolloutResult:
         """Roll out from each trajectory's first state over its length.

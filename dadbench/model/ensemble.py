@@ -206,8 +206,31 @@ class BootstrapEnsemble(RegressorMixin, BaseEstimator):
             (M, n) for a single output.
         """
         check_is_fitted(self, "members_")
-        X = validate_data(self, X, reset=False, dtype=np.float64)
-        return np.stack([np.asarray(m.predict(X), dtype=np.float64) for m in self.members_])
+        return self.member_rows(validate_data(self, X, reset=False, dtype=np.float64))
+
+    def member_rows(self, X: np.ndarray) -> np.ndarray:
+        """:meth:`member_predictions` without the input checks: the rollout's hot path.
+
+        A member with ``predict_rows`` (RFF and linear ridge) is called through it, others
+        through their ``predict``; the same numbers as :meth:`member_predictions`.
+
+        Parameters
+        ----------
+        X : (n, d_in) float64 array
+            Finite inputs of the fitted width (not checked).
+
+        Returns
+        -------
+        (M, n, d_out) or (M, n) array
+        """
+        return np.stack([np.asarray(getattr(m, "predict_rows", m.predict)(X), dtype=np.float64)
+                         for m in self.members_])
+
+    def _mean(self, P: np.ndarray) -> np.ndarray:
+        out = P.mean(axis=0)
+        if self._single_output_ and out.ndim == 2 and out.shape[1] == 1:
+            out = out[:, 0]
+        return out
 
     def predict(self, X):
         """The members' mean prediction.
@@ -221,11 +244,21 @@ class BootstrapEnsemble(RegressorMixin, BaseEstimator):
         -------
         (n,) or (n, d_out) array
         """
-        P = self.member_predictions(X)
-        out = P.mean(axis=0)
-        if self._single_output_ and out.ndim == 2 and out.shape[1] == 1:
-            out = out[:, 0]
-        return out
+        return self._mean(self.member_predictions(X))
+
+    def predict_rows(self, X: np.ndarray):
+        """:meth:`predict` without the input checks (the rollout's hot path).
+
+        Parameters
+        ----------
+        X : (n, d_in) float64 array
+            Finite inputs of the fitted width (not checked).
+
+        Returns
+        -------
+        (n,) or (n, d_out) array
+        """
+        return self._mean(self.member_rows(X))
 
 
 REGRESSORS.register("ensemble", BootstrapEnsemble, description="bootstrap ensemble of another "

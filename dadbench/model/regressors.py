@@ -13,6 +13,7 @@ what makes DaD's aggregation cheap.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import numpy as np
@@ -34,6 +35,37 @@ GRAM_CHUNK = 2048
 _PREDICT_CHUNK = 1024
 #: Rows per block of the RFF projection and float32 trig inside :meth:`RFFRidge.raw_features`.
 _TRIG_BLOCK = 256
+
+
+@functools.lru_cache(maxsize=4)
+def _upper_mask(p: int) -> np.ndarray:
+    mask = np.triu(np.ones((p, p), dtype=bool))
+    mask.flags.writeable = False
+    return mask
+
+
+def symmetric_from_upper(U: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose upper triangle (diagonal included) is ``U``'s.
+
+    The same numbers as ``np.triu(U) + np.triu(U, 1).T`` (signed zeros included: ``+ 0.0``
+    makes a ``-0.0`` one as that sum does), in one contiguous copy and one masked copy
+    instead of two masked copies and a strided add (about 4x faster at p = 1001;
+    ``tests/test_ensemble_speed.py`` checks it bit for bit).
+
+    Parameters
+    ----------
+    U : (p, p) array
+        Its strictly lower triangle is ignored (a Fortran-order view reads fastest).
+
+    Returns
+    -------
+    (p, p) array
+        A new C-order array.
+    """
+    G = np.array(U.T, order="C")  # G's strictly lower triangle is U's strictly upper one
+    np.copyto(G, U, where=_upper_mask(U.shape[0]))
+    G += 0.0
+    return G
 
 
 class NormalEquationRidge(RegressorMixin, BaseEstimator):
@@ -169,9 +201,7 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         B : (p, d_out) array
         """
         p = self.n_features_out_
-        G = np.triu(A[:p, :p])
-        G += np.triu(G, 1).T
-        return G, np.array(A[:p, p:])
+        return symmetric_from_upper(A[:p, :p]), np.array(A[:p, p:])
 
     def accumulate(self, X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         """Normal-equation terms of a block.
@@ -369,7 +399,24 @@ class NormalEquationRidge(RegressorMixin, BaseEstimator):
         (n,) or (n, d_out) array
         """
         check_is_fitted(self, "coef_")
-        X = validate_data(self, X, reset=False, dtype=np.float64)
+        return self.predict_rows(validate_data(self, X, reset=False, dtype=np.float64))
+
+    def predict_rows(self, X: np.ndarray):
+        """:meth:`predict` without scikit-learn's input checks: the rollout's hot path.
+
+        :meth:`predict` is these checks followed by this, so both give the same numbers;
+        :meth:`DynamicsModel.rollout <dadbench.model.dynamics.DynamicsModel.rollout>`
+        calls this once it has checked the rollout's inputs itself.
+
+        Parameters
+        ----------
+        X : (n, d_in) float64 array
+            Finite inputs of the fitted width (not checked).
+
+        Returns
+        -------
+        (n,) or (n, d_out) array
+        """
         n = len(X)
         C = self.raw_coef()
         if n <= _PREDICT_CHUNK:
