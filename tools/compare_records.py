@@ -104,7 +104,8 @@ GOLDEN_LEARNERS = (("single-step", "rff", {}), ("single-step-ms", "rff", {}),
                    ("dad", "rff", {}), ("dad-paper", "rff", {}),
                    ("lagged-error", "rff", {}), ("bptt", "rff", {"max_iter": 3}),
                    ("single-step", "sklearn.ensemble:ExtraTreesRegressor", {}),
-                   ("dad", "sklearn.ensemble:ExtraTreesRegressor", {"max_aggregate": 2000}))
+                   ("dad", "sklearn.ensemble:ExtraTreesRegressor", {"max_aggregate": 2000}),
+                   ("single-step", "ensemble", {}), ("dad", "ensemble", {}))
 TREE_PARAMS = {"n_estimators": 5, "min_samples_leaf": 3, "n_jobs": 1}
 
 
@@ -112,7 +113,7 @@ def golden_cells():
     for task in GOLDEN_TASKS:
         for learner, base, lp in GOLDEN_LEARNERS:
             kw = {"seed": 1, "trajectories": 30, "base": base, "learner_params": dict(lp),
-                  "base_params": dict(TREE_PARAMS) if base != "rff" else {}}
+                  "base_params": dict(TREE_PARAMS) if base.startswith("sklearn.") else {}}
             if learner in ("dad", "dad-paper", "lagged-error"):
                 kw["iterations"] = 2
             yield f"{task}/{learner}/{base}", task, learner, kw
