@@ -119,6 +119,10 @@ def test_the_checked_predict_is_kept_where_its_checks_could_fail():
     assert unfitted.step_function(x0) == unfitted.predict
     with pytest.raises(NotFittedError):
         unfitted.rollout(trajs[:, 0], 2)
+    bare = DynamicsModel(Bare(), target="next")  # no scikit-learn estimator: no fit check
+    assert bare.step_function(x0[:, :1]) == bare.predict
+    np.testing.assert_array_equal(bare.rollout(trajs[:, 0, :1], 2).states[:, 2],
+                                  trajs[:, 0, :1])
     ctl, trajs, U = _model("rff", n_inputs=1)
     U = U.copy()
     U[0, 0, 0] = np.inf
@@ -134,6 +138,16 @@ def test_small_base_params_shrink_an_ensembles_members():
     assert small_base_params("linear", {"alpha": 1.0}) is None
     fast = DaD.trial_params(DaD(base="ensemble").get_params(deep=False))
     assert fast["base_params"]["base_params"]["n_features"] == 16
+
+
+class Bare:
+    """A regressor that is no scikit-learn estimator, with a ``predict_rows`` never used."""
+
+    def predict(self, X):
+        return np.asarray(X, dtype=np.float64)
+
+    def predict_rows(self, X):
+        raise AssertionError("the twin step needs a fitted scikit-learn estimator")
 
 
 def _plain_paths(monkeypatch):

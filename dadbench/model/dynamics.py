@@ -128,16 +128,16 @@ class DynamicsModel:
             ``f(X)`` or ``f(X, U)``, as :func:`~dadbench.model.rollout.rollout` takes it.
         """
         rows = getattr(self.regressor, "predict_rows", None)
+        if rows is None or type(self).predict is not DynamicsModel.predict:
+            return self.predict  # no twin, or a subclass's own predict
         x0 = np.asarray(x0)
         width = (x0.shape[-1] if x0.ndim == 2 else -1) + self.n_inputs
         try:
             check_is_fitted(self.regressor)
             fitted = getattr(self.regressor, "n_features_in_", None) == width
-        except (NotFittedError, TypeError):
+        except (NotFittedError, TypeError, AttributeError):
             fitted = False
-        if type(self).predict is not DynamicsModel.predict:  # a subclass's own predict
-            rows = None
-        if rows is None or not fitted or not np.all(np.isfinite(x0)) or \
+        if not fitted or not np.all(np.isfinite(x0)) or \
                 (inputs is not None and not np.all(np.isfinite(inputs))):
             return self.predict
         delta = self.target == "delta"
