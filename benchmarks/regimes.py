@@ -4,6 +4,7 @@ helicopter's noise axis.
 
     nice python -m benchmarks.regimes [--trajectories 1000] [--seeds 5] [--full] [-j 2]
         [--only pendulum cartpole helicopter] [--cells GLOB ...] [--out results/regimes.md]
+        [--report]
 
 Each cell is a task written as TOML (and, for the dynamics axis, an MJCF beside it) into
 a temporary folder, derived from the bundled ``-v0`` task by changing one or two
@@ -25,7 +26,8 @@ learner against single-step on the same seed; intervals are 95 % Student-t over 
 ``<out>.jsonl`` as cells finish, so an interrupted run resumes where it stopped; ``-j``
 runs that many cells at once (one process each, one BLAS thread each: the same numbers as
 ``-j 1``, since each cell's seeds and learners run in order in its own process), and
-``--cells`` (``fnmatch`` patterns on ``"task: cell"``) runs a subset. Within a cell the
+``--cells`` (``fnmatch`` patterns on ``"task: cell"``) runs a subset; ``--report`` only
+rewrites the table from the log. Within a cell the
 three learners share each seed's dataset (generated once, in the cell's cache) and the
 base's tuning (memoised per dataset).
 """
@@ -176,10 +178,13 @@ def _ci(vals) -> str:
 
 def verdict(change) -> str:
     """``better`` / ``worse`` when the change's 95 % interval excludes 0, else
-    ``inconclusive``; with fewer than 2 seeds, ``one seed``."""
+    ``inconclusive``; ``no change`` when every seed's change is 0 (validation kept the
+    single-step iterate), and ``one seed`` with fewer than 2 seeds."""
     c = t_interval(change)
     if c["n"] < 2:
         return "one seed"
+    if np.all(np.asarray(change, dtype=float) == 0):
+        return "no change"
     return "better" if c["hi"] < 0 else "worse" if c["lo"] > 0 else "inconclusive"
 
 
@@ -194,7 +199,8 @@ def summary(results: list[dict], target: float = 10.0) -> list[str]:
     many cells reach the target half-width."""
     out = ["## What the study can say", ""]
     for n in LEARNERS[1:]:
-        groups = {"better": [], "worse": [], "inconclusive": [], "one seed": []}
+        groups = {"better": [], "worse": [], "inconclusive": [], "no change": [],
+                  "one seed": []}
         halves = []
         for r in results:
             ss = np.array(r["errors"]["single-step"])
@@ -204,16 +210,54 @@ def summary(results: list[dict], target: float = 10.0) -> list[str]:
         ok = sum(h <= target for h in halves)
         line = (f"- **`{n}`** against single-step, {len(results)} cells: better in "
                 f"{len(groups['better'])}, worse in {len(groups['worse'])}, inconclusive in "
-                f"{len(groups['inconclusive'])} (the 95 % interval of the change includes 0); "
+                f"{len(groups['inconclusive'])} (the 95 % interval of the change includes 0), "
+                f"unchanged in {len(groups['no change'])} (single-step's iterate kept on "
+                "every seed); "
                 f"{ok} of {len(results)} cells reach a half-width <= {target:g} points.")
         for g in ("worse", "inconclusive"):
             if groups[g]:
                 line += f" {g.capitalize()}: " + "; ".join(groups[g]) + "."
         out.append(line)
-    out += ["", "A comparison between regimes (for example, that DaD helps more on one axis "
-            "than on another) needs the difference of two cells' changes to exclude 0; the "
-            "table gives each cell's interval, and two cells whose intervals overlap are "
-            "not separated by this study."]
+    out += ["", "**Against the base regime.** Each cell's `dad` change minus its task's base "
+            "cell's (points; mean [95 % Welch interval], the cells' seeds independent since "
+            "their datasets differ) and Welch's t-test at 5 %: a regime differs from the "
+            "base only where the interval excludes 0.", "",
+            "| task | cell | dad change - base's | p | verdict |", "|---|---|---:|---:|---|"]
+    rows = compare_to_base(results)
+    out += [f"| {c['task']} | {c['cell']} | {c['diff']:+.1f} [{c['lo']:+.1f}, {c['hi']:+.1f}] "
+            f"| {c['p']:.2g} | {c['verdict']} |" for c in rows]
+    sep = [c for c in rows if c["verdict"] != "not separated"]
+    out += ["", f"{len(sep)} of {len(rows)} regimes differ from their task's base regime "
+            "in `dad`'s change" + (": " + "; ".join(
+                f"{c['task']} {c['cell']} ({c['verdict']}, {c['diff']:+.1f} "
+                f"[{c['lo']:+.1f}, {c['hi']:+.1f}])" for c in sep) if sep else "")
+            + "; the others are not separated from it by this study."]
+    return out
+
+
+def compare_to_base(results: list[dict], learner: str = "dad") -> list[dict]:
+    """Every non-base cell's change against its task's base cell's: Welch's t-test."""
+    from scipy import stats
+
+    def change(r):
+        ss = np.array(r["errors"]["single-step"])
+        return 100 * (np.array(r["errors"][learner]) - ss) / ss
+
+    base = {r["task"]: change(r) for r in results if r["cell"] == "base"}
+    out = []
+    for r in results:
+        if r["cell"] == "base" or r["task"] not in base:
+            continue
+        a, b = change(r), base[r["task"]]
+        if len(a) < 2 or len(b) < 2:
+            continue
+        t = stats.ttest_ind(a, b, equal_var=False)
+        ci = t.confidence_interval(0.95)
+        d = float(a.mean() - b.mean())
+        verdict = ("not separated" if t.pvalue >= 0.05 else
+                   "DaD helps more" if d < 0 else "DaD helps less")
+        out.append({"task": r["task"], "cell": r["cell"], "diff": d, "lo": float(ci.low),
+                    "hi": float(ci.high), "p": float(t.pvalue), "verdict": verdict})
     return out
 
 
@@ -286,6 +330,8 @@ def main(argv=None) -> None:
     ap.add_argument("--cells", nargs="+", default=None, metavar="GLOB",
                     help="only the cells whose 'task: cell' name matches")
     ap.add_argument("-j", "--jobs", type=int, default=1, help="cells run at once")
+    ap.add_argument("--report", action="store_true",
+                    help="only rewrite the table and figure from <out>.jsonl; run nothing")
     ap.add_argument("--out", default="results/regimes.md")
     args = ap.parse_args(argv)
     if args.jobs < 1 or args.seeds < 1 or args.trajectories < 10:
@@ -329,6 +375,8 @@ def main(argv=None) -> None:
         publish()
 
     pending = [c for c in todo if key(c) not in done]
+    if args.report:
+        pending = []
     if args.jobs <= 1:
         for task, label, st in pending:
             finished(cell_job(task, label, st, args.trajectories, args.seeds))
