@@ -77,8 +77,11 @@ class DynamicsModel:
         """
         X = np.asarray(X, dtype=np.float64)
         U = check_input_width(U, self.n_inputs, X.shape[:-1])
-        Y = np.asarray(self.regressor.predict(model_input(X, U)),
-                       dtype=np.float64).reshape(X.shape)
+        return self._next_states(self.regressor.predict, X, U)
+
+    def _next_states(self, predict, X: np.ndarray, U) -> np.ndarray:
+        # the regressor's output as next states: the one place predict and its twin share
+        Y = np.asarray(predict(model_input(X, U)), dtype=np.float64).reshape(X.shape)
         return X + Y if self.target == "delta" else Y
 
     def rollout(self, x0: np.ndarray, steps: int, *, inputs=None, out=None) -> RolloutResult:
@@ -140,11 +143,8 @@ class DynamicsModel:
         if not fitted or not np.all(np.isfinite(x0)) or \
                 (inputs is not None and not np.all(np.isfinite(inputs))):
             return self.predict
-        delta = self.target == "delta"
-
         def step(X, U=None):
-            Y = np.asarray(rows(model_input(X, U)), dtype=np.float64).reshape(X.shape)
-            return X + Y if delta else Y
+            return self._next_states(rows, X, U)
         return step
 
     def simulate(self, trajs: np.ndarray, inputs: np.ndarray | None = None) -> RolloutResult:
