@@ -58,21 +58,26 @@ def _pca(a: dict) -> str:
 
 def chosen(aggs: list[dict]) -> dict[str, dict | None]:
     """Per scene, the smallest cell that meets the rule (kept frames, split sizes and the
-    single-step level in Table 2's range), or ``None``. DaD's numbers are never read."""
+    single-step level in Table 2's range), or ``None``. DaD's numbers are never read.
+
+    Where no cell of a scene has its single-step level in range, the smallest that meets
+    the volume and the split is chosen instead, marked ``in_range = False`` (the defaults
+    must hold the paper's volume and 9-episode splits; the range is the part a scene can
+    miss). ``None`` only where no cell meets the volume and the split."""
     out: dict[str, dict | None] = {}
     for a in aggs:
         r = a["first"]
         out.setdefault(r["scene"], None)
         sp = r["split_episodes"]
-        ok = (r["kept_frames"] >= MIN_KEPT_FRAMES and sp["val"] >= MIN_SPLIT_EPISODES
-              and sp["test"] >= MIN_SPLIT_EPISODES
-              and TABLE2_SS[0] <= float(np.mean(a["ss"])) <= TABLE2_SS[1])
-        if not ok:
+        volume = (r["kept_frames"] >= MIN_KEPT_FRAMES and sp["val"] >= MIN_SPLIT_EPISODES
+                  and sp["test"] >= MIN_SPLIT_EPISODES)
+        if not volume:
             continue
+        in_range = bool(TABLE2_SS[0] <= float(np.mean(a["ss"])) <= TABLE2_SS[1])
         best = out[r["scene"]]
-        rank = (r["kept_frames"], r["resolution"], not r["pca"].startswith("k"))
+        rank = (not in_range, r["kept_frames"], r["resolution"], not r["pca"].startswith("k"))
         if best is None or rank < best["rank"]:
-            out[r["scene"]] = {"rank": rank, "agg": a}
+            out[r["scene"]] = {"rank": rank, "agg": a, "in_range": in_range}
     return out
 
 
@@ -153,15 +158,22 @@ def render(rows: list[dict], scale, *, command: str, seeds: int, missing: list, 
               f"up to about that many), validation and test splits of at least "
               f"{MIN_SPLIT_EPISODES} episodes each, and a single-step error inside Table 2's "
               f"range ({TABLE2_SS[0]:g}-{TABLE2_SS[1]:g} %, the paper's single-step errors "
-              "over its five videos). DaD's error and gain are never read by the rule.", ""]
+              "over its five videos). Where no cell of a scene is inside the range, the "
+              "smallest with the volume and the split is its default, and the line says so. "
+              "DaD's error and gain are never read by the rule. The committed tasks "
+              "(`tasks/<scene>.toml`) hold these defaults (tested against this file's "
+              "`.jsonl`).", ""]
     for scene, c in chosen(aggs).items():
         if c is None:
-            lines.append(f"- {scene}: no cell run so far meets the rule.")
+            lines.append(f"- {scene}: no cell run so far meets the volume and the split.")
         else:
             a = c["agg"]
             r = a["first"]
             note = "" if len(a["seeds"]) >= 3 else f" (only {len(a['seeds'])} seed(s): provisional)"
-            lines.append(f"- {scene}: {r['cell']} (single-step {_ci(a['ss'])} %){note}.")
+            miss = ("" if c["in_range"] else ": no cell run so far has its single-step "
+                    "level in Table 2's range, so this is the smallest with the volume and "
+                    "the split, its single-step level out of the range")
+            lines.append(f"- {scene}: {r['cell']} (single-step {_ci(a['ss'])} %){note}{miss}.")
     lines += ["", "## What a dataset costs", "",
               "Measured per dataset (the first cell of each; its PCA variants reuse the "
               "frames): generation CPU and wall seconds (about 0 when it came from the "

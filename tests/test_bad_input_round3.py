@@ -359,7 +359,8 @@ def test_work_estimate_counts_what_generation_steps(ws, monkeypatch):
 
 
 def test_every_bundled_task_is_within_the_default_bounds():
-    """The defaults leave the bundled tasks' datasets far inside (>= 100x)."""
+    """The defaults leave the bundled tasks' datasets far inside: >= 100x the steps, and
+    >= 50x the frames (the video scenes' 60 episodes render 12,000 frames, 83x inside)."""
     from dadbench.budget import DEFAULT_MAX_FRAMES, DEFAULT_MAX_STEPS, work_estimate
     from dadbench.tasks.task import get_task
 
@@ -372,7 +373,7 @@ def test_every_bundled_task_is_within_the_default_bounds():
             raise
         est = work_estimate(t)
         assert est["steps"] * 100 <= DEFAULT_MAX_STEPS, (p.name, est)
-        assert est["frames"] * 100 <= DEFAULT_MAX_FRAMES, (p.name, est)
+        assert est["frames"] * 50 <= DEFAULT_MAX_FRAMES, (p.name, est)
 
 
 def test_steps_env_var_is_read(ws, monkeypatch):

@@ -7,6 +7,7 @@ of 4-6 episodes of 20 kept frames, with ``dad`` at 1 iteration and 50 RFF featur
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +18,7 @@ from dadbench.data.generate import generate
 from dadbench.errors import DadbenchError
 from dadbench.results.running.runner import run_experiment
 from dadbench.sim.render import physics_episode, render_qpos
+from dadbench.tasks.task import load_task
 
 
 @pytest.fixture
@@ -186,3 +188,65 @@ def test_the_new_scales_render_tiny(scene, tmp_path):
     frames = render_qpos(task, qpos)
     assert frames.shape == (3, 64, 64) and frames.dtype == np.uint8
     assert frames.std() > 0  # the scene is in view, not a blank frame
+
+
+ROOT = Path(__file__).resolve().parents[1]
+VIDEO_TASKS = sorted(p for p in (ROOT / "tasks").glob("*.toml")
+                     if 'kind = "video"' in p.read_text())
+
+
+def test_every_committed_video_task_holds_the_papers_volume():
+    """Issue 27's floor: >= 10,000 kept frames, >= 9 validation and test episodes, >= 90
+    test windows per dataset (split sizes follow from the counts; nothing is rendered)."""
+    from benchmarks.video_scale_report import MIN_KEPT_FRAMES, MIN_SPLIT_EPISODES
+    from dadbench.data.dataset import split_sizes
+
+    assert {p.stem for p in VIDEO_TASKS} == set(vs.SCENES)
+    for path in VIDEO_TASKS:
+        task = load_task(path).validate()
+        E, N, K = video.plan(task)
+        sizes = split_sizes(E, task.spec.split)
+        assert E * N >= MIN_KEPT_FRAMES, path.name
+        assert min(sizes["val"], sizes["test"]) >= MIN_SPLIT_EPISODES, (path.name, sizes)
+        assert sizes["test"] * task.spec.windows_per_episode >= 90, path.name
+
+
+def test_the_committed_defaults_are_the_studys_choice():
+    """Each scene's task file holds the cell that the study's rule chose from the committed
+    runs (results/video_scale.jsonl), so a rerun that moved the choice fails here."""
+    from benchmarks.video_scale_report import aggregate, chosen
+
+    rows = [r for r in map(json.loads, (ROOT / "results" / "video_scale.jsonl")
+                           .read_text().splitlines())
+            if r["fingerprint"] == vs.FULL.fingerprint]
+    picks = chosen(aggregate(rows))
+    for scene in vs.SCENES:
+        pick = picks[scene]
+        assert pick is not None, scene
+        r = pick["agg"]["first"]
+        spec = load_task(ROOT / "tasks" / f"{scene}.toml").validate().spec
+        assert spec.episodes.count == r["episodes"], scene
+        assert (spec.render.width, spec.render.height) == (r["resolution"],) * 2, scene
+        assert r["pca"] == f"k{spec.pca.components}" and spec.pca.variance is None, scene
+
+
+def _agg(scene, episodes, ss, val=9, px=32, pca="k16"):
+    first = {"scene": scene, "episodes": episodes, "resolution": px, "pca": pca,
+             "cell": f"{scene}/e{episodes}/{px}px/{pca}", "kept_frames": episodes * 200,
+             "split_episodes": {"train": episodes - 2 * val, "val": val, "test": val}}
+    return {"first": first, "ss": ss, "dad": [0.0] * len(ss), "seeds": list(range(len(ss)))}
+
+
+def test_the_rule_falls_back_to_the_volume_when_no_cell_is_in_range():
+    from benchmarks.video_scale_report import chosen
+
+    aggs = [_agg("a", 20, [50.0], val=3), _agg("a", 60, [500.0]), _agg("a", 120, [400.0]),
+            _agg("b", 60, [95.0]), _agg("b", 120, [50.0]), _agg("b", 60, [60.0], px=64),
+            _agg("c", 20, [50.0], val=3)]
+    picks = chosen(aggs)
+    # a: nothing in range -> the smallest with the volume and the split, flagged
+    assert picks["a"]["agg"]["first"]["episodes"] == 60 and not picks["a"]["in_range"]
+    # b: in range beats smaller out of range; then kept frames before pixels
+    assert picks["b"]["agg"]["first"]["resolution"] == 64 and picks["b"]["in_range"]
+    # c: the 20-episode cell is in range but has 3-episode splits: nothing qualifies
+    assert picks["c"] is None
