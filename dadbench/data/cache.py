@@ -49,6 +49,30 @@ def cache_key(task: Task, seed: int, trajectories: int) -> str:
     return h.hexdigest()[:20]
 
 
+def cache_path(task: Task, *, seed: int, trajectories: int | None = None,
+               cache: str | Path | None = None) -> Path:
+    """Where the cache keeps the task's dataset for ``seed`` (it may not be there yet).
+
+    Parameters
+    ----------
+    task : Task
+        The task.
+    seed : int
+        The dataset seed.
+    trajectories : int or None
+        Overrides the task's trajectory count.
+    cache : str, Path or None
+        The cache folder (default: :func:`dadbench.paths.cache_dir`).
+
+    Returns
+    -------
+    Path
+        ``<cache>/<task id>/<cache key>.npz``.
+    """
+    K = int(trajectories or task.spec.simulation.trajectories)
+    return cache_dir(cache) / task.id / f"{cache_key(task, seed, K)}.npz"
+
+
 def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
                      cache: str | Path | None = None, use_cache: bool = True,
                      progress=None) -> tuple[Dataset, dict[str, Any]]:
@@ -76,9 +100,8 @@ def load_or_generate(task: Task, *, seed: int, trajectories: int | None = None,
         Whether it was a cache hit (or regenerated) and where it lives.
     """
     K = int(trajectories or task.spec.simulation.trajectories)
-    folder = cache_dir(cache) / task.id
-    key = cache_key(task, seed, K)
-    path = folder / f"{key}.npz"
+    path = cache_path(task, seed=seed, trajectories=K, cache=cache)
+    folder, key = path.parent, path.stem
     info = {"cache_path": str(path), "cache_hit": False}
     if use_cache and path.is_file():
         try:

@@ -26,6 +26,10 @@ class TaskKind(Protocol):
     schema: type        # the pydantic model of its TOML file
     task_class: type    # the Task subclass that loads it
     environment: bool   # whether it can be stepped as a Gymnasium env (dadbench.envs)
+    #: whether generating one dataset already keeps every core busy (MuJoCo's batch
+    #: threads); a sweep generates the missing datasets of the other kinds side by side in
+    #: worker processes
+    generation_uses_all_cores: bool
 
 
 @dataclass(frozen=True)
@@ -36,6 +40,7 @@ class Kind:
     schema: type
     task_class: type
     environment: bool
+    generation_uses_all_cores: bool = True
     description: str = ""
 
 

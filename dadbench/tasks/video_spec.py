@@ -308,5 +308,6 @@ class VideoTask(Task):
         return out
 
 
-TASK_KINDS.register("video", Kind("video", VideoTaskSpec, VideoTask, environment=False),
+TASK_KINDS.register("video", Kind("video", VideoTaskSpec, VideoTask, environment=False,
+                        generation_uses_all_cores=False),
                    description="rendered frames of a scene, reduced to PCA states")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import ctypes
 import multiprocessing as mp
+import os
 import signal
 import time
 import traceback
@@ -20,11 +21,13 @@ from typing import TYPE_CHECKING, Any
 
 from threadpoolctl import threadpool_limits
 
+from dadbench.data.cache import load_or_generate
 from dadbench.errors import DadbenchError, first_line
 from dadbench.model.tuning_cache import sharing
 from dadbench.paths import cache_dir
 from dadbench.results.records import is_complete_file, write_record
 from dadbench.results.running.runner import run_experiment
+from dadbench.tasks.task import get_task
 from dadbench.threads import pin_blas
 
 if TYPE_CHECKING:
@@ -366,6 +369,67 @@ def run_pool(todo, *, out_dir, jobs, blas_threads, cache, command, tracker,
                 tracker.running = max(0, tracker.running - 1)  # started again on resubmit
                 retry.append(cell)
         queue = retry + queue
+
+
+def _generate_into_cache(task_ref: str, seed: int, trajectories: int | None,
+                        cache: str | None) -> int:
+    load_or_generate(get_task(task_ref), seed=seed, trajectories=trajectories, cache=cache)
+    return os.getpid()
+
+
+def generate_datasets(items, *, jobs: int, blas_threads: int, cache=None,
+                      done=None) -> list[int]:
+    """Generate datasets into the cache side by side, on at most ``jobs`` spawned workers.
+
+    The sweep's driver uses it for the datasets whose generation keeps one core busy (a
+    video task renders on one thread): they then take the wall time of the longest chain of
+    them rather than their sum. Each worker calls
+    :func:`~dadbench.data.cache.load_or_generate` exactly as the driver would, so the
+    cache files are the ones a serial generation writes (tested).
+
+    Parameters
+    ----------
+    items : sequence of tuple
+        ``(task_ref, seed, trajectories)`` per dataset, each a different one.
+    jobs : int
+        Worker processes (at most one per item).
+    blas_threads : int
+        BLAS threads per worker.
+    cache : str or Path, optional
+        The dataset cache (default: ``DADBENCH_CACHE`` or the user cache).
+    done : callable, optional
+        Called with each item as it finishes.
+
+    Returns
+    -------
+    list of int
+        The process id that made each item, in the items' order.
+
+    Raises
+    ------
+    DadbenchError
+        A dataset that cannot be generated (the first to fail; the others are stopped).
+    """
+    items = list(items)
+    pids = [0] * len(items)
+    if not items:
+        return pids
+    ctx = mp.get_context("spawn")  # no fork of a process that holds MuJoCo / BLAS threads
+    pool = cf.ProcessPoolExecutor(max_workers=max(1, min(jobs, len(items))), mp_context=ctx,
+                                  initializer=worker_init, initargs=(blas_threads,))
+    try:
+        futs = {pool.submit(_generate_into_cache, ref, seed, k,
+                            None if cache is None else str(cache)): i
+                for i, (ref, seed, k) in enumerate(items)}
+        for fut in cf.as_completed(futs):
+            pids[futs[fut]] = fut.result()
+            if done is not None:
+                done(items[futs[fut]])
+    except BaseException:
+        _kill_workers(pool)
+        raise
+    pool.shutdown(wait=True)
+    return pids
 
 
 # --------------------------------------------------------------------------------------

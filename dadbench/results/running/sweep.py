@@ -31,7 +31,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from dadbench.data.cache import load_or_generate
+from dadbench.data.cache import cache_path, load_or_generate
 from dadbench.errors import DadbenchError
 from dadbench.fileio import writable_dir
 from dadbench.learners import get_learner_class
@@ -48,6 +48,7 @@ from dadbench.results.records import RUNS_DIR, config_hash
 from dadbench.results.running.executors import (
     SweepResult,
     Tracker,
+    generate_datasets,
     is_done,
     run_pool,
     run_ray,
@@ -56,7 +57,7 @@ from dadbench.results.running.executors import (
 from dadbench.results.running.runner import preflight as preflight_run
 from dadbench.results.running.runner import run_config
 from dadbench.results.running.schedule import order_cells, recorded_costs
-from dadbench.tasks.task import get_task
+from dadbench.tasks.task import TASK_KINDS, get_task
 
 __all__ = ["EXECUTORS", "check_learner_params", "format_status", "make_grids", "plan",
            "preflight", "run_sweep", "status"]
@@ -268,23 +269,48 @@ def preflight(cells: Iterable[Cell]) -> None:
 # --------------------------------------------------------------------------------------
 # the sweep
 # --------------------------------------------------------------------------------------
-def _prepare_datasets(cells: list[Cell], cache, progress, *, keep: bool) -> dict[tuple, Any]:
-    """Generate or load each (task, seed, trajectories) dataset once, in the driver.
+def _prepare_datasets(cells: list[Cell], cache, progress, *, keep: bool, jobs: int = 1,
+                      blas_threads: int = 1) -> dict[tuple, Any]:
+    """Generate or load each (task, seed, trajectories) dataset once, before the cells.
 
-    Returns ``{key: (dataset, cache info)}`` when ``keep``, else only fills the cache.
+    The missing datasets of a kind whose generation keeps one core busy (video: it renders
+    on one thread) are made side by side on ``jobs`` worker processes
+    (:func:`~dadbench.results.running.executors.generate_datasets`); the others in the
+    driver, whose generation already runs MuJoCo on every core. Returns ``{key: (dataset,
+    cache info)}`` when ``keep``, else only fills the cache.
     """
     keys: dict[tuple, Cell] = {}
     for c in cells:
         keys.setdefault(c.dataset_key, c)
     out = {}
     bar = progress.task("datasets", total=len(keys)) if progress and keys else None
+    side: dict[tuple, Cell] = {}
+    if jobs > 1:
+        for key, c in keys.items():
+            task = get_task(c.task_ref)
+            if (not TASK_KINDS.get(task.kind).generation_uses_all_cores and not
+                    cache_path(task, seed=c.seed, trajectories=c.config["trajectories"],
+                               cache=cache).is_file()):
+                side[key] = c
+    if len(side) > 1:
+        def made(item):
+            if bar:
+                bar.advance(1, task=item[0], seed=item[1])
+
+        generate_datasets([(c.task_ref, c.seed, c.config["trajectories"])
+                           for c in side.values()], jobs=jobs, blas_threads=blas_threads,
+                          cache=cache, done=made)
+    else:
+        side = {}
     for key, c in keys.items():
+        if key in side and not keep:
+            continue  # in the cache now; each cell loads it
         task = get_task(c.task_ref)
         got = load_or_generate(task, seed=c.seed, trajectories=c.config["trajectories"],
                                cache=cache)
         if keep:
             out[key] = got
-        if bar:
+        if bar and key not in side:
             bar.advance(1, task=key[0], seed=key[1])
     if bar:
         bar.close()
@@ -366,7 +392,9 @@ def run_sweep(cells: Sequence[Cell], *, out_dir: str | Path = RUNS_DIR,
     jobs = max(1, int(jobs or ncpu))
     blas_threads = max(1, int(blas_threads or 1))
     t1 = time.perf_counter()
-    datasets = _prepare_datasets(todo, cache, progress, keep=executor == "ray")
+    datasets = _prepare_datasets(todo, cache, progress, keep=executor == "ray",
+                                 jobs=1 if executor == "ray" else jobs,
+                                 blas_threads=blas_threads)
     result.datasets_seconds = time.perf_counter() - t1
     tracker = Tracker(progress, len(todo), result)
     try:
