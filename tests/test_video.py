@@ -239,3 +239,26 @@ def test_threaded_physics_equals_one_thread(tmp_path):
     np.testing.assert_array_equal(q1, q2)
     np.testing.assert_array_equal(f1, f2)
     np.testing.assert_array_equal(task.model.opt.wind, [6, 0, 0])  # the XML's, restored
+
+
+def test_a_video_dataset_does_not_depend_on_the_callers_blas_threads(tmp_path):
+    """The PCA runs on one BLAS thread whatever the caller's limit: at two, OpenBLAS
+    rounded the flag's SVD differently (states 2.8e-16 apart before the fix), so a cached
+    dataset depended on which command made it."""
+    from threadpoolctl import threadpool_limits
+
+    from benchmarks.video_calibrate import write_variant
+    from dadbench.data.video import dataset_from_frames
+
+    task = get_task(str(write_variant("flag", "episodes.count=4", tmp_path / "f.toml")))
+    E, N, _ = plan(task)
+    rng = np.random.default_rng(0)
+    frames = np.clip(rng.integers(0, 255, size=(1, 1, 32, 32))
+                     + rng.integers(-30, 30, size=(E, N, 32, 32)), 0, 255).astype(np.uint8)
+    qpos = np.zeros((E, N, task.model.nq))
+    with threadpool_limits(limits=1):
+        one = dataset_from_frames(task, frames, qpos, seed=0)
+    with threadpool_limits(limits=2):
+        two = dataset_from_frames(task, frames, qpos, seed=0)
+    np.testing.assert_array_equal(one.states, two.states)
+    np.testing.assert_array_equal(one.extra["video_basis"], two.extra["video_basis"])

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 import dadbench.seeding as seeding
 from dadbench.data.dataset import Dataset, make_splits
@@ -243,7 +244,20 @@ def dataset_from_frames(task: VideoTask, frames: np.ndarray, qpos: np.ndarray, *
     DadbenchError
         Frames of another episode count, length or frame size than the task plans, or a
         split without a window.
+
+    Notes
+    -----
+    The PCA and the projection run on one BLAS thread whatever the caller's limit: with
+    two, OpenBLAS rounds the SVD differently (states differ by ~1e-16, tested), so the
+    cached dataset of a (task, seed) would depend on which command made it (``dadbench
+    run`` pins its ``--blas-threads``, a sweep's driver pinned nothing).
     """
+    with threadpool_limits(limits=1):
+        return _dataset_from_frames(task, frames, qpos, seed=seed, trajectories=trajectories)
+
+
+def _dataset_from_frames(task: VideoTask, frames: np.ndarray, qpos: np.ndarray, *,
+                         seed: int, trajectories: int | None) -> Dataset:
     s = task.spec
     E, N, K = plan(task, trajectories)
     T, k = s.windows.steps, s.pca.components
