@@ -10,7 +10,7 @@ from dadbench.data.dataset import Dataset
 from dadbench.data.video import mean_distance, video_scores
 from dadbench.results.reporting.leaderboard import aggregate, leaderboard_rows
 from dadbench.results.reporting.table2 import table2_section
-from dadbench.results.reporting.video_figures import fig6_curves, fig6_mean_distance
+from dadbench.results.reporting.video_figures import fig6_blocks, fig6_curves, fig6_mean_distance
 
 
 def _video_ds(K=6, T=5, k=3, side=4, seed=0) -> Dataset:
@@ -69,7 +69,8 @@ def test_video_scores_curves_zero_model_and_truth():
 
 
 def _rec(seed, curves=None, ex=None):
-    r = {"config": {"learner": "dad", "seed": seed, "spec_hash": "x", "trajectories": 6},
+    r = {"config": {"learner": "dad", "base": "rff", "seed": seed, "spec_hash": "x",
+                    "trajectories": 6, "task_id": "flag-v0"},
          "task": {"kind": "video"}, "example_rollout": ex or {
              "truth": [[1.0, 0.0]] * 4, "baseline_pred": [[0.5, 0.0]] * 4,
              "pred": [[0.0, 2.0]] * 4}}
@@ -132,3 +133,25 @@ def test_table2_pixel_rmse_columns():
     rows = leaderboard_rows(recs[:1] + [_fake("single-step", 1, 80.0, 80.0)])
     assert rows[0].pixel_rmse is None and aggregate(recs[:1])[0]["pixel_rmse"] is not None
     assert "| — | — |" in table2_section({("flag-v0", "single-step"): rows[0]}, ["flag-v0"])
+
+
+def test_fig6_uses_dad_over_rff_only_and_its_numbers_are_the_curves():
+    """A task with dad over other bases (the flag has sindy's and the ensemble's): Fig. 6
+    and its table read only dad over RFF, the paper's base."""
+    from dadbench.results.reporting.doc import markdown
+
+    a = _rec(0, {"truth": [2, 2, 2, 2, 2], "baseline": [2, 1, 0.5, 0, 0],
+                 "model": [2, 2, 2, 1, 1]})
+    b = _rec(1, {"truth": [4, 4, 4, 4, 4], "baseline": [2, 1, 0.5, 0, 0],
+                 "model": [2, 2, 2, 3, 3]})
+    other = _rec(2, {"truth": [9] * 5, "baseline": [9] * 5, "model": [9] * 5})
+    other["config"]["base"] = "ensemble"
+    md = markdown(fig6_blocks([a, b, other]))
+    # halfway is step 2 of 4: truth 3, single-step 0.5 (17 %), DaD 2 (67 %); last: 0 %, 67 %
+    row = next(line for line in md.splitlines() if line.startswith("| flag-v0"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == "test windows of 2 seed(s)"
+    assert cells[2:6] == ["2 of 4", "3.00", "17", "67"]
+    assert cells[6:10] == ["4 of 4", "3.00", "0", "67"]
+    assert "single-step on 1 of 1 scenes, DaD on 0 of 1" in md
+    assert fig6_blocks([other]) == []

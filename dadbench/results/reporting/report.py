@@ -65,6 +65,7 @@ from dadbench.results.reporting.paper import PAPER_TABLE1
 from dadbench.results.reporting.rows import Row
 from dadbench.results.reporting.stats import CONFIDENCE
 from dadbench.results.reporting.table2 import table2_blocks
+from dadbench.results.reporting.video_figures import fig6_blocks
 from dadbench.tasks.ids import task_name
 
 
@@ -199,6 +200,7 @@ def board_blocks(rows: list[Row], prov: dict, *, figures: list[dict] | None = No
     if tasks:
         out += table1_blocks(by, tasks)
     out += table2_blocks(by, sorted({r.task for r in rows}))  # video scenes, if any
+    out += fig6_blocks(records or [])
     out += _controlled_blocks(rows, by)
     out += detail_blocks(rows) + channel_blocks(rows)
     if figures:

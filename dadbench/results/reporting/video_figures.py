@@ -18,6 +18,7 @@ DaD frames of the lowest seed's example window across the horizon, as in Fig. 6(
 
 from __future__ import annotations
 
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +26,7 @@ import numpy as np
 from dadbench.data.cache import load_or_generate
 from dadbench.data.video import frames_of, mean_distance
 from dadbench.errors import DadbenchError
+from dadbench.results.reporting.doc import Block, Heading, Para, Table, TRow, cell, num
 from dadbench.results.reporting.plotting import pyplot, save_png
 from dadbench.tasks.ids import task_name
 from dadbench.tasks.task import get_task
@@ -40,9 +42,15 @@ FIG6_CURVES = {"truth": ("truth", "truth"), "single-step": ("baseline", "baselin
 
 
 def _dad_records(recs: list[dict]) -> list[dict]:
+    """The task's ``dad`` records over RFF, the paper's base.
+
+    A task may also have ``dad`` over other bases (the flag has sindy's and the
+    ensemble's), which Fig. 3 and Fig. 6 must not mix in.
+    """
     if recs and recs[0].get("task", {}).get("kind") != "video":
         return []
-    return [r for r in recs if r["config"]["learner"] == "dad" and r.get("example_rollout")]
+    return [r for r in recs if r["config"]["learner"] == "dad"
+            and r["config"].get("base") == "rff" and r.get("example_rollout")]
 
 
 def _dataset(task_id: str, rec: dict):
@@ -199,3 +207,54 @@ def fig6_mean_distance(task_id: str, recs: list[dict], path: Path) -> Path | Non
                        f"step {s}" if i == 0 else None, label if j == 0 else None)
     fig.tight_layout()
     return _save(fig, plt, path)
+
+
+def fig6_blocks(records: list[dict]) -> list[Block]:
+    """The Fig. 6 analogue in numbers, one row per video scene.
+
+    The distance from the mean frame halfway through the horizon and at its last step,
+    single-step's and DaD's as a share of the truth's (the curves of :func:`fig6_curves`,
+    ``dad`` over RFF).
+
+    Parameters
+    ----------
+    records : list of dict
+        Run records of the current task specs.
+
+    Returns
+    -------
+    list of Block
+        Empty without video records.
+    """
+    by = defaultdict(list)
+    for r in records:
+        by[r["config"]["task_id"]].append(r)
+    body, low = [], {"single-step": 0, "DaD": 0}
+    for tid in sorted(by):
+        dad = _dad_records(by[tid])
+        if not dad:
+            continue
+        curves, what = fig6_curves(dad)
+        truth = curves["truth"]
+        T = len(truth)
+        cells = [tid, what]
+        for s in (T // 2, T - 1):
+            cells += [f"{s} of {T - 1}", num(truth[s], ".2f")]
+            cells += [num(100 * curves[lab][s] / truth[s], ".0f") for lab in low]
+        for lab in low:
+            low[lab] += bool(curves[lab][T // 2] < 0.5 * truth[T // 2])
+        body.append(TRow(tuple(cell(c) for c in cells), task=tid))
+    if not body:
+        return []
+    n = len(body)
+    return [Heading("The Fig. 6 analogue in numbers", level=3),
+            Para("The paper's Fig. 6: the single-step rollout converges to the mean frame by "
+                 "halfway through the horizon, and DaD keeps the motion. Here the distance of "
+                 "the frames from the PCA mean frame (`video.mean_distance`, `dad` over RFF "
+                 "and its iterate 0) halfway and at the last step, single-step's and DaD's "
+                 "as % of the truth's (0 %: at the mean frame). Below half the truth's "
+                 f"distance halfway: single-step on {low['single-step']} of {n} scenes, DaD "
+                 f"on {low['DaD']} of {n}."),
+            Table(("scene", "averaged over", "halfway: step", "truth", "single-step %",
+                   "DaD %", "last: step", "truth", "single-step %", "DaD %"),
+                  "llrrrrrrrr", tuple(body))]
