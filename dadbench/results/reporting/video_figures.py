@@ -247,7 +247,7 @@ def fig6_blocks(records: list[dict]) -> list[Block]:
     if not body:
         return []
     n = len(body)
-    return [Heading("The Fig. 6 analogue in numbers", level=3),
+    return [Heading("The Fig. 6 analogue in numbers (video textures)"),
             Para("The paper's Fig. 6: the single-step rollout converges to the mean frame by "
                  "halfway through the horizon, and DaD keeps the motion. Here the distance of "
                  "the frames from the PCA mean frame (`video.mean_distance`, `dad` over RFF "
