@@ -27,8 +27,8 @@ class TaskKind(Protocol):
     task_class: type    # the Task subclass that loads it
     environment: bool   # whether it can be stepped as a Gymnasium env (dadbench.envs)
     #: whether generating one dataset already keeps every core busy (MuJoCo's batch
-    #: threads); a sweep generates the missing datasets of the other kinds side by side in
-    #: worker processes
+    #: threads); a sweep generates the missing datasets of the other kinds (video: its
+    #: rendering runs on one thread) side by side in worker processes
     generation_uses_all_cores: bool
 
 

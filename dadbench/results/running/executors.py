@@ -381,9 +381,11 @@ def generate_datasets(items, *, jobs: int, blas_threads: int, cache=None,
                       done=None) -> list[int]:
     """Generate datasets into the cache side by side, on at most ``jobs`` spawned workers.
 
-    The sweep's driver uses it for the datasets whose generation keeps one core busy (a
-    video task renders on one thread): they then take the wall time of the longest chain of
-    them rather than their sum. Each worker calls
+    The sweep's driver uses it for the datasets whose generation does not keep every core
+    busy (a video task renders on one thread). Measured with
+    ``benchmarks/sweep_datasets.py`` (4 datasets of 8 episodes, 2 workers on 2 cores):
+    1.85x on the windfarm, whose rendering dominates, 0.95x on the flag, whose cloth
+    physics dominates and already runs on both cores. Each worker calls
     :func:`~dadbench.data.cache.load_or_generate` exactly as the driver would, so the
     cache files are the ones a serial generation writes (tested).
 

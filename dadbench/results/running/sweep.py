@@ -273,8 +273,9 @@ def _prepare_datasets(cells: list[Cell], cache, progress, *, keep: bool, jobs: i
                       blas_threads: int = 1) -> dict[tuple, Any]:
     """Generate or load each (task, seed, trajectories) dataset once, before the cells.
 
-    The missing datasets of a kind whose generation keeps one core busy (video: it renders
-    on one thread) are made side by side on ``jobs`` worker processes
+    The missing datasets of a kind whose generation does not keep every core busy (video:
+    its physics runs on threads, its rendering on one) are made side by side on ``jobs``
+    worker processes
     (:func:`~dadbench.results.running.executors.generate_datasets`); the others in the
     driver, whose generation already runs MuJoCo on every core. Returns ``{key: (dataset,
     cache info)}`` when ``keep``, else only fills the cache.
