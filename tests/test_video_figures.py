@@ -150,8 +150,11 @@ def test_fig6_uses_dad_over_rff_only_and_its_numbers_are_the_curves():
     # halfway is step 2 of 4: truth 3, single-step 0.5 (17 %), DaD 2 (67 %); last: 0 %, 67 %
     row = next(line for line in md.splitlines() if line.startswith("| flag-v0"))
     cells = [c.strip() for c in row.strip("|").split("|")]
-    assert cells[1] == "test windows of 2 seed(s)"
-    assert cells[2:6] == ["2 of 4", "3.00", "17", "67"]
-    assert cells[6:10] == ["4 of 4", "3.00", "0", "67"]
+    assert cells[1:3] == ["rff", "test windows of 2 seed(s)"]
+    assert cells[3:7] == ["2 of 4", "3.00", "17", "67"]
+    assert cells[7:11] == ["4 of 4", "3.00", "0", "67"]
     assert "single-step on 1 of 1 scenes, DaD on 0 of 1" in md
-    assert fig6_blocks([other]) == []
+    # without RFF records, one other base, never a mix
+    row = next(ln for ln in markdown(fig6_blocks([other])).splitlines()
+               if ln.startswith("| flag-v0"))
+    assert row.split("|")[2].strip() == "ensemble" and "9.00" in row

@@ -42,15 +42,19 @@ FIG6_CURVES = {"truth": ("truth", "truth"), "single-step": ("baseline", "baselin
 
 
 def _dad_records(recs: list[dict]) -> list[dict]:
-    """The task's ``dad`` records over RFF, the paper's base.
+    """The task's ``dad`` records of one base: RFF, the paper's, where it has them.
 
-    A task may also have ``dad`` over other bases (the flag has sindy's and the
-    ensemble's), which Fig. 3 and Fig. 6 must not mix in.
+    A task may have ``dad`` over several bases (the flag has sindy's and the ensemble's
+    beside RFF's), which Fig. 3 and Fig. 6 must not mix; without RFF records, the first
+    other base by name.
     """
     if recs and recs[0].get("task", {}).get("kind") != "video":
         return []
-    return [r for r in recs if r["config"]["learner"] == "dad"
-            and r["config"].get("base") == "rff" and r.get("example_rollout")]
+    dad = [r for r in recs if r["config"]["learner"] == "dad" and r.get("example_rollout")]
+    if not dad:
+        return []
+    base = min({str(r["config"].get("base")) for r in dad}, key=lambda b: (b != "rff", b))
+    return [r for r in dad if str(r["config"].get("base")) == base]
 
 
 def _dataset(task_id: str, rec: dict):
@@ -237,7 +241,7 @@ def fig6_blocks(records: list[dict]) -> list[Block]:
         curves, what = fig6_curves(dad)
         truth = curves["truth"]
         T = len(truth)
-        cells = [tid, what]
+        cells = [tid, str(dad[0]["config"].get("base")), what]
         for s in (T // 2, T - 1):
             cells += [f"{s} of {T - 1}", num(truth[s], ".2f")]
             cells += [num(100 * curves[lab][s] / truth[s], ".0f") for lab in low]
@@ -250,11 +254,11 @@ def fig6_blocks(records: list[dict]) -> list[Block]:
     return [Heading("The Fig. 6 analogue in numbers (video textures)"),
             Para("The paper's Fig. 6: the single-step rollout converges to the mean frame by "
                  "halfway through the horizon, and DaD keeps the motion. Here the distance of "
-                 "the frames from the PCA mean frame (`video.mean_distance`, `dad` over RFF "
-                 "and its iterate 0) halfway and at the last step, single-step's and DaD's "
+                 "the frames from the PCA mean frame (`video.mean_distance`, `dad` over RFF, "
+                 "the paper's base, and its iterate 0) halfway and at the last step, single-step's and DaD's "
                  "as % of the truth's (0 %: at the mean frame). Below half the truth's "
                  f"distance halfway: single-step on {low['single-step']} of {n} scenes, DaD "
                  f"on {low['DaD']} of {n}."),
-            Table(("scene", "averaged over", "halfway: step", "truth", "single-step %",
+            Table(("scene", "base", "averaged over", "halfway: step", "truth", "single-step %",
                    "DaD %", "last: step", "truth", "single-step %", "DaD %"),
-                  "llrrrrrrrr", tuple(body))]
+                  "lllrrrrrrrr", tuple(body))]
